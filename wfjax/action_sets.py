@@ -1,0 +1,243 @@
+"""The three action spaces compared by the paper: DCOB (§III-B), WF-DCOB (§III-C, D) and plain
+wire-fitting (§V-B, §VI-B).
+
+Each action set exposes the same pure functions, so the learner and the training loop do not care
+which one they drive:
+
+* ``init_params(key)``            -> parameter pytree θ
+* ``choice_values(θ, φ)``         -> q_i(x) for every choice i (DCOB action or wire); V(x) = max
+* ``q_and_grad(θ, φ, i, u)``      -> Q(x, u) and ∇_θ Q(x, u) (DCOB uses the index i)
+* ``control(θ, i)``               -> the action vector u of choice i (DCOB: (g_ℓ, C_p(μ_k)))
+* ``project(θ)``                  -> θ with the constraints applied (after every update)
+* ``begin(θ, i, q_now, φ)``       -> :class:`Execution` of the chosen action from the current state
+* ``command(exe, q_now)``         -> desired position q^d for the next control step
+
+Execution (``Execution``): trajectory methods follow the cubic of eqs. (9)-(10), abbreviated, with
+q^d(t_n + t_a + δt) commanded at each control step; plain wire-fitting commands q^d = C_p(x(t)) + u
+for T_WF seconds (eqs. 33-34; on the maze Ctrl = q^d − C_p(x) so the control input is u itself).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import trajectory, wirefit
+from .ngnet import NGnet, features, nearest_distances
+
+
+@chex.dataclass
+class Execution:
+    """A running action: cubic trajectory data (q0, qf, dqf, T), offset for direct control, the
+    number of control steps ``n`` and the step counter ``j``."""
+
+    q0: jax.Array
+    qf: jax.Array
+    dqf: jax.Array
+    T: jax.Array
+    offset: jax.Array
+    n: jax.Array
+    j: jax.Array
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ActionSetBase:
+    """Shared geometry: the NGnet, the env's C_p / C_d matrices and the control step.
+
+    Derived constants are cached as numpy arrays (never tracers), so they fold into the compiled loop.
+    """
+
+    net: NGnet
+    cp_matrix: np.ndarray  # (Q, D)
+    cd_matrix: np.ndarray  # (Q, D)
+    dt: float
+    max_action_steps: int
+    norm: str = "l2"
+    dn_floor: str = "eig"
+    abbreviate: bool = True
+
+    # -- derived constants -------------------------------------------------------------------
+    @property
+    def q_dim(self) -> int:
+        return int(self.cp_matrix.shape[0])
+
+    @functools.cached_property
+    def centres_q(self) -> jax.Array:
+        """C_p(μ_k) for every BF (K, Q)."""
+        return (np.asarray(self.net.mu, np.float64) @ self.cp_matrix.T).astype(np.float32)
+
+    @functools.cached_property
+    def centres_dq(self) -> jax.Array:
+        """C_d(μ_k) for every BF (K, Q)."""
+        return (np.asarray(self.net.mu, np.float64) @ self.cd_matrix.T).astype(np.float32)
+
+    @functools.cached_property
+    def dn(self) -> jax.Array:
+        """d_n^Q(k) of eq. (15) for every BF (K,)."""
+        return nearest_distances(self.net, self.cp_matrix, self.norm, self.dn_floor).astype(np.float32)
+
+    def features(self, x):
+        return features(self.net, x)
+
+    # -- execution ---------------------------------------------------------------------------
+    def _trajectory(self, q_now, qf, dqf, T, phi) -> Execution:
+        """Generating + abbreviating steps of §III-B for a cubic from q_now to (qf, dqf, 0)."""
+        if self.abbreviate:
+            T_n = trajectory.abbreviated(T, trajectory.feature_weighted_dn(phi, jnp.asarray(self.dn)),
+                                         trajectory.distance(qf, q_now, self.norm))
+        else:
+            T_n = T
+        n = trajectory.num_steps(T_n, self.dt, self.max_action_steps)
+        z = jnp.zeros_like(q_now)
+        return Execution(q0=q_now, qf=qf, dqf=dqf, T=T, offset=z, n=n, j=jnp.int32(0))
+
+    def command(self, exe: Execution, q_now):
+        """Following step: q^d(t_n + (j+1)δt) on the cubic (eq. 9), clamped at T_f."""
+        t = (exe.j + 1).astype(jnp.float32) * self.dt
+        return trajectory.cubic(exe.q0, exe.qf, exe.dqf, jnp.zeros_like(exe.qf), exe.T, t)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class DCOB(ActionSetBase):
+    """Discrete DCOB (§III-B): actions a = (k, g_ℓ), index a = k·|I| + ℓ, linear Q(x,a) = θ_a·φ(x)."""
+
+    intervals: tuple[float, ...] = (0.3,)
+
+    @property
+    def n_choices(self) -> int:
+        return self.net.size * len(self.intervals)
+
+    def init_params(self, key):
+        return jnp.zeros((self.n_choices, self.net.size), jnp.float32)
+
+    def choice_values(self, theta, phi):
+        return theta @ phi
+
+    def control(self, theta, i):
+        k, l = i // len(self.intervals), i % len(self.intervals)
+        g = jnp.asarray(self.intervals, jnp.float32)[l]
+        return jnp.concatenate([g[None], jnp.asarray(self.centres_q)[k]])
+
+    def q_and_grad(self, theta, phi, i, u):
+        """Q(x,a) = θ_a·φ(x); ∇ is φ(x) in row a (= i), zero elsewhere."""
+        grad = jnp.zeros_like(theta).at[i].set(phi)
+        return theta[i] @ phi, grad
+
+    def project(self, theta):
+        return theta
+
+    def begin(self, theta, i, q_now, phi) -> Execution:
+        k, l = i // len(self.intervals), i % len(self.intervals)
+        g = jnp.asarray(self.intervals, jnp.float32)[l]
+        qf = jnp.asarray(self.centres_q)[k]
+        T = g * trajectory.interval_unit(qf, q_now)
+        return self._trajectory(q_now, qf, jnp.asarray(self.centres_dq)[k], T, phi)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class WFDCOB(ActionSetBase):
+    """WF-DCOB (§III-C): |K|·|I_R| wires, wire i = k·|I_R| + r tied to BF k and interval range r,
+    U_i = (g_i, q_i^trg), executed through the DCOB trajectory with C_p(μ_k) → q_i^trg,
+    C_d(μ_k) → 0 and T_f = g_i·δC_p(x_n, μ_k)."""
+
+    interval_ranges: tuple[tuple[float, float], ...] = ((0.1, 0.5),)
+    Fn: float = 1.0
+    C: float = 1e-3
+    eps: float = 1e-4
+    interval_unit_from: str = "centre"  # "centre" (paper: δC_p(x_n, μ_k)) or "target" (reference)
+
+    @property
+    def n_choices(self) -> int:
+        return self.net.size * len(self.interval_ranges)
+
+    @functools.cached_property
+    def _ranges(self):
+        r = np.asarray(self.interval_ranges, np.float32)  # (NI, 2)
+        return np.tile(r, (self.net.size, 1))  # (W, 2)
+
+    @functools.cached_property
+    def _bf(self):
+        return np.repeat(np.arange(self.net.size), len(self.interval_ranges))
+
+    def init_params(self, key):
+        """Eq. (16): g_i = (g_s + g_e)/2, q_i^trg = C_p(μ_{k_i}); θ_i = 0."""
+        r = jnp.asarray(self._ranges)
+        U = jnp.concatenate([r.mean(axis=1, keepdims=True), jnp.asarray(self.centres_q)[self._bf]], axis=1)
+        return wirefit.Wires(jnp.zeros((self.n_choices, self.net.size), jnp.float32), U)
+
+    def choice_values(self, params, phi):
+        return wirefit.wire_values(params, phi)
+
+    def control(self, params, i):
+        return params.U[i]
+
+    def q_and_grad(self, params, phi, i, u):
+        return wirefit.value_and_grad(params, phi, u, self.C, self.eps)
+
+    def project(self, params):
+        """Constraints of §III-C: eq. (13) (target within F_n·d_n^Q(k_i) of C_p(μ_{k_i})) and
+        g_i ∈ [g_i^s, g_i^e]."""
+        r = jnp.asarray(self._ranges)
+        g = jnp.clip(params.U[:, 0], r[:, 0], r[:, 1])
+        c = jnp.asarray(self.centres_q)[self._bf]
+        radius = self.Fn * jnp.asarray(self.dn)[self._bf]
+        diff = params.U[:, 1:] - c
+        dist = jnp.max(jnp.abs(diff), -1) if self.norm == "max" else jnp.linalg.norm(diff, axis=-1)
+        scale = jnp.where(dist > radius, radius / jnp.maximum(dist, 1e-12), 1.0)
+        q = c + diff * scale[:, None]
+        return wirefit.Wires(params.theta, jnp.concatenate([g[:, None], q], axis=1))
+
+    def begin(self, params, i, q_now, phi) -> Execution:
+        g, qf = params.U[i, 0], params.U[i, 1:]
+        ref = jnp.asarray(self.centres_q)[jnp.asarray(self._bf)[i]] if self.interval_unit_from == "centre" else qf
+        T = g * trajectory.interval_unit(ref, q_now)
+        return self._trajectory(q_now, qf, jnp.zeros_like(qf), T, phi)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class WireFitting(ActionSetBase):
+    """Plain wire-fitting (§V-B, §VI-B): U_i drawn uniformly over the control box [u_low, u_high];
+    the selected u is applied for T_WF seconds as q^d = C_p(x(t)) + u (eqs. 33-34)."""
+
+    wires: int = 20
+    u_low: tuple[float, ...] = (-0.03, -0.03)
+    u_high: tuple[float, ...] = (0.03, 0.03)
+    T_wf: float = 0.1
+    C: float = 1e-3
+    eps: float = 1e-4
+
+    @property
+    def n_choices(self) -> int:
+        return self.wires
+
+    def init_params(self, key):
+        lo, hi = jnp.asarray(self.u_low, jnp.float32), jnp.asarray(self.u_high, jnp.float32)
+        U = jax.random.uniform(key, (self.wires, lo.shape[0]), minval=lo, maxval=hi)
+        return wirefit.Wires(jnp.zeros((self.wires, self.net.size), jnp.float32), U)
+
+    def choice_values(self, params, phi):
+        return wirefit.wire_values(params, phi)
+
+    def control(self, params, i):
+        return params.U[i]
+
+    def q_and_grad(self, params, phi, i, u):
+        return wirefit.value_and_grad(params, phi, u, self.C, self.eps)
+
+    def project(self, params):
+        """Keep every U_i inside the control-input box."""
+        lo, hi = jnp.asarray(self.u_low, jnp.float32), jnp.asarray(self.u_high, jnp.float32)
+        return wirefit.Wires(params.theta, jnp.clip(params.U, lo, hi))
+
+    def begin(self, params, i, q_now, phi) -> Execution:
+        n = jnp.int32(max(1, round(self.T_wf / self.dt)))
+        z = jnp.zeros_like(q_now)
+        return Execution(q0=z, qf=z, dqf=z, T=jnp.float32(0.0), offset=params.U[i], n=n, j=jnp.int32(0))
+
+    def command(self, exe: Execution, q_now):
+        return q_now + exe.offset

@@ -1,0 +1,61 @@
+"""The environment interface shared by every task.
+
+A task is a frozen, hashable ``Env`` object whose methods are pure functions of explicit state, so
+that learners can ``vmap`` over them inside one compiled loop:
+
+* ``reset(key) -> state``
+* ``step(state, command) -> (state, reward, done, obs)``: advance one *control step* (0.01 s on the
+  maze, 5 ms on the humanoid). ``command`` is the desired position ``q^d`` in the trajectory space
+  :math:`\\mathcal{Q}` (paper §III-B); the task turns it into its control input with its own ``Ctrl``
+  (eq. 21 on the maze, the PD law of eq. 29 on the humanoid). ``reward`` is the reward summed over
+  the control step; ``done`` says that the episode has ended (terminal state or time limit).
+* ``observe(state) -> x``: the learner's state vector (eq. 25 on the humanoid, (x1, x2) on the maze).
+* ``cp(x)`` / ``cd(x)``: the extractors :math:`C_p`, :math:`C_d` of §III-B (b); ``cp_matrix`` is the
+  constant matrix :math:`\\hat C_p` with ``cp(x) = cp_matrix @ x`` (footnote 1).
+* ``start_action(state) -> state``: called when a new action starts, to re-arm "once per action"
+  reward terms (identity where the task has none).
+
+Every task state carries the fields of :class:`EpisodeFlags` (as attributes of the state dataclass):
+``terminal`` (the episode ended in a terminal state, so V(x') = 0 by default), ``outcome`` (the
+``OUTCOME_*`` code of the episode so far) and ``invalid`` (the simulation produced a non-finite value;
+the episode is ended and the learner must not learn from it).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import jax
+
+OUTCOME_RUNNING = 0  # the episode has not ended
+OUTCOME_TIMEOUT = 1  # ended by the time limit (truncation: bootstrap from V(x'))
+OUTCOME_SUCCESS = 2  # ended in a goal state (maze: goal disc)
+OUTCOME_FAILURE = 3  # ended in a failure state (maze: left the map; humanoid: fall / reward floor)
+OUTCOME_INVALID = 4  # ended because the simulation produced NaN/inf
+
+OUTCOME_NAMES = ("running", "timeout", "success", "failure", "invalid")
+
+
+class Env(Protocol):
+    """Structural type of a task (see the module docstring)."""
+
+    name: str
+    obs_dim: int  # dimension of x
+    q_dim: int  # dimension of the trajectory space Q
+    control_dt: float  # seconds per control step
+    max_steps: int  # control steps per episode before the time limit
+
+    @property
+    def cp_matrix(self) -> jax.Array: ...
+
+    def reset(self, key: jax.Array) -> Any: ...
+
+    def step(self, state: Any, command: jax.Array) -> tuple[Any, jax.Array, jax.Array, jax.Array]: ...
+
+    def observe(self, state: Any) -> jax.Array: ...
+
+    def cp(self, x: jax.Array) -> jax.Array: ...
+
+    def cd(self, x: jax.Array) -> jax.Array: ...
+
+    def start_action(self, state: Any) -> Any: ...

@@ -1,0 +1,299 @@
+"""The 5-DoF humanoid (humanoid01) in MuJoCo MJX: crawling and jumping (paper §VI; issue 3).
+
+Robot, drive, contact filter and tasks follow ``shared/spec/reference_humanoid.md`` ("ref. §x"):
+
+* 18 links / 17 hinges / free root (ref. §1.2–1.4), MJCF ``wfjax/assets/humanoid01.xml``;
+* 5-D command u = desired angles of (shoulder pitch, elbow, hip pitch, knee, ankle pitch) copied to
+  both sides (ref. §1.5), the other 7 joints PD-held at 0; PD law of eq. 29 (K_p, K_d, |ũ| ≤ ũ_max)
+  as MuJoCo position actuators (kp, kv, forcerange) integrated with a clamp-aware ``implicitfast``
+  step (:func:`wfjax.envs.humanoid_model.physics_step`);
+* state x of eq. 25 (ref. §2); C_p / C_d of eqs. 27–28;
+* per-link floor contact through the 10 Hz second-order LPF, threshold 0.1, warm start (ref. §1.7);
+* rewards written per second and multiplied by the physics step h (the reference gave per-0.2 ms
+  values: 0.01·vx per step = 50·vx per second), so the sum over a control step does not depend on h.
+
+``step`` advances one 5 ms control step = ``n_sub`` physics steps inside ``lax.fori_loop``.
+"""
+
+from __future__ import annotations
+
+import chex
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from wfjax.envs import humanoid_model as hm
+from wfjax.envs.base import (
+    OUTCOME_FAILURE,
+    OUTCOME_INVALID,
+    OUTCOME_RUNNING,
+    OUTCOME_TIMEOUT,
+)
+
+# Task constants (ref. §3.1 crawl, §4.1 jump), per second unless stated.
+CRAWL_VX_GAIN = 50.0  # 0.01 per 0.2 ms step
+CRAWL_VY2_GAIN = -500.0  # −0.1 per 0.2 ms step
+CRAWL_FALL_PENALTY = -4.0  # once per action (L0 or L1 touches)
+CRAWL_SUM_MIN = -40.0  # episode ends (failure) when the reward sum falls below
+CRAWL_MAX_TIME = 20.0
+JUMP_Z_GAIN = 50.0  # 0.01·z per 0.2 ms step while no link touches
+JUMP_HEAD_PENALTY = -2.0  # L0/L1 touches: penalty and end
+JUMP_LIMB_PENALTY = -1.0  # any link of hm.JUMP_LIMB_LINKS touches: penalty and end
+JUMP_MAX_TIME = 5.0
+
+TASKS = ("crawl", "jump")
+
+
+@chex.dataclass
+class HumanoidState:
+    """Batched-friendly state of one learner's humanoid episode (all leaves float32/int32/bool)."""
+
+    data: mjx.Data  # MJX simulation state (ctrl holds the 17 current PD targets)
+    lpf_s1: jax.Array  # (18,) contact LPF first state (ref. §1.7)
+    lpf_s2: jax.Array  # (18,) contact LPF output
+    contact: jax.Array  # (18,) bool, filtered contact flags after the last physics step
+    reward_sum: jax.Array  # () float32, sum of rewards of the episode so far
+    steps: jax.Array  # () int32, control steps since reset
+    done: jax.Array  # () bool, sticky
+    terminal: jax.Array  # () bool, the episode ended in a terminal (failure) state
+    outcome: jax.Array  # () int32, OUTCOME_* code
+    invalid: jax.Array  # () bool, the simulation produced NaN/inf (episode ended, state frozen)
+    fall_armed: jax.Array  # () bool, crawl: the once-per-action fall penalty may still be emitted
+    head_hit: jax.Array  # () bool, jump: the −2 torso/head penalty was emitted this episode
+    limb_hit: jax.Array  # () bool, jump: the −1 limb penalty was emitted this episode
+
+
+class Humanoid:
+    """Crawling / jumping humanoid implementing :class:`wfjax.envs.base.Env`.
+
+    Args:
+      task: "crawl" or "jump" (ref. §3.1, §4.1).
+      gains: "paper" (K_p 5.0, K_d 1.6, 2.06 N·m; paper §VI) or "reference" (2.5, 0.08, 1.029; ref. §1.1).
+      physics_dt: MuJoCo step [s]; must divide 5 ms (study: results/humanoid_physics_step/).
+      iterations, ls_iterations: Newton solver iteration counts.
+      self_collision: keep the MJCF's self-collision pair list.
+      armature: rotor inertia added to every hinge [kg·m²] (0 = reference).
+    The object is hashable by identity and holds the mjx Model; close over it (do not pass it to jit).
+    """
+
+    q_dim: int = hm.Q_DIM
+    obs_dim: int = hm.OBS_DIM
+    control_dt: float = hm.CONTROL_DT
+
+    def __init__(
+        self,
+        task: str = "crawl",
+        gains: str = "paper",
+        physics_dt: float = 0.001,
+        iterations: int = 4,
+        ls_iterations: int = 6,
+        self_collision: bool = True,
+        armature: float = 0.0,
+    ):
+        if task not in TASKS:
+            raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+        self.task = task
+        self.name = f"humanoid_{task}"
+        self.config = hm.PhysicsConfig(
+            dt=float(physics_dt),
+            gains=gains,
+            iterations=iterations,
+            ls_iterations=ls_iterations,
+            self_collision=self_collision,
+            armature=armature,
+        )
+        self.n_sub = self.config.n_sub
+        self.dt = self.config.dt
+        max_time = CRAWL_MAX_TIME if task == "crawl" else JUMP_MAX_TIME
+        self.max_steps = int(round(max_time / self.control_dt))
+
+        self.mj_model = hm.load_mj_model(self.config)
+        self.mjx_model = mjx.put_model(self.mj_model)
+        m = self.mj_model
+        self._qpos_adr = np.array([m.jnt_qposadr[m.joint(f"J{j}").id] for j in hm.LEFT_JOINTS], np.int32)
+        self._dof_adr = np.array([m.jnt_dofadr[m.joint(f"J{j}").id] for j in hm.LEFT_JOINTS], np.int32)
+        self._geom_link = jnp.asarray(hm.floor_contact_map(m))
+        self._floor = int(m.geom("floor").id)
+        self._coupling = jnp.asarray(hm.coupling_matrix())
+        self._cp = jnp.asarray(hm.cp_selection_matrix())
+        self._lpf_a = hm.lpf_coeff(self.dt)
+        self._lpf_unit = hm.lpf_warm_unit(self.dt)
+        limb = np.zeros(hm.N_LINKS, bool)
+        limb[list(hm.JUMP_LIMB_LINKS)] = True
+        self._limb_mask = jnp.asarray(limb)
+
+        d0 = mujoco.MjData(m)  # model as built: standing, joints 0 (ref. §1.9)
+        mujoco.mj_forward(m, d0)
+        data = mjx.put_data(m, d0)
+        # float32 leaves, time strongly typed (avoids a second compilation, stack.md)
+        data = data.replace(time=jnp.zeros((), jnp.float32))
+        self._data0 = data
+
+    # ------------------------------------------------------------------ interface
+    @property
+    def cp_matrix(self) -> jax.Array:
+        """Ĉ_p (5, 21): C_p(x) = Ĉ_p x (eq. 27)."""
+        return self._cp
+
+    def cp(self, x: jax.Array) -> jax.Array:
+        """C_p(x) = the five left joint angles (eq. 27; ref. §2 idx 5..9)."""
+        return x[..., 5:10]
+
+    def cd(self, x: jax.Array) -> jax.Array:
+        """C_d(x) = the five left joint rates (eq. 28; ref. §2 idx 16..20)."""
+        return x[..., 16:21]
+
+    def reset(self, key: jax.Array) -> HumanoidState:
+        """Standing start (deterministic: ``key`` is unused, ref. §1.9)."""
+        del key
+        z = jnp.zeros(hm.N_LINKS, jnp.float32)
+        f, t = jnp.array(False), jnp.array(True)
+        return HumanoidState(
+            data=self._data0,
+            lpf_s1=z,
+            lpf_s2=z,
+            contact=jnp.zeros(hm.N_LINKS, bool),
+            reward_sum=jnp.zeros((), jnp.float32),
+            steps=jnp.zeros((), jnp.int32),
+            done=f,
+            terminal=f,
+            outcome=jnp.array(OUTCOME_RUNNING, jnp.int32),
+            invalid=f,
+            fall_armed=t,
+            head_hit=f,
+            limb_hit=f,
+        )
+
+    def observe(self, state: HumanoidState) -> jax.Array:
+        """x of eq. 25 (21-D float32, finite)."""
+        x = hm.observe_data(state.data, self._qpos_adr, self._dof_adr)
+        return jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
+
+    def start_action(self, state: HumanoidState) -> HumanoidState:
+        """Re-arm the crawl's once-per-action fall penalty (not after the episode has ended)."""
+        return state.replace(fall_armed=state.fall_armed | ~state.done)
+
+    def command_to_ctrl(self, command: jax.Array) -> jax.Array:
+        """17 PD targets from the 5-D command (ref. §1.5)."""
+        return self._coupling @ command
+
+    def step(self, state: HumanoidState, command: jax.Array):
+        """Advance one 5 ms control step; returns (state, reward, done, obs)."""
+        command = self._check_command(command)
+        ctrl = self.command_to_ctrl(command)
+        d_old = state.data
+        first_episode_step = state.steps == 0
+        h = self.dt
+        a = self._lpf_a
+        u1, u2 = self._lpf_unit
+        crawl = self.task == "crawl"
+
+        def substep(i, c):
+            d, s1, s2, r_acc, rsum, armed, head_hit, limb_hit, fail = c
+            d = hm.physics_step(self.mjx_model, d)
+            raw = hm.raw_floor_contacts(d, self._geom_link, self._floor)
+            warm = first_episode_step & (i == 0)
+            s1 = jnp.where(warm, raw * u1, s1)
+            s2 = jnp.where(warm, raw * u2, s2)
+            s1, s2 = hm.lpf_update(s1, s2, raw, a)
+            flags = s2 > hm.LPF_THRESHOLD
+            head = flags[hm.TORSO] | flags[hm.HEAD]
+            if crawl:
+                vx, vy = d.qvel[0], d.qvel[1]
+                r = (CRAWL_VX_GAIN * vx + CRAWL_VY2_GAIN * vy * vy) * h
+                pen = armed & head
+                r = r + jnp.where(pen, CRAWL_FALL_PENALTY, 0.0)
+                armed = armed & ~pen
+                rsum = rsum + r
+                fail = fail | (rsum < CRAWL_SUM_MIN)
+            else:
+                airborne = ~jnp.any(flags)
+                r = jnp.where(airborne, JUMP_Z_GAIN * d.qpos[2] * h, 0.0)
+                pen_h = ~head_hit & head
+                pen_l = ~limb_hit & jnp.any(flags & self._limb_mask)
+                r = r + jnp.where(pen_h, JUMP_HEAD_PENALTY, 0.0) + jnp.where(pen_l, JUMP_LIMB_PENALTY, 0.0)
+                head_hit = head_hit | pen_h
+                limb_hit = limb_hit | pen_l
+                rsum = rsum + r
+                fail = fail | pen_h | pen_l
+            return d, s1, s2, r_acc + r, rsum, armed, head_hit, limb_hit, fail
+
+        d = d_old.replace(ctrl=ctrl.astype(d_old.ctrl.dtype))
+        carry = (
+            d,
+            state.lpf_s1,
+            state.lpf_s2,
+            jnp.zeros((), jnp.float32),
+            state.reward_sum,
+            state.fall_armed,
+            state.head_hit,
+            state.limb_hit,
+            jnp.array(False),
+        )
+        d, s1, s2, reward, rsum, armed, head_hit, limb_hit, fail = jax.lax.fori_loop(
+            0, self.n_sub, substep, carry
+        )
+
+        steps = state.steps + 1
+        timeout = steps >= self.max_steps
+        was_done = state.done
+        ends_now = ~was_done & (fail | timeout)
+        outcome = jnp.where(
+            ends_now,
+            jnp.where(fail, OUTCOME_FAILURE, OUTCOME_TIMEOUT),
+            state.outcome,
+        ).astype(jnp.int32)
+        terminal = state.terminal | (ends_now & fail)
+        done = was_done | fail | timeout
+
+        # NaN/inf guard: freeze the learner on its last finite state and flag it (issue 3, item 10).
+        finite = (
+            jnp.all(jnp.isfinite(d.qpos))
+            & jnp.all(jnp.isfinite(d.qvel))
+            & jnp.isfinite(reward)
+            & jnp.all(jnp.isfinite(s2))
+        )
+        bad = state.invalid | ~finite
+        new = HumanoidState(
+            data=d,
+            lpf_s1=s1,
+            lpf_s2=s2,
+            contact=s2 > hm.LPF_THRESHOLD,
+            reward_sum=rsum.astype(jnp.float32),
+            steps=steps.astype(jnp.int32),
+            done=done,
+            terminal=terminal,
+            outcome=outcome,
+            invalid=jnp.array(False),
+            fall_armed=armed,
+            head_hit=head_hit,
+            limb_hit=limb_hit,
+        )
+        frozen = state.replace(
+            steps=steps.astype(jnp.int32),
+            done=jnp.array(True),
+            terminal=jnp.where(state.invalid, state.terminal, False),
+            outcome=jnp.array(OUTCOME_INVALID, jnp.int32),
+            invalid=jnp.array(True),
+        )
+        new = jax.tree.map(lambda x, y: jnp.where(bad, x, y), frozen, new)
+        reward = jnp.where(bad, 0.0, reward).astype(jnp.float32)
+        obs = self.observe(new)
+        return new, reward, new.done, obs
+
+    # ------------------------------------------------------------------ helpers
+    def _check_command(self, command) -> jax.Array:
+        shape = getattr(command, "shape", None)
+        dtype = getattr(command, "dtype", None)
+        if shape != (self.q_dim,) or dtype is None or not jnp.issubdtype(dtype, jnp.floating):
+            raise ValueError(
+                f"{self.name}.step: command must have shape ({self.q_dim},) and a float dtype "
+                f"(desired joint angles, ref. §1.5); got shape {shape} dtype {dtype}"
+            )
+        return jnp.asarray(command, jnp.float32)
+
+    def __repr__(self) -> str:
+        c = self.config
+        return f"Humanoid(task={self.task!r}, gains={c.gains!r}, physics_dt={c.dt}, n_sub={self.n_sub})"

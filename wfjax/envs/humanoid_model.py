@@ -1,0 +1,219 @@
+"""Model helpers of the humanoid01 environment (MJCF loading, PD drive, physics step, contact LPF).
+
+Robot facts: ``shared/spec/reference_humanoid.md`` (cited as "ref. §x"). Paper: §VI, eqs. 25–29.
+
+Everything here is a pure function of explicit arguments (no module-level mutable state): the
+environment class in :mod:`wfjax.envs.humanoid` composes them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from importlib import resources
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+from mujoco.mjx._src import forward as _mjx_forward  # private: clamp-aware implicit step (below)
+
+N_LINKS = 18  # L0..L17 (ref. §1.2); body id = link index + 1 (body 0 is the world)
+N_JOINTS = 17  # J0..J16 (ref. §1.3); actuator k drives joint Jk
+Q_DIM = 5
+OBS_DIM = 21
+CONTROL_DT = 0.005  # ref. §1.6: control cycle 5 ms
+INIT_Z = 0.242095  # ref. §1.9: torso COM height at start
+
+# 5-D command -> 17 joint targets (ref. §1.5 coupling): (u0..u4) -> (J1,J4), (J3,J6), (J8,J13),
+# (J9,J14), (J10,J15); all other joints are PD-held at 0.
+COUPLING = ((1, 4), (3, 6), (8, 13), (9, 14), (10, 15))
+LEFT_JOINTS = (1, 3, 8, 9, 10)  # the observed copies (ref. §2, state idx 5..9 and 16..20)
+
+TORSO, HEAD = 0, 1
+FEET = (12, 17)
+# Jump task "other link" group (ref. §4.1): arms, hip spheres, thighs, shanks, ankle spheres.
+JUMP_LIMB_LINKS = (2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 14, 15, 16)
+
+GAINS = {
+    # name: (Kp [N·m/rad], Kd [N·m·s/rad], |torque| max [N·m])
+    "paper": (5.0, 1.6, 2.06),  # paper §VI (eq. 29 and u_max)
+    "reference": (2.5, 0.08, 1.029),  # SkyAI defaults (ref. §1.1)
+}
+
+LPF_F = 10.0  # Hz (ref. §1.7)
+LPF_Q = 0.8
+LPF_THRESHOLD = 0.1
+
+
+def coupling_matrix() -> np.ndarray:
+    """The constant 17×5 0/1 matrix mapping the command u to the 17 joint targets (ref. §1.5)."""
+    a = np.zeros((N_JOINTS, Q_DIM), np.float32)
+    for k, joints in enumerate(COUPLING):
+        for j in joints:
+            a[j, k] = 1.0
+    return a
+
+
+def cp_selection_matrix() -> np.ndarray:
+    """The (5, 21) matrix Ĉ_p with C_p(x) = Ĉ_p x (eq. 27; paper footnote 1)."""
+    c = np.zeros((Q_DIM, OBS_DIM), np.float32)
+    c[np.arange(Q_DIM), 5 + np.arange(Q_DIM)] = 1.0
+    return c
+
+
+@dataclasses.dataclass(frozen=True)
+class PhysicsConfig:
+    """MuJoCo options chosen by the physics-step study (results/humanoid_physics_step/)."""
+
+    dt: float = 0.001  # physics step [s]; must divide CONTROL_DT
+    gains: str = "paper"
+    iterations: int = 4  # Newton solver iterations
+    ls_iterations: int = 6
+    self_collision: bool = True  # keep the <contact><pair> list of the MJCF
+    armature: float = 0.0  # extra rotor inertia on every hinge [kg·m²]
+
+    @property
+    def n_sub(self) -> int:
+        n = round(CONTROL_DT / self.dt)
+        if n < 1 or abs(n * self.dt - CONTROL_DT) > 1e-9:
+            raise ValueError(f"physics dt {self.dt} must divide the control step {CONTROL_DT}")
+        return n
+
+
+def asset_path() -> str:
+    return str(resources.files("wfjax") / "assets" / "humanoid01.xml")
+
+
+def load_mj_model(cfg: PhysicsConfig) -> mujoco.MjModel:
+    """C MuJoCo model of humanoid01 with the options of ``cfg`` (ref. §1, §9)."""
+    if cfg.gains not in GAINS:
+        raise ValueError(f"gains must be one of {sorted(GAINS)}, got {cfg.gains!r}")
+    spec = mujoco.MjSpec.from_file(asset_path())
+    if not cfg.self_collision:
+        for p in list(spec.pairs):
+            spec.delete(p)
+    m = spec.compile()
+    kp, kd, umax = GAINS[cfg.gains]
+    m.opt.timestep = cfg.dt
+    m.opt.iterations = cfg.iterations
+    m.opt.ls_iterations = cfg.ls_iterations
+    # PD law eq. 29 as a MuJoCo position actuator: force = kp (q* - q) - kv q̇, clipped to ±umax
+    # (the clip applies to the sum, as in the reference, ref. §1.5).
+    m.actuator_gainprm[:, 0] = kp
+    m.actuator_biasprm[:, :3] = np.array([0.0, -kp, -kd])
+    m.actuator_forcerange[:] = np.array([-umax, umax])
+    m.dof_armature[6:] = cfg.armature
+    mujoco.mj_setConst(m, mujoco.MjData(m))
+    return m
+
+
+def physics_step(m: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """One MuJoCo ``implicitfast`` step whose actuator-damping derivative ignores clamped actuators.
+
+    C MuJoCo (``mjd_actuator_vel``) drops the velocity derivative of an actuator whose force is at its
+    ``forcerange`` clamp; MJX 3.17's ``implicit`` does not, which adds a fake inertia h·kv to every
+    saturated joint (with kv = 1.6 and h = 1 ms, several times the link inertia). This reproduces the
+    C behaviour: forward dynamics, then (M + h·diag(damping + kv·unclamped)) qacc = f.
+    Actuators use joint transmission with unit gear, so their moment is a unit vector per dof.
+    """
+    d = mjx.forward(m, d)
+    h = m.opt.timestep
+    raw = (
+        m.actuator_gainprm[:, 0] * d.ctrl
+        + m.actuator_biasprm[:, 0]
+        + m.actuator_biasprm[:, 1] * d.actuator_length
+        + m.actuator_biasprm[:, 2] * d.actuator_velocity
+    )
+    lo, hi = m.actuator_forcerange[:, 0], m.actuator_forcerange[:, 1]
+    unclamped = (raw > lo) & (raw < hi)
+    kv = -m.actuator_biasprm[:, 2] * unclamped  # ≥ 0
+    moment = d._impl.actuator_moment  # (nu, nv)
+    damp = moment.T @ (kv[:, None] * moment) + jnp.diag(m.dof_damping)
+    qm = d._impl.M + h * damp
+    qfrc = d.qfrc_smooth + d.qfrc_constraint
+    c = jax.scipy.linalg.cho_factor(qm)
+    qacc = jax.scipy.linalg.cho_solve(c, qfrc)
+    return _mjx_forward._advance(m, d, d.act_dot, qacc)
+
+
+def lpf_coeff(h: float) -> float:
+    """Filter gain a = 1 − exp(−2π f h) of the contact low-pass filter (ref. §1.7)."""
+    return 1.0 - math.exp(-2.0 * math.pi * LPF_F * h)
+
+
+def lpf_update(s1: jax.Array, s2: jax.Array, x: jax.Array, a: float) -> tuple[jax.Array, jax.Array]:
+    """One step of the second-order LPF of ref. §1.7: e = x − s2 − s1/q; s1 += a e; s2 += a s1."""
+    e = x - s2 - s1 / LPF_Q
+    s1 = s1 + a * e
+    s2 = s2 + a * s1
+    return s1, s2
+
+
+def lpf_warm_unit(h: float) -> tuple[float, float]:
+    """(s1, s2) after 2/(f h) steps from zero with input 1 (the warm start of ref. §1.7).
+
+    The filter is linear, so warming with a raw vector x gives (x·s1_unit, x·s2_unit).
+    """
+    n = int(round(2.0 / (LPF_F * h)))
+    a = lpf_coeff(h)
+    s1 = s2 = 0.0
+    for _ in range(n):
+        e = 1.0 - s2 - s1 / LPF_Q
+        s1 += a * e
+        s2 += a * s1
+    return s1, s2
+
+
+def floor_contact_map(m: mujoco.MjModel) -> np.ndarray:
+    """Per geom: the link index whose geom it is (−1 for the floor / non-link geoms)."""
+    out = np.full(m.ngeom, -1, np.int32)
+    for g in range(m.ngeom):
+        b = int(m.geom_bodyid[g])
+        if b >= 1:
+            out[g] = b - 1
+    return out
+
+
+def raw_floor_contacts(d: mjx.Data, geom_link: jax.Array, floor_geom: int) -> jax.Array:
+    """Raw per-link flag (18,) float32: 1 where a link geom penetrates the floor (dist ≤ 0) (ref. §1.7)."""
+    c = d._impl.contact
+    g1, g2 = c.geom1, c.geom2
+    with_floor = (g1 == floor_geom) | (g2 == floor_geom)
+    other = jnp.where(g1 == floor_geom, g2, g1)
+    link = geom_link[other]
+    active = with_floor & (c.dist <= 0.0) & (link >= 0)
+    onehot = (link[:, None] == jnp.arange(N_LINKS)[None, :]) & active[:, None]
+    return jnp.any(onehot, axis=0).astype(jnp.float32)
+
+
+def quat_rotate(q: jax.Array, v: jax.Array) -> jax.Array:
+    """Rotate v by the unit quaternion q = (w, x, y, z)."""
+    w, u = q[0], q[1:]
+    return v + 2.0 * jnp.cross(u, jnp.cross(u, v) + w * v)
+
+
+def wrap_angle(a: jax.Array) -> jax.Array:
+    """Wrap to [−π, π) (ODE reports wrapped hinge angles, ref. §1.4)."""
+    return (a + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
+
+
+def observe_data(d: mjx.Data, qpos_adr: jax.Array, dof_adr: jax.Array) -> jax.Array:
+    """21-D state x of eq. 25 / ref. §2 from mjx Data (float32).
+
+    qpos[0:3] torso COM (body frame origin = COM), qpos[3:7] quaternion (w,x,y,z), qvel[0:3] world
+    linear velocity, qvel[3:6] body-frame angular velocity (rotated to the world frame here).
+    """
+    quat = d.qpos[3:7]
+    w_world = quat_rotate(quat, d.qvel[3:6])
+    return jnp.concatenate(
+        [
+            d.qpos[2:3],
+            quat,
+            wrap_angle(d.qpos[qpos_adr]),
+            d.qvel[0:3],
+            w_world,
+            d.qvel[dof_adr],
+        ]
+    ).astype(jnp.float32)

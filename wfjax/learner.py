@@ -1,0 +1,98 @@
+"""Peng's Q(λ) for a generic function approximator (paper eq. 1) with the gradient-norm clip of
+eq. (17), Boltzmann selection (eq. 18) and the decaying step size / temperature of §V-VI.
+
+One update is made per *action* (the semi-MDP view): R is the undiscounted sum of the rewards
+received while the action ran and γ is applied once per action.
+
+    e_n  = R_n + γ V(x_{n+1}) − V(x_n)                                                     (1b)
+    e'_n = R_n + γ V(x_{n+1}) − Q(x_n, u_n)                                                (1c)
+    θ   ← θ + α e_n Tr + α e'_n ∇_θ Q(x_n, u_n)                                            (1d)
+    Tr  ← γλ (Tr + ∇_θ Q(x_n, u_n))                                                        (1e)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import optax
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnerConfig:
+    """Hyper-parameters of Peng's Q(λ) and the exploration schedule (all per episode N_eps)."""
+
+    gamma: float = 0.9
+    lam: float = 0.9
+    alpha0: float = 0.7
+    alpha_decay: float = 0.002
+    alpha_min: float = 0.0
+    tau0: float = 0.03
+    tau_decay: float = 0.001
+    tau_min: float = 1e-30
+    grad_clip: float = math.inf  # C_maxgrad of eq. (17); inf = off
+    trace_max: float = math.inf  # replacing-trace clip (DCOB: 1.0); inf = accumulating traces
+
+    def validate(self) -> None:
+        if not 0.0 <= self.gamma < 1.0:
+            raise ValueError(f"gamma must be in [0, 1), got {self.gamma}")
+        if not 0.0 <= self.lam <= 1.0:
+            raise ValueError(f"lambda must be in [0, 1], got {self.lam}")
+        for name in ("alpha0", "tau0", "grad_clip", "trace_max"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("alpha_decay", "tau_decay", "alpha_min", "tau_min"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+
+
+def _decay(init: float, rate: float, floor: float) -> optax.Schedule:
+    """init·exp(−rate·N), never below ``floor`` (optax exponential decay, one transition per episode)."""
+    return optax.exponential_decay(init, transition_steps=1, decay_rate=math.exp(-rate),
+                                   end_value=min(floor, init) if floor > 0 else None)
+
+
+def step_size(cfg: LearnerConfig) -> optax.Schedule:
+    """α = α0·exp(−δα·N_eps), clipped below at α_min."""
+    return _decay(cfg.alpha0, cfg.alpha_decay, cfg.alpha_min)
+
+
+def temperature(cfg: LearnerConfig) -> optax.Schedule:
+    """τ = τ0·exp(−δτ·N_eps), clipped below at τ_min."""
+    return _decay(cfg.tau0, cfg.tau_decay, cfg.tau_min)
+
+
+def boltzmann(key: jax.Array, q: jax.Array, tau) -> jax.Array:
+    """Sample i with probability exp(q_i/τ)/Σ exp(q_i'/τ) (eq. 18; the max is subtracted), by
+    inverting the cumulative distribution with one uniform number."""
+    p = jax.nn.softmax((q - jnp.max(q)) / tau)
+    c = jnp.cumsum(p)
+    u = jax.random.uniform(key) * c[-1]
+    return jnp.minimum(jnp.sum(c < u), q.shape[0] - 1).astype(jnp.int32)
+
+
+def clip_grad(grad, max_norm: float):
+    """Eq. (17): rescale ∇_θ Q to norm C_maxgrad when it is longer (global norm over all parameters)."""
+    if math.isinf(max_norm):
+        return grad
+    clipped, _ = optax.clip_by_global_norm(max_norm).update(grad, optax.EmptyState())
+    return clipped
+
+
+def q_lambda_update(params, trace, grad, q_sa, v_s, reward, v_next, alpha, cfg: LearnerConfig):
+    """One Peng's Q(λ) step (eq. 1b-1e). Returns (params, trace, e'_n).
+
+    ``grad`` = ∇_θ Q(x_n, u_n) (already clipped), ``q_sa`` = Q(x_n, u_n), ``v_s`` = V(x_n),
+    ``v_next`` = V(x_{n+1}) (0 at a terminal state). With ``trace_max`` finite the trace is a
+    replacing trace (elementwise upper clip).
+    """
+    target = reward + cfg.gamma * v_next
+    e = target - v_s
+    e_prime = target - q_sa
+    params = jax.tree.map(lambda p, t, g: p + alpha * (e * t + e_prime * g), params, trace, grad)
+    trace = jax.tree.map(lambda t, g: cfg.gamma * cfg.lam * (t + g), trace, grad)
+    if not math.isinf(cfg.trace_max):
+        trace = jax.tree.map(lambda t: jnp.minimum(t, cfg.trace_max), trace)
+    return params, trace, e_prime

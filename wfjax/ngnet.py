@@ -1,0 +1,272 @@
+"""Normalized Gaussian network (NGnet) features, paper eq. (7), and the nearest-BF distances of
+eqs. (14)-(15).
+
+An :class:`NGnet` holds the centres ``mu`` (K, D), the precisions ``prec`` = Σ⁻¹ (K, D, D) and
+``half_logdet`` = ½ log det Σ⁻¹ (K,). The feature vector is
+
+    φ_k(x) = G(x; μ_k, Σ_k) / Σ_k' G(x; μ_k', Σ_k')                                       (7)
+
+computed with a log-sum-exp; each unit keeps its √det Σ⁻¹ factor (the (2π)^(-D/2) cancels).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+class NGnet(NamedTuple):
+    """Basis-function set: centres, precisions (Σ⁻¹) and ½·log det Σ⁻¹ of every unit."""
+
+    mu: jax.Array  # (K, D)
+    prec: jax.Array  # (K, D, D)
+    half_logdet: jax.Array  # (K,)
+
+    @property
+    def size(self) -> int:
+        return int(self.mu.shape[0])
+
+    @property
+    def dim(self) -> int:
+        return int(self.mu.shape[1])
+
+    @property
+    def covariance(self) -> np.ndarray:
+        return np.linalg.inv(np.asarray(self.prec, np.float64))
+
+
+def from_precisions(mu, prec, dtype=jnp.float32) -> NGnet:
+    """Build an NGnet from centres (K, D) and inverse covariances (K, D, D) (symmetrised)."""
+    mu = np.asarray(mu, np.float64)
+    prec = np.asarray(prec, np.float64)
+    if mu.ndim != 2 or prec.shape != (mu.shape[0], mu.shape[1], mu.shape[1]):
+        raise ValueError(f"NGnet needs mu (K, D) and prec (K, D, D); got {mu.shape} and {prec.shape}")
+    prec = 0.5 * (prec + np.swapaxes(prec, 1, 2))
+    sign, logdet = np.linalg.slogdet(prec)
+    if np.any(sign <= 0):
+        bad = int(np.argmax(sign <= 0))
+        raise ValueError(f"NGnet unit {bad}: inverse covariance is not positive definite")
+    return NGnet(jnp.asarray(mu, dtype), jnp.asarray(prec, dtype), jnp.asarray(0.5 * logdet, dtype))
+
+
+def from_covariances(mu, sigma, dtype=jnp.float32) -> NGnet:
+    """Build an NGnet from centres (K, D) and covariances (K, D, D)."""
+    return from_precisions(mu, np.linalg.inv(np.asarray(sigma, np.float64)), dtype)
+
+
+def log_gaussians(net: NGnet, x: jax.Array) -> jax.Array:
+    """log G_k(x) up to the shared constant -(D/2) log 2π, for every unit k."""
+    diff = x[None, :] - net.mu
+    maha = jnp.einsum("ki,kij,kj->k", diff, net.prec, diff)
+    return net.half_logdet - 0.5 * maha
+
+
+def features(net: NGnet, x: jax.Array) -> jax.Array:
+    """φ(x) of eq. (7): normalised Gaussians, sums to one."""
+    return jax.nn.softmax(log_gaussians(net, x))
+
+
+# ----------------------------------------------------------------------------------------------
+# Nearest-BF distances, eqs. (14)-(15)
+
+
+def nearest_distances(
+    net: NGnet, cp_matrix, norm: str = "l2", floor: str = "eig", inf_threshold: float = 500.0
+) -> np.ndarray:
+    """d_n^Q(k) of eq. (15) for every unit, in the trajectory space Q = Ĉ_p·X (float64 numpy).
+
+    ``norm``: "l2" (paper) or "max" (reference maze agents). ``floor`` is d_min^Q(k) of footnote 1:
+    "eig" = the largest eigenvalue of Σ_k^Q = Ĉ_p Σ_k Ĉ_pᵀ (paper), "std" = its square root (the
+    reference implementation), "none" = no floor. Eigenvalues above ``inf_threshold``² are treated
+    as unbounded directions and ignored (reference §2.3).
+    """
+    if norm not in ("l2", "max"):
+        raise ValueError(f"norm must be 'l2' or 'max', got {norm!r}")
+    if floor not in ("eig", "std", "none"):
+        raise ValueError(f"floor must be 'eig', 'std' or 'none', got {floor!r}")
+    cp = np.asarray(cp_matrix, np.float64)
+    centres = np.asarray(net.mu, np.float64) @ cp.T  # (K, Q)
+    diff = centres[:, None, :] - centres[None, :, :]
+    dist = np.linalg.norm(diff, axis=-1) if norm == "l2" else np.abs(diff).max(-1)
+    np.fill_diagonal(dist, np.inf)
+    nn = dist.min(axis=1)
+    if net.size == 1:
+        nn = np.zeros(1)
+    if floor == "none":
+        return nn
+    sigma_q = cp @ net.covariance @ cp.T  # (K, Q, Q)
+    eig = np.linalg.eigvalsh(sigma_q)
+    eig = np.where(eig < inf_threshold**2, eig, -np.inf).max(axis=1)
+    eig = np.where(np.isfinite(eig), eig, inf_threshold**2)
+    lower = eig if floor == "eig" else np.sqrt(eig)
+    return np.maximum(nn, lower)
+
+
+# ----------------------------------------------------------------------------------------------
+# Basis-function sets
+
+
+def grid_set(
+    key: jax.Array,
+    per_axis: int = 8,
+    low: float = -1.15,
+    high: float = 1.15,
+    centre_noise: float = 0.03,
+    std: float = 0.12,
+    std_noise: float = 0.3,
+) -> NGnet:
+    """The navigation set of §V-A: ``per_axis``² units on a grid over [low, high]², with seeded
+    Gaussian noise on each centre (std ``centre_noise``) and a random covariance per unit (axis
+    stds ``std``·U(1-std_noise, 1+std_noise), random orientation).
+
+    The defaults mimic the reference 64-unit file (centres over about [-1.15, 1.15]², per-axis
+    std 0.08-0.17, full covariances).
+    """
+    k_c, k_s, k_r = jax.random.split(key, 3)
+    n = per_axis * per_axis
+    g = np.linspace(low, high, per_axis)
+    grid = np.stack(np.meshgrid(g, g, indexing="xy"), -1).reshape(n, 2)
+    mu = grid + centre_noise * np.asarray(jax.random.normal(k_c, (n, 2)), np.float64)
+    stds = std * np.asarray(jax.random.uniform(k_s, (n, 2), minval=1 - std_noise, maxval=1 + std_noise))
+    ang = np.asarray(jax.random.uniform(k_r, (n,), maxval=np.pi), np.float64)
+    rot = np.stack([np.cos(ang), -np.sin(ang), np.sin(ang), np.cos(ang)], -1).reshape(n, 2, 2)
+    sigma = rot @ (stds[:, :, None] ** 2 * np.eye(2)) @ np.swapaxes(rot, 1, 2)
+    return from_covariances(mu, sigma)
+
+
+# ----------------------------------------------------------------------------------------------
+# The reference text format (reference_algorithms.md §2.2)
+
+
+class DatFormatError(ValueError):
+    """A malformed basis-function file; the message names the file and line."""
+
+
+def load_dat(path, dtype=jnp.float32) -> NGnet:
+    """Read a basis-function set in the reference ``.dat`` text format (units in file order)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"basis-function file not found: {path}")
+    lines = path.read_text().splitlines()
+    mus, precs = [], []
+    i = 0
+
+    def fail(msg: str, lineno: int):
+        raise DatFormatError(f"{path}:{lineno + 1}: {msg} (line: {lines[lineno].strip()!r})"
+                             if lineno < len(lines) else f"{path}: {msg} (unexpected end of file)")
+
+    def number(tok: str, lineno: int) -> float:
+        try:
+            return float(tok)
+        except ValueError:
+            fail(f"expected a number, got {tok!r}", lineno)
+
+    def block_end(j: int) -> int:
+        while j < len(lines) and lines[j].split() != ["end"]:
+            j += 1
+        if j >= len(lines):
+            fail("missing 'end'", j)
+        return j
+
+    while i < len(lines):
+        toks = lines[i].split()
+        if not toks or toks == ["end"]:
+            i += 1
+            continue
+        if toks[0] != "TGaussianUnit":
+            fail("expected 'TGaussianUnit <index>' or 'end'", i)
+        mu, prec = None, None
+        i += 1
+        while i < len(lines) and lines[i].split() != ["end"]:
+            toks = lines[i].split()
+            if not toks:
+                i += 1
+                continue
+            key = toks[0]
+            if key == "Wt":
+                i = block_end(i + 1) + 1
+            elif key == "mu":
+                i += 1
+                n = None
+                vals = {}
+                while i < len(lines) and lines[i].split() != ["end"]:
+                    t = lines[i].split()
+                    if t and t[0] == "dim1" and len(t) == 2:
+                        n = int(number(t[1], i))
+                    elif t and t[0] == "val" and len(t) == 3:
+                        vals[int(number(t[1], i))] = number(t[2], i)
+                    elif t:
+                        fail("expected 'dim1 <n>' or 'val <i> <v>' inside mu", i)
+                    i += 1
+                if n is None:
+                    fail("mu block has no 'dim1'", i)
+                if any(k < 0 or k >= n for k in vals):
+                    fail(f"mu index out of range 0..{n - 1}", i)
+                mu = np.zeros(n)
+                for k, v in vals.items():
+                    mu[k] = v
+                i += 1
+            elif key == "invSigma":
+                i += 1
+                rows = cols = None
+                mat = {}
+                while i < len(lines) and lines[i].split() != ["end"]:
+                    t = lines[i].split()
+                    if t and t[0] == "rows":
+                        rows = int(number(t[1], i))
+                    elif t and t[0] == "cols":
+                        cols = int(number(t[1], i))
+                    elif t and t[0] == "row":
+                        if cols is None or len(t) != cols + 2:
+                            fail(f"row needs an index and {cols} values", i)
+                        mat[int(number(t[1], i))] = [number(v, i) for v in t[2:]]
+                    elif t:
+                        fail("expected 'rows', 'cols' or 'row' inside invSigma", i)
+                    i += 1
+                if rows is None or cols != rows or sorted(mat) != list(range(rows)):
+                    fail("invSigma must be square with every row given", i)
+                prec = np.array([mat[r] for r in range(rows)])
+                i += 1
+            elif key == "sig2":
+                i += 1
+            else:
+                fail(f"unknown key {key!r} inside TGaussianUnit", i)
+        if i >= len(lines):
+            fail("unit has no closing 'end'", i)
+        if mu is None or prec is None:
+            fail("unit needs both mu and invSigma", i)
+        if prec.shape[0] != mu.shape[0]:
+            fail(f"invSigma is {prec.shape[0]}x{prec.shape[0]} but mu has dim {mu.shape[0]}", i)
+        if mus and mu.shape != mus[0].shape:
+            fail("all units must have the same dimension", i)
+        mus.append(mu)
+        precs.append(prec)
+        i += 1
+    if not mus:
+        raise DatFormatError(f"{path}: no TGaussianUnit found")
+    return from_precisions(np.stack(mus), np.stack(precs), dtype)
+
+
+def save_dat(net: NGnet, path) -> None:
+    """Write ``net`` in the reference ``.dat`` text format (atomically)."""
+    mu = np.asarray(net.mu, np.float64)
+    prec = np.asarray(net.prec, np.float64)
+    k, d = mu.shape
+    out = []
+    for u in range(k):
+        out.append(f"  TGaussianUnit {u}")
+        out += ["    Wt", "      rows 1", f"      cols {d + 2}", "      row 0 " + " ".join(["0"] * (d + 2)), "    end"]
+        out += ["    mu", f"      dim1 {d}"] + [f"      val {i} {mu[u, i]!r}" for i in range(d)] + ["    end"]
+        out += ["    invSigma", f"      rows {d}", f"      cols {d}"]
+        out += [f"      row {r} " + " ".join(repr(float(v)) for v in prec[u, r]) for r in range(d)]
+        out += ["    end", "    sig2 1e-12", "  end"]
+    out.append("end")
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("\n".join(out) + "\n")
+    tmp.replace(path)
+

@@ -1,0 +1,220 @@
+"""The compiled training loop: every learner (seed, sweep setting) is vmapped and advanced inside one
+``jax.lax.scan`` per chunk; the host only sees chunk boundaries.
+
+A learner alternates two phases:
+
+* **following** (one control step): q^d from the running action, one env control step, the reward
+  added to the action's R; the action ends when its trajectory is done or the episode ended;
+* **decision** (once per action): Peng's Q(λ) update (eq. 1) with V(x') = 0 at terminal states
+  (``bootstrap_terminal`` keeps V(x')), the constraints (WF-DCOB), then the Boltzmann choice of the
+  next action (eq. 18) at x'. When the episode ended, its return, length and outcome go to
+  fixed-size buffers, the trace is zeroed, the env reset and the first action chosen (through a
+  batch-level ``lax.cond``, so resets cost nothing on the other control steps).
+
+Two schedules of the same phases (identical results per learner):
+
+* ``sync_actions=True``: one scan iteration = one action of every learner; a ``while_loop`` runs the
+  following phase until every learner's action has ended (those done wait), then one decision
+  phase. Best where the env is cheap and the update dominates (the maze).
+* ``sync_actions=False``: one scan iteration = one control step of every learner, the decision
+  phase masked to the learners whose action just ended. Best where physics dominates (humanoid).
+
+Semantics (documented choices): one RL step = one action (semi-MDP); γ once per action; terminal
+states (goal, leaving the map, falls) bootstrap with V = 0 by default; time limits bootstrap from
+V(x'). The next action is chosen with the parameters *after* the update, so Q_n(x_n, u_n) and
+V_n(x_n) in eq. (1) are exactly the values at selection time. Reference options:
+``finish_action`` (after the episode-end signal the running action keeps going, its rewards still
+count), ``bootstrap_terminal`` and ``select_before_update`` (choose with the pre-update parameters,
+so the stored values are stale by one update).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import chex
+import jax
+import jax.numpy as jnp
+import optax
+
+from .action_sets import Execution
+from .envs.base import OUTCOME_INVALID
+from .learner import LearnerConfig, boltzmann, clip_grad, q_lambda_update, step_size, temperature
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopConfig:
+    episodes: int = 1000
+    sync_actions: bool = True
+    finish_action: bool = False
+    bootstrap_terminal: bool = False
+    select_before_update: bool = False
+
+
+@chex.dataclass
+class LearnerState:
+    """Everything one learner carries between control steps."""
+
+    params: Any
+    trace: Any
+    key: jax.Array
+    env: Any
+    x: jax.Array  # current observation
+    phi: jax.Array  # φ(x_n) at the start of the running action
+    choice: jax.Array  # index of the running action / wire
+    u: jax.Array  # its action vector
+    q_sel: jax.Array  # Q(x_n, u_n)
+    v_sel: jax.Array  # V(x_n)
+    exe: Execution
+    R: jax.Array  # reward accumulated during the running action
+    waiting: jax.Array  # the running action has ended: a decision is due
+    ep_over: jax.Array  # the episode has ended
+    episode: jax.Array  # completed episodes N_eps
+    ep_return: jax.Array
+    ep_steps: jax.Array
+    bad_episode: jax.Array  # episode of the first non-finite update (-1: none)
+    env_steps: jax.Array  # control steps taken
+
+
+@chex.dataclass
+class Records:
+    """Fixed-size per-episode logs of one learner (written only when an episode ends)."""
+
+    returns: jax.Array  # (E,) undiscounted return
+    lengths: jax.Array  # (E,) control steps
+    outcomes: jax.Array  # (E,) OUTCOME_* code
+
+
+def _where(c, a, b):
+    """Pytree select: a where c else b (c is a scalar per learner)."""
+    return jax.tree.map(lambda x, y: jnp.where(c, x, y), a, b)
+
+
+class Trainer:
+    """Binds an env, an action set and the learner settings into pure init / chunk functions."""
+
+    def __init__(self, env, aset, lcfg: LearnerConfig, loop: LoopConfig):
+        self.env, self.aset, self.lcfg, self.loop = env, aset, lcfg, loop
+        self._alpha, self._tau = step_size(lcfg), temperature(lcfg)
+
+    def active(self, L: LearnerState):
+        return (L.episode < self.loop.episodes) & (L.bad_episode < 0)
+
+    # -- action selection ----------------------------------------------------------------------
+    def _choose(self, params, x, phi, q, key, episode):
+        """Boltzmann choice from the wire values q at x: (choice, u, Q(x,u), V(x), execution)."""
+        i = boltzmann(key, q, self._tau(episode))
+        u = self.aset.control(params, i)
+        q_sa = self.aset.q_and_grad(params, phi, i, u)[0]
+        return i, u, q_sa, jnp.max(q), self.aset.begin(params, i, self.env.cp(x), phi)
+
+    def _start_episode(self, L: LearnerState, key, episode) -> LearnerState:
+        k_env, k_sel = jax.random.split(key)
+        env_state = self.env.reset(k_env)
+        x = self.env.observe(env_state)
+        phi = self.aset.features(x)
+        i, u, q_sa, v, exe = self._choose(L.params, x, phi, self.aset.choice_values(L.params, phi), k_sel, episode)
+        return L.replace(
+            trace=jax.tree.map(jnp.zeros_like, L.trace), env=self.env.start_action(env_state), x=x, phi=phi,
+            choice=i, u=u, q_sel=q_sa, v_sel=v, exe=exe, R=jnp.float32(0.0), waiting=jnp.bool_(False),
+            ep_over=jnp.bool_(False), episode=jnp.int32(episode), ep_return=jnp.float32(0.0), ep_steps=jnp.int32(0))
+
+    def init_learner(self, key) -> tuple[LearnerState, Records]:
+        k_param, k_ep, key = jax.random.split(key, 3)
+        params = self.aset.init_params(k_param)
+        env0 = self.env.reset(k_ep)
+        zero_exe = self.aset.begin(params, jnp.int32(0), self.env.cp(self.env.observe(env0)),
+                                   self.aset.features(self.env.observe(env0)))
+        f32, i32 = jnp.float32, jnp.int32
+        L = LearnerState(
+            params=params, trace=jax.tree.map(jnp.zeros_like, params), key=key, env=env0,
+            x=self.env.observe(env0), phi=self.aset.features(self.env.observe(env0)), choice=i32(0),
+            u=self.aset.control(params, i32(0)), q_sel=f32(0), v_sel=f32(0), exe=zero_exe, R=f32(0),
+            waiting=jnp.bool_(False), ep_over=jnp.bool_(False), episode=i32(0), ep_return=f32(0),
+            ep_steps=i32(0), bad_episode=i32(-1), env_steps=i32(0))
+        L = self._start_episode(L, k_ep, 0)
+        E = self.loop.episodes
+        return L, Records(returns=jnp.zeros(E, f32), lengths=jnp.zeros(E, i32), outcomes=jnp.zeros(E, jnp.int8))
+
+    # -- following phase: one control step ------------------------------------------------------
+    def follow(self, L: LearnerState) -> LearnerState:
+        """One control step of the running action (learners that wait or are finished stand still)."""
+        env = self.env
+        q_des = self.aset.command(L.exe, env.cp(L.x))
+        env_state, r, done, x1 = env.step(L.env, q_des)
+        exe = L.exe.replace(j=L.exe.j + 1)
+        ep_over = L.ep_over | done
+        act_end = (exe.j >= exe.n) | (ep_over & (not self.loop.finish_action)) | env_state.invalid
+        new = L.replace(env=env_state, x=x1, exe=exe, R=L.R + r, waiting=act_end, ep_over=ep_over,
+                        ep_return=L.ep_return + r, ep_steps=L.ep_steps + 1, env_steps=L.env_steps + 1)
+        return _where(self.active(L) & ~L.waiting, new, L)
+
+    # -- decision phase: update, choose, maybe end the episode -----------------------------------
+    def decide(self, L: LearnerState):
+        """Peng's Q(λ) update and the next choice, for learners whose action has ended."""
+        aset, lcfg, loop = self.aset, self.lcfg, self.loop
+        due = self.active(L) & L.waiting
+
+        phi1 = aset.features(L.x)
+        q_old = aset.choice_values(L.params, phi1)
+        v_next = jnp.max(q_old)
+        if not loop.bootstrap_terminal:
+            v_next = jnp.where(L.ep_over & L.env.terminal, 0.0, v_next)
+        grad = clip_grad(aset.q_and_grad(L.params, L.phi, L.choice, L.u)[1], lcfg.grad_clip)
+        new_params, new_trace, td = q_lambda_update(
+            L.params, L.trace, grad, L.q_sel, L.v_sel, L.R, v_next, self._alpha(L.episode), lcfg)
+        new_params = aset.project(new_params)
+        update = due & ~L.env.invalid
+        finite = jnp.isfinite(td) & jnp.isfinite(optax.global_norm(grad))
+        params = _where(update & finite, new_params, L.params)
+        trace = _where(update & finite, new_trace, L.trace)
+        bad_episode = jnp.where(update & ~finite & (L.bad_episode < 0), L.episode, L.bad_episode)
+
+        key, k_sel = jax.random.split(L.key)
+        sel_params = L.params if loop.select_before_update else params
+        q_sel_vals = q_old if loop.select_before_update else aset.choice_values(params, phi1)
+        i, u, q_sa, v, exe = self._choose(sel_params, L.x, phi1, q_sel_vals, k_sel, L.episode)
+        cont = due & ~L.ep_over
+        new = L.replace(
+            params=params, trace=trace, key=key, bad_episode=bad_episode,
+            env=_where(cont, self.env.start_action(L.env), L.env), phi=_where(cont, phi1, L.phi),
+            choice=jnp.where(cont, i, L.choice), u=_where(cont, u, L.u), q_sel=jnp.where(cont, q_sa, L.q_sel),
+            v_sel=jnp.where(cont, v, L.v_sel), exe=_where(cont, exe, L.exe), R=jnp.where(due, 0.0, L.R),
+            waiting=L.waiting & ~cont)
+        new = _where(due, new, L)
+        return new, due & L.ep_over & (bad_episode < 0)
+
+    def _end_episode(self, L: LearnerState, rec: Records, ending):
+        """Write the finished episode's logs and start the next one (where ``ending``)."""
+        ep = L.episode
+        slot = jnp.where(ending, ep, self.loop.episodes)  # out of range: dropped
+        outcome = jnp.where(L.env.invalid, OUTCOME_INVALID, L.env.outcome).astype(jnp.int8)
+        rec = Records(returns=rec.returns.at[slot].set(L.ep_return, mode="drop"),
+                      lengths=rec.lengths.at[slot].set(L.ep_steps, mode="drop"),
+                      outcomes=rec.outcomes.at[slot].set(outcome, mode="drop"))
+        key, k_ep = jax.random.split(L.key)
+        new = self._start_episode(L.replace(key=key), k_ep, ep + 1)
+        return _where(ending, new, L), rec
+
+    def _decide_batch(self, batch, rec):
+        batch, ending = jax.vmap(self.decide)(batch)
+        return jax.lax.cond(jnp.any(ending), jax.vmap(self._end_episode), lambda b, r, e: (b, r),
+                            batch, rec, ending)
+
+    # -- schedules -------------------------------------------------------------------------------
+    def iteration(self, carry):
+        """One scan iteration: one action (sync) or one control step (async) of every learner."""
+        batch, rec = carry
+        if self.loop.sync_actions:
+            def pending(b):
+                return jnp.any(self.active(b) & ~b.waiting)
+
+            batch = jax.lax.while_loop(pending, jax.vmap(self.follow), batch)
+        else:
+            batch = jax.vmap(self.follow)(batch)
+        return self._decide_batch(batch, rec)
+
+    def run_chunk(self, carry, iterations: int):
+        """``iterations`` scan iterations of the whole batch (jit with ``iterations`` static)."""
+        return jax.lax.scan(lambda c, _: (self.iteration(c), None), carry, None, length=iterations)[0]
