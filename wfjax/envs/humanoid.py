@@ -129,7 +129,7 @@ class Humanoid:
         data = mjx.put_data(m, d0)
         # float32 leaves, time strongly typed (avoids a second compilation, stack.md)
         data = data.replace(time=jnp.zeros((), jnp.float32))
-        self._data0 = data
+        self._data0 = jax.jit(lambda x: x)(data)  # materialised like jit outputs (one compilation)
 
     # ------------------------------------------------------------------ interface
     @property

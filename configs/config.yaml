@@ -1,0 +1,31 @@
+# wfjax run configuration. Values left null take the task's per-method default (configs/task/*.yaml),
+# which follow the paper (§V, §VI) or, where the paper is silent, the reference implementation.
+defaults:
+  - method: wfdcob
+  - task: nav
+  - _self_
+
+seeds: 25          # learners trained together (vmapped) in one compiled loop
+seed: 0            # master seed; learner s uses fold_in(PRNGKey(seed), s)
+episodes: null     # episodes per learner (null: task default)
+chunk: null        # scan iterations per compiled chunk (null: task default); progress updates per chunk
+out: runs          # parent folder of run folders
+name: null         # run folder name (null: <task>-<method>-<timestamp>)
+progress: true     # tqdm progress bar
+bf: null           # basis functions: null = the task's default set, or a path to a .dat file
+
+learner:           # Peng's Q(lambda) (eq. 1) and exploration (eq. 18); null = task/method default
+  gamma: 0.9
+  lam: 0.9
+  alpha0: null
+  alpha_decay: null
+  alpha_min: null
+  tau0: null
+  tau_decay: null
+  tau_min: 1.0e-30
+
+loop:
+  sync_actions: null          # null: task default (nav true, humanoid false)
+  finish_action: false        # reference: keep running the action after the episode ends
+  bootstrap_terminal: false   # reference: bootstrap from V(x') at terminal states too
+  select_before_update: false # reference: choose the next action with the pre-update parameters

@@ -1,0 +1,14 @@
+"""Shared fixtures for the wfjax core tests (kept minimal)."""
+
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture
+def shared_data() -> Path:
+    """The project's shared data folder (``../shared/data`` next to the repository); skips when absent."""
+    path = Path(__file__).parents[1].parent / "shared" / "data"
+    if not path.is_dir():
+        pytest.skip(f"shared data folder not found: {path}")
+    return path

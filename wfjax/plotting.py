@@ -1,0 +1,88 @@
+"""Figures: learning curves (Fig. 3 / Fig. 5 style) and the maze map with basis functions and paths
+(Fig. 2 style). Matplotlib with the non-interactive Agg backend; files are written atomically."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _save(fig, path):
+    path = Path(path)
+    tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def learning_curve(returns: np.ndarray, path, title: str = "", log_x: bool = True):
+    """Mean return over learners per episode, with the 10-90% band across learners."""
+    ep = np.arange(1, returns.shape[1] + 1)
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    ax.fill_between(ep, np.percentile(returns, 10, 0), np.percentile(returns, 90, 0), alpha=0.25, lw=0)
+    ax.plot(ep, returns.mean(0), lw=1)
+    if log_x:
+        ax.set_xscale("log")
+    ax.set(xlabel="episode", ylabel="return", title=title or f"mean over {returns.shape[0]} learners")
+    ax.grid(alpha=0.3)
+    _save(fig, path)
+
+
+def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: float | None = 0.5,
+            log_x: bool = True):
+    """Fig. 3 / Fig. 5: mean return per episode of several runs; with ``zoom_from`` a second panel
+    zooms on the converged part (episodes after that fraction of the run)."""
+    panels = 2 if zoom_from is not None else 1
+    fig, axes = plt.subplots(1, panels, figsize=(6 * panels, 3.8), squeeze=False)
+    for label, mean in curves.items():
+        ep = np.arange(1, len(mean) + 1)
+        axes[0, 0].plot(ep, mean, lw=1, label=label)
+        if panels == 2:
+            s = int(len(mean) * zoom_from)
+            axes[0, 1].plot(ep[s:], mean[s:], lw=1, label=label)
+    if log_x:
+        axes[0, 0].set_xscale("log")
+    axes[0, 0].set(xlabel="episode", ylabel="mean return", title=title)
+    axes[0, 0].legend(fontsize=8)
+    if panels == 2:
+        axes[0, 1].set(xlabel="episode", title="zoom on the converged part")
+        vals = np.concatenate([m[int(len(m) * zoom_from):] for m in curves.values()])
+        lo, hi = np.percentile(vals, 2), vals.max()
+        axes[0, 1].set_ylim(lo - 0.05 * (hi - lo + 1e-9), hi + 0.05 * (hi - lo + 1e-9))
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+    _save(fig, path)
+
+
+def nav_map(path, env, net=None, paths: list[np.ndarray] | None = None, title: str = "navigation map"):
+    """Fig. 2: walls, wind rings, start, goal, BF ellipses (1σ) and greedy paths."""
+    from matplotlib.patches import Circle, Ellipse
+
+    fig, ax = plt.subplots(figsize=(5.2, 5.2))
+    ax.add_patch(Circle((0, 0), 1.0, fill=True, color="tab:blue", alpha=0.06, lw=0))
+    ax.add_patch(Circle((0, 0), 0.5, fill=True, color="white", lw=0))
+    for r, lab in ((0.5, "wind 0.01"), (1.0, "wind 0.08")):
+        ax.add_patch(Circle((0, 0), r, fill=False, ls="--", color="tab:blue", lw=0.8))
+        ax.text(r * 0.71, r * 0.71, lab, fontsize=7, color="tab:blue")
+    if net is not None:
+        cov = net.covariance
+        for m, c in zip(np.asarray(net.mu), cov):
+            w, v = np.linalg.eigh(c[:2, :2])
+            ang = np.degrees(np.arctan2(v[1, 1], v[0, 1]))
+            ax.add_patch(Ellipse(m[:2], 2 * np.sqrt(w[1]), 2 * np.sqrt(w[0]), angle=ang, fill=False,
+                                 color="0.6", lw=0.5))
+    for w in np.asarray(env.wall_array):
+        ax.plot([w[0], w[2]], [w[1], w[3]], color="k", lw=2.5)
+    ax.plot([-1, 1, 1, -1, -1], [-1, -1, 1, 1, -1], color="tab:red", lw=1)
+    ax.add_patch(Circle(env.goal, env.goal_radius, color="tab:green", alpha=0.4))
+    ax.plot(*env.start, "o", color="tab:orange", ms=7, label="start")
+    for p in paths or []:
+        ax.plot(p[:, 0], p[:, 1], lw=0.8, alpha=0.7)
+    ax.set(xlim=(-1.2, 1.2), ylim=(-1.2, 1.2), aspect="equal", title=title, xlabel="x1", ylabel="x2")
+    _save(fig, path)

@@ -1,0 +1,178 @@
+"""Training driver: builds the batch, compiles the chunk once (ahead of time), runs chunks until
+every learner has finished its episodes, shows progress, and writes the run folder:
+
+    config.yaml    resolved configuration (every default filled in)
+    bf.dat         the basis functions used
+    returns.csv    per-episode returns, one row per episode, one column per learner
+    lengths.csv    per-episode lengths (control steps)
+    outcomes.csv   per-episode outcome codes (1 timeout, 2 success, 3 failure, 4 invalid)
+    summary.json   summary statistics, timings and throughput
+    curve.png      learning curve (mean over learners)
+    map.png        (maze) walls, wind, BFs and every learner's greedy path after training
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import yaml
+
+from . import config as config_mod
+from . import metrics, ngnet, plotting
+from .envs.base import OUTCOME_NAMES
+from .training import Trainer
+
+
+class NonFiniteError(RuntimeError):
+    """A learner produced a non-finite update; the run was stopped after saving its logs."""
+
+
+def atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_table(path: Path, values: np.ndarray, fmt: str) -> None:
+    """Episode × learner table (the transpose of the (learners, episodes) array)."""
+    header = "episode," + ",".join(f"learner{s}" for s in range(values.shape[0]))
+    rows = [f"{e + 1}," + ",".join(fmt % v for v in values[:, e]) for e in range(values.shape[1])]
+    atomic_write(path, header + "\n" + "\n".join(rows) + "\n")
+
+
+def machine() -> dict:
+    dev = jax.devices()
+    return {"platform": dev[0].platform, "device": dev[0].device_kind, "devices": len(dev),
+            "cpu_count": os.cpu_count(), "python": platform.python_version(), "jax": jax.__version__,
+            "processor": platform.processor() or platform.machine()}
+
+
+def learner_keys(seed: int, n: int) -> jax.Array:
+    """Key of learner s = fold_in(PRNGKey(seed), s): a learner's stream does not depend on the batch."""
+    base = jax.random.PRNGKey(seed)
+    return jax.vmap(lambda s: jax.random.fold_in(base, s))(jnp.arange(n))
+
+
+class Run:
+    """A configured training run (see module docstring)."""
+
+    def __init__(self, cfg: dict, run_dir: Path):
+        self.env, self.aset, self.lcfg, self.loop, self.resolved = config_mod.build(cfg)
+        self.trainer = Trainer(self.env, self.aset, self.lcfg, self.loop)
+        self.dir = Path(run_dir)
+        self.chunk = self.resolved["chunk"]
+        self.n = self.resolved["seeds"]
+
+    def init(self):
+        return jax.jit(jax.vmap(self.trainer.init_learner))(learner_keys(self.resolved["seed"], self.n))
+
+    def compile(self, carry):
+        """Ahead-of-time compile of one chunk: the run never compiles again."""
+        t0 = time.perf_counter()
+        fn = jax.jit(lambda c: self.trainer.run_chunk(c, self.chunk), donate_argnums=0)
+        compiled = fn.lower(carry).compile()
+        return compiled, time.perf_counter() - t0
+
+    def write_start(self):
+        self.dir.mkdir(parents=True, exist_ok=True)
+        atomic_write(self.dir / "config.yaml", yaml.safe_dump(self.resolved, sort_keys=False))
+        ngnet.save_dat(self.aset.net, self.dir / "bf.dat")
+
+    def write_logs(self, rec, summary_extra: dict) -> dict:
+        returns = np.asarray(rec.returns)
+        lengths = np.asarray(rec.lengths)
+        outcomes = np.asarray(rec.outcomes)
+        write_table(self.dir / "returns.csv", returns, "%.6g")
+        write_table(self.dir / "lengths.csv", lengths, "%d")
+        write_table(self.dir / "outcomes.csv", outcomes, "%d")
+        summary = metrics.summarize(returns, lengths, outcomes)
+        summary.update(summary_extra)
+        summary["outcome_codes"] = dict(enumerate(OUTCOME_NAMES))
+        atomic_write(self.dir / "summary.json", json.dumps(summary, indent=1, default=float))
+        r = self.resolved
+        plotting.learning_curve(returns, self.dir / "curve.png",
+                                f"{r['method']['name']} on {r['task']['name']} ({self.n} learners)")
+        return summary
+
+    def greedy_rollouts(self, params, max_steps: int | None = None, tau: float | None = None, key=None):
+        """Greedy (or Boltzmann at ``tau``) episodes of every learner's parameters, vmapped."""
+        from .evaluation import make_rollout
+
+        steps = max_steps or self.env.max_steps
+        roll = jax.jit(jax.vmap(make_rollout(self.env, self.aset, steps, tau)))
+        keys = learner_keys(self.resolved["seed"] + 7919, self.n) if key is None else key
+        return jax.tree.map(np.asarray, roll(params, keys))
+
+    def nav_figure(self, params, max_steps: int = 2000):
+        ret, steps, outcome, xs = self.greedy_rollouts(params, max_steps)
+        paths = [xs[s, : int(steps[s]) + 1] for s in range(self.n)]
+        ok = int((outcome == 2).sum())
+        plotting.nav_map(self.dir / "map.png", self.env, self.aset.net, paths,
+                         f"greedy paths after training ({ok}/{self.n} reach the goal)")
+
+    def train(self, progress: bool = True, carry=None, on_chunk=None) -> dict:
+        """Train to the end; returns the summary. ``on_chunk(carry, chunks_done)`` is called after
+        every chunk (checkpoint hook)."""
+        self.write_start()
+        carry = self.init() if carry is None else carry
+        compiled, compile_s = self.compile(carry)
+        E = self.loop.episodes
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=E, desc=f"{self.resolved['method']['name']}/{self.resolved['task']['name']}",
+                       unit="ep", dynamic_ncols=True)
+        t0 = time.perf_counter()
+        steps0 = int(np.asarray(carry[0].env_steps).sum())
+        chunks = 0
+        done_eps = 0
+        while True:
+            carry = compiled(carry)
+            chunks += 1
+            L, rec = carry
+            ep = np.asarray(L.episode)
+            bad = np.asarray(L.bad_episode)
+            if bar is not None:
+                lo = int(ep.min())
+                bar.update(lo - done_eps)
+                done_eps = lo
+                elapsed = time.perf_counter() - t0
+                steps = int(np.asarray(L.env_steps).sum()) - steps0
+                recent = np.asarray(rec.returns)[np.arange(self.n), np.clip(ep - 1, 0, E - 1)]
+                bar.set_postfix(steps_s=f"{steps / max(elapsed, 1e-9):.3g}", ret=f"{recent.mean():.3g}")
+            if on_chunk is not None:
+                on_chunk(carry, chunks)
+            if (bad >= 0).any() or (ep >= E).all():
+                break
+        jax.block_until_ready(carry)
+        wall = time.perf_counter() - t0
+        if bar is not None:
+            bar.close()
+        L, rec = carry
+        steps = int(np.asarray(L.env_steps).sum()) - steps0
+        extra = {"compile_s": round(compile_s, 3), "train_wall_s": round(wall, 3),
+                 "total_wall_s": round(wall + compile_s, 3), "env_steps": steps,
+                 "env_steps_per_s": round(steps / max(wall, 1e-9), 1), "chunks": chunks,
+                 "chunk_iterations": self.chunk, "machine": machine()}
+        self.carry = carry
+        summary = self.write_logs(rec, extra)
+        if self.resolved["task"]["name"] == "nav":
+            self.nav_figure(L.params)
+        bad = np.asarray(L.bad_episode)
+        if (bad >= 0).any():
+            s = int(np.argmax(bad >= 0))
+            raise NonFiniteError(
+                f"learner {s} (seed index {s}) produced a non-finite update in episode {int(bad[s]) + 1}; "
+                f"run stopped, logs up to then are in {self.dir}")
+        return summary
