@@ -24,6 +24,19 @@ learner:           # Peng's Q(lambda) (eq. 1) and exploration (eq. 18); null = t
   tau_decay: null
   tau_min: 1.0e-30
 
+sweep:             # lists expand into a grid x seeds trained as one batch, e.g. sweep.alpha0=[0.3,0.5,0.7]
+  gamma: null
+  lam: null
+  alpha0: null
+  alpha_decay: null
+  alpha_min: null
+  tau0: null
+  tau_decay: null
+  tau_min: null
+
+devices: null      # shard the learner axis over this many local devices (null: all); see README
+pad: true          # pad the batch to a multiple of the device count (false: reject uneven batches)
+
 loop:
   sync_actions: null          # null: task default (nav true, humanoid false)
   finish_action: false        # reference: keep running the action after the episode ends

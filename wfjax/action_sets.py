@@ -202,7 +202,13 @@ class WFDCOB(ActionSetBase):
 @dataclasses.dataclass(frozen=True, eq=False)
 class WireFitting(ActionSetBase):
     """Plain wire-fitting (§V-B, §VI-B): U_i drawn uniformly over the control box [u_low, u_high];
-    the selected u is applied for T_WF seconds as q^d = C_p(x(t)) + u (eqs. 33-34)."""
+    the selected u is applied for T_WF seconds as q^d = C_p(x(t)) + u (eqs. 33-34).
+
+    With ``normalized`` (default) the wires live in box-normalised units ([-1, 1] per dimension),
+    so the distances ||u − U_i||² of eq. (3) do not depend on the units of the control: on the maze
+    the raw controls are displacements of at most 0.03, whose squared distances (~1e-3) are close to
+    ε and would blend all wires into one value. ``normalized=False`` uses the raw units.
+    """
 
     wires: int = 20
     u_low: tuple[float, ...] = (-0.03, -0.03)
@@ -210,13 +216,25 @@ class WireFitting(ActionSetBase):
     T_wf: float = 0.1
     C: float = 1e-3
     eps: float = 1e-4
+    normalized: bool = True
 
     @property
     def n_choices(self) -> int:
         return self.wires
 
-    def init_params(self, key):
+    def _box(self):
         lo, hi = jnp.asarray(self.u_low, jnp.float32), jnp.asarray(self.u_high, jnp.float32)
+        return (-jnp.ones_like(lo), jnp.ones_like(hi)) if self.normalized else (lo, hi)
+
+    def to_control(self, U):
+        """Wire control → control-input units."""
+        if not self.normalized:
+            return U
+        lo, hi = jnp.asarray(self.u_low, jnp.float32), jnp.asarray(self.u_high, jnp.float32)
+        return (hi + lo) / 2 + U * (hi - lo) / 2
+
+    def init_params(self, key):
+        lo, hi = self._box()
         U = jax.random.uniform(key, (self.wires, lo.shape[0]), minval=lo, maxval=hi)
         return wirefit.Wires(jnp.zeros((self.wires, self.net.size), jnp.float32), U)
 
@@ -231,13 +249,14 @@ class WireFitting(ActionSetBase):
 
     def project(self, params):
         """Keep every U_i inside the control-input box."""
-        lo, hi = jnp.asarray(self.u_low, jnp.float32), jnp.asarray(self.u_high, jnp.float32)
+        lo, hi = self._box()
         return wirefit.Wires(params.theta, jnp.clip(params.U, lo, hi))
 
     def begin(self, params, i, q_now, phi) -> Execution:
         n = jnp.int32(max(1, round(self.T_wf / self.dt)))
         z = jnp.zeros_like(q_now)
-        return Execution(q0=z, qf=z, dqf=z, T=jnp.float32(0.0), offset=params.U[i], n=n, j=jnp.int32(0))
+        return Execution(q0=z, qf=z, dqf=z, T=jnp.float32(0.0), offset=self.to_control(params.U[i]), n=n,
+                         j=jnp.int32(0))
 
     def command(self, exe: Execution, q_now):
         return q_now + exe.offset

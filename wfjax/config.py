@@ -170,13 +170,34 @@ def build(cfg: dict):
             raise ConfigError(f"method.T_wf must be > 0, got {T_wf}")
         q = env.q_dim
         aset = WireFitting(**{k: v for k, v in geo.items()}, wires=wires, u_low=(-half,) * q, u_high=(half,) * q,
-                           T_wf=T_wf, C=float(method["C"]), eps=float(method["eps"]))
-        resolved_method.update(wires=wires, u_range=half, T_wf=T_wf, C=aset.C, eps=aset.eps)
+                           T_wf=T_wf, C=float(method["C"]), eps=float(method["eps"]),
+                           normalized=bool(method.get("normalized", True)))
+        resolved_method.update(wires=wires, u_range=half, T_wf=T_wf, C=aset.C, eps=aset.eps,
+                               normalized=aset.normalized)
     resolved_method.update(grad_clip=lcfg.grad_clip, trace_max=lcfg.trace_max)
+    sweep = {}
+    for k, v in (cfg.get("sweep") or {}).items():
+        if v is None:
+            continue
+        if k not in lkeys:
+            raise ConfigError(f"sweep.{k} is not sweepable; choose from {', '.join(lkeys)}")
+        vals = [float(x) for x in (v if isinstance(v, (list, tuple)) else [v])]
+        if not vals:
+            raise ConfigError(f"sweep.{k} is an empty list")
+        for x in vals:
+            try:
+                LearnerConfig(**{**{q: float(w) for q, w in lvals.items()}, k: x}).validate()
+            except ValueError as e:
+                raise ConfigError(f"sweep.{k}: {e}") from None
+        sweep[k] = vals
+    devices = cfg.get("devices")
+    if devices is not None and int(devices) < 1:
+        raise ConfigError(f"devices must be >= 1 or null, got {devices}")
     resolved = {
         "method": resolved_method, "task": {"name": task["name"], "env": dict(task.get("env") or {})},
         "bf": bf_info, "seeds": seeds, "seed": int(cfg.get("seed", 0)), "episodes": episodes, "chunk": chunk,
-        "learner": {k: float(v) for k, v in lvals.items()},
+        "learner": {k: float(v) for k, v in lvals.items()}, "sweep": sweep,
+        "devices": None if devices is None else int(devices), "pad": bool(cfg.get("pad", True)),
         "loop": {k: getattr(loop, k) for k in ("sync_actions", "finish_action", "bootstrap_terminal",
                                                "select_before_update")},
     }

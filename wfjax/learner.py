@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import chex
 import jax
 import jax.numpy as jnp
 import optax
@@ -48,20 +49,43 @@ class LearnerConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
 
-def _decay(init: float, rate: float, floor: float) -> optax.Schedule:
-    """init·exp(−rate·N), never below ``floor`` (optax exponential decay, one transition per episode)."""
-    return optax.exponential_decay(init, transition_steps=1, decay_rate=math.exp(-rate),
-                                   end_value=min(floor, init) if floor > 0 else None)
+@chex.dataclass
+class Hyper:
+    """The sweepable hyper-parameters of one learner, as (traced) scalars: a batch of learners can
+    carry a grid of settings and train in one compiled loop."""
+
+    gamma: jax.Array
+    lam: jax.Array
+    alpha0: jax.Array
+    alpha_decay: jax.Array
+    alpha_min: jax.Array
+    tau0: jax.Array
+    tau_decay: jax.Array
+    tau_min: jax.Array
 
 
-def step_size(cfg: LearnerConfig) -> optax.Schedule:
-    """α = α0·exp(−δα·N_eps), clipped below at α_min."""
-    return _decay(cfg.alpha0, cfg.alpha_decay, cfg.alpha_min)
+SWEEPABLE = tuple(Hyper.__dataclass_fields__)
 
 
-def temperature(cfg: LearnerConfig) -> optax.Schedule:
-    """τ = τ0·exp(−δτ·N_eps), clipped below at τ_min."""
-    return _decay(cfg.tau0, cfg.tau_decay, cfg.tau_min)
+def hyper(cfg: LearnerConfig, **overrides) -> Hyper:
+    """The Hyper of ``cfg`` (float32 scalars), with ``overrides`` replacing fields."""
+    vals = {k: overrides.get(k, getattr(cfg, k)) for k in SWEEPABLE}
+    return Hyper(**{k: jnp.float32(v) for k, v in vals.items()})
+
+
+def decayed(init, rate, floor, n):
+    """init·exp(−rate·N_eps), never below min(floor, init) (works on traced values)."""
+    return jnp.maximum(init * jnp.exp(-rate * n), jnp.minimum(floor, init))
+
+
+def step_size(h) -> optax.Schedule:
+    """α = α0·exp(−δα·N_eps), clipped below at α_min (``h``: a LearnerConfig or a Hyper)."""
+    return lambda n: decayed(h.alpha0, h.alpha_decay, h.alpha_min, n)
+
+
+def temperature(h) -> optax.Schedule:
+    """τ = τ0·exp(−δτ·N_eps), clipped below at τ_min (``h``: a LearnerConfig or a Hyper)."""
+    return lambda n: decayed(h.tau0, h.tau_decay, h.tau_min, n)
 
 
 def boltzmann(key: jax.Array, q: jax.Array, tau) -> jax.Array:
@@ -84,6 +108,7 @@ def clip_grad(grad, max_norm: float):
 def q_lambda_update(params, trace, grad, q_sa, v_s, reward, v_next, alpha, cfg: LearnerConfig):
     """One Peng's Q(λ) step (eq. 1b-1e). Returns (params, trace, e'_n).
 
+    ``cfg`` supplies gamma, lam (scalars, possibly traced) and the static trace_max.
     ``grad`` = ∇_θ Q(x_n, u_n) (already clipped), ``q_sa`` = Q(x_n, u_n), ``v_s`` = V(x_n),
     ``v_next`` = V(x_{n+1}) (0 at a terminal state). With ``trace_max`` finite the trace is a
     replacing trace (elementwise upper clip).

@@ -25,8 +25,9 @@ import numpy as np
 import yaml
 
 from . import config as config_mod
-from . import metrics, ngnet, plotting
+from . import metrics, ngnet, plotting, sharding, sweep
 from .envs.base import OUTCOME_NAMES
+from .learner import SWEEPABLE, Hyper
 from .training import Trainer
 
 
@@ -71,27 +72,56 @@ class Run:
         self.trainer = Trainer(self.env, self.aset, self.lcfg, self.loop)
         self.dir = Path(run_dir)
         self.chunk = self.resolved["chunk"]
-        self.n = self.resolved["seeds"]
+        self.seeds = self.resolved["seeds"]
+        self.settings = sweep.grid(self.resolved.get("sweep") or {})
+        self.n = len(self.settings) * self.seeds  # real learners (setting-major: setting·seeds + seed)
+        self.mesh, self.n_padded = sharding.learner_mesh(self.n, self.resolved.get("devices"),
+                                                         self.resolved.get("pad", True))
+
+    def learner_table(self) -> list[dict]:
+        """Learner index → (setting, seed index, hyper-parameters)."""
+        base = self.resolved["learner"]
+        return [{"learner": i * self.seeds + s, "setting": i, "seed_index": s, **base, **st}
+                for i, st in enumerate(self.settings) for s in range(self.seeds)]
 
     def init(self):
-        return jax.jit(jax.vmap(self.trainer.init_learner))(learner_keys(self.resolved["seed"], self.n))
+        """The initial carry of every learner (padding learners start finished), sharded."""
+        table = self.learner_table()
+        pad = self.n_padded - self.n
+        rows = table + [table[-1]] * pad
+        hyp = Hyper(**{k: jnp.asarray([r[k] for r in rows], jnp.float32) for k in SWEEPABLE})
+        seeds = jnp.asarray([r["seed_index"] for r in rows])
+        base = jax.random.PRNGKey(self.resolved["seed"])
+        keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(seeds)
+        padding = jnp.arange(self.n_padded) >= self.n
+        init = jax.jit(jax.vmap(self.trainer.init_learner), out_shardings=sharding.spec(self.mesh))
+        return init(keys, hyp, padding)
 
     def compile(self, carry):
-        """Ahead-of-time compile of one chunk: the run never compiles again."""
+        """Ahead-of-time compile of one chunk: the run never compiles again. Each device runs the
+        chunk on its own shard of learners (``shard_map``): no communication inside the loop."""
         t0 = time.perf_counter()
-        fn = jax.jit(lambda c: self.trainer.run_chunk(c, self.chunk), donate_argnums=0)
+        sh = sharding.spec(self.mesh)
+        local = sharding.per_shard(lambda c: self.trainer.run_chunk(c, self.chunk), self.mesh)
+        fn = jax.jit(local, donate_argnums=0, in_shardings=(sh,), out_shardings=sh)
         compiled = fn.lower(carry).compile()
         return compiled, time.perf_counter() - t0
 
     def write_start(self):
         self.dir.mkdir(parents=True, exist_ok=True)
         atomic_write(self.dir / "config.yaml", yaml.safe_dump(self.resolved, sort_keys=False))
+        table = self.learner_table()
+        atomic_write(self.dir / "learners.csv", ",".join(table[0]) + "\n" +
+                     "\n".join(",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in r.values())
+                               for r in table) + "\n")
         ngnet.save_dat(self.aset.net, self.dir / "bf.dat")
 
     def write_logs(self, rec, summary_extra: dict) -> dict:
-        returns = np.asarray(rec.returns)
-        lengths = np.asarray(rec.lengths)
-        outcomes = np.asarray(rec.outcomes)
+        returns = sharding.to_host(rec.returns)[: self.n]
+        lengths = sharding.to_host(rec.lengths)[: self.n]
+        outcomes = sharding.to_host(rec.outcomes)[: self.n]
+        if len(self.settings) > 1 or self.resolved.get("sweep"):
+            sweep.write_outputs(self.dir, self.settings, self.seeds, returns, lengths, outcomes, atomic_write)
         write_table(self.dir / "returns.csv", returns, "%.6g")
         write_table(self.dir / "lengths.csv", lengths, "%d")
         write_table(self.dir / "outcomes.csv", outcomes, "%d")
@@ -114,6 +144,7 @@ class Run:
         return jax.tree.map(np.asarray, roll(params, keys))
 
     def nav_figure(self, params, max_steps: int = 2000):
+        params = jax.tree.map(lambda a: np.asarray(a)[: self.n], params)
         ret, steps, outcome, xs = self.greedy_rollouts(params, max_steps)
         paths = [xs[s, : int(steps[s]) + 1] for s in range(self.n)]
         ok = int((outcome == 2).sum())

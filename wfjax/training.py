@@ -40,7 +40,7 @@ import optax
 
 from .action_sets import Execution
 from .envs.base import OUTCOME_INVALID
-from .learner import LearnerConfig, boltzmann, clip_grad, q_lambda_update, step_size, temperature
+from .learner import Hyper, LearnerConfig, boltzmann, clip_grad, decayed, hyper, q_lambda_update
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +58,7 @@ class LearnerState:
 
     params: Any
     trace: Any
+    hyper: Hyper  # this learner's hyper-parameters (a sweep gives learners different values)
     key: jax.Array
     env: Any
     x: jax.Array  # current observation
@@ -96,15 +97,14 @@ class Trainer:
 
     def __init__(self, env, aset, lcfg: LearnerConfig, loop: LoopConfig):
         self.env, self.aset, self.lcfg, self.loop = env, aset, lcfg, loop
-        self._alpha, self._tau = step_size(lcfg), temperature(lcfg)
 
     def active(self, L: LearnerState):
         return (L.episode < self.loop.episodes) & (L.bad_episode < 0)
 
     # -- action selection ----------------------------------------------------------------------
-    def _choose(self, params, x, phi, q, key, episode):
+    def _choose(self, h: Hyper, params, x, phi, q, key, episode):
         """Boltzmann choice from the wire values q at x: (choice, u, Q(x,u), V(x), execution)."""
-        i = boltzmann(key, q, self._tau(episode))
+        i = boltzmann(key, q, decayed(h.tau0, h.tau_decay, h.tau_min, episode))
         u = self.aset.control(params, i)
         q_sa = self.aset.q_and_grad(params, phi, i, u)[0]
         return i, u, q_sa, jnp.max(q), self.aset.begin(params, i, self.env.cp(x), phi)
@@ -114,13 +114,17 @@ class Trainer:
         env_state = self.env.reset(k_env)
         x = self.env.observe(env_state)
         phi = self.aset.features(x)
-        i, u, q_sa, v, exe = self._choose(L.params, x, phi, self.aset.choice_values(L.params, phi), k_sel, episode)
+        q = self.aset.choice_values(L.params, phi)
+        i, u, q_sa, v, exe = self._choose(L.hyper, L.params, x, phi, q, k_sel, episode)
         return L.replace(
             trace=jax.tree.map(jnp.zeros_like, L.trace), env=self.env.start_action(env_state), x=x, phi=phi,
             choice=i, u=u, q_sel=q_sa, v_sel=v, exe=exe, R=jnp.float32(0.0), waiting=jnp.bool_(False),
             ep_over=jnp.bool_(False), episode=jnp.int32(episode), ep_return=jnp.float32(0.0), ep_steps=jnp.int32(0))
 
-    def init_learner(self, key) -> tuple[LearnerState, Records]:
+    def init_learner(self, key, h: Hyper | None = None, padding=False) -> tuple[LearnerState, Records]:
+        """A fresh learner with hyper-parameters ``h`` (default: the LearnerConfig's). A
+        ``padding`` learner starts finished: it only fills a device shard."""
+        h = hyper(self.lcfg) if h is None else h
         k_param, k_ep, key = jax.random.split(key, 3)
         params = self.aset.init_params(k_param)
         env0 = self.env.reset(k_ep)
@@ -128,13 +132,14 @@ class Trainer:
                                    self.aset.features(self.env.observe(env0)))
         f32, i32 = jnp.float32, jnp.int32
         L = LearnerState(
-            params=params, trace=jax.tree.map(jnp.zeros_like, params), key=key, env=env0,
+            params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key, env=env0,
             x=self.env.observe(env0), phi=self.aset.features(self.env.observe(env0)), choice=i32(0),
             u=self.aset.control(params, i32(0)), q_sel=f32(0), v_sel=f32(0), exe=zero_exe, R=f32(0),
             waiting=jnp.bool_(False), ep_over=jnp.bool_(False), episode=i32(0), ep_return=f32(0),
             ep_steps=i32(0), bad_episode=i32(-1), env_steps=i32(0))
-        L = self._start_episode(L, k_ep, 0)
         E = self.loop.episodes
+        L = self._start_episode(L, k_ep, 0)
+        L = L.replace(episode=jnp.where(padding, E, L.episode).astype(i32))
         return L, Records(returns=jnp.zeros(E, f32), lengths=jnp.zeros(E, i32), outcomes=jnp.zeros(E, jnp.int8))
 
     # -- following phase: one control step ------------------------------------------------------
@@ -162,8 +167,11 @@ class Trainer:
         if not loop.bootstrap_terminal:
             v_next = jnp.where(L.ep_over & L.env.terminal, 0.0, v_next)
         grad = clip_grad(aset.q_and_grad(L.params, L.phi, L.choice, L.u)[1], lcfg.grad_clip)
+        h = L.hyper
+        alpha = decayed(h.alpha0, h.alpha_decay, h.alpha_min, L.episode)
+        cfg = dataclasses.replace(lcfg, gamma=h.gamma, lam=h.lam)
         new_params, new_trace, td = q_lambda_update(
-            L.params, L.trace, grad, L.q_sel, L.v_sel, L.R, v_next, self._alpha(L.episode), lcfg)
+            L.params, L.trace, grad, L.q_sel, L.v_sel, L.R, v_next, alpha, cfg)
         new_params = aset.project(new_params)
         update = due & ~L.env.invalid
         finite = jnp.isfinite(td) & jnp.isfinite(optax.global_norm(grad))
@@ -174,7 +182,7 @@ class Trainer:
         key, k_sel = jax.random.split(L.key)
         sel_params = L.params if loop.select_before_update else params
         q_sel_vals = q_old if loop.select_before_update else aset.choice_values(params, phi1)
-        i, u, q_sa, v, exe = self._choose(sel_params, L.x, phi1, q_sel_vals, k_sel, L.episode)
+        i, u, q_sa, v, exe = self._choose(h, sel_params, L.x, phi1, q_sel_vals, k_sel, L.episode)
         cont = due & ~L.ep_over
         new = L.replace(
             params=params, trace=trace, key=key, bad_episode=bad_episode,

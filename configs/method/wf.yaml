@@ -7,3 +7,4 @@ grad_clip: 1.0
 trace_max: .inf
 T_wf: 0.1
 u_range: null       # half-width of the control box U_i is drawn from (null: task default)
+normalized: true    # wire controls in box-normalised units [-1, 1] (false: raw control units)

@@ -129,7 +129,10 @@ class Humanoid:
         data = mjx.put_data(m, d0)
         # float32 leaves, time strongly typed (avoids a second compilation, stack.md)
         data = data.replace(time=jnp.zeros((), jnp.float32))
-        self._data0 = jax.jit(lambda x: x)(data)  # materialised like jit outputs (one compilation)
+        self._data0 = data
+        # materialised by jit so that its arrays are committed like step outputs: a state from
+        # reset() and one from step() then hit the same compiled step (one compilation).
+        self._state0 = jax.jit(self._initial_state)()
 
     # ------------------------------------------------------------------ interface
     @property
@@ -148,6 +151,9 @@ class Humanoid:
     def reset(self, key: jax.Array) -> HumanoidState:
         """Standing start (deterministic: ``key`` is unused, ref. §1.9)."""
         del key
+        return self._state0
+
+    def _initial_state(self) -> HumanoidState:
         z = jnp.zeros(hm.N_LINKS, jnp.float32)
         f, t = jnp.array(False), jnp.array(True)
         return HumanoidState(
