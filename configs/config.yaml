@@ -37,8 +37,16 @@ sweep:             # lists expand into a grid x seeds trained as one batch, e.g.
 devices: null      # shard the learner axis over this many local devices (null: all); see README
 pad: true          # pad the batch to a multiple of the device count (false: reject uneven batches)
 
+checkpoint:        # orbax checkpoints of the whole carry in <run dir>/checkpoints (at chunk boundaries)
+  enabled: true
+  every_episodes: 250  # save when the slowest learner has passed another multiple of N episodes (0/null: off)
+  every_chunks: null   # or every M chunks (0/null: off)
+  keep: 3              # keep the last K checkpoints (null: all); a final one and one on Ctrl-C are always written
+resume: null       # a run folder: continue it from its latest checkpoint (its config.yaml is used; see README)
+
 loop:
   sync_actions: null          # null: task default (nav true, humanoid false)
   finish_action: false        # reference: keep running the action after the episode ends
   bootstrap_terminal: false   # reference: bootstrap from V(x') at terminal states too
   select_before_update: false # reference: choose the next action with the pre-update parameters
+  decide_fraction: 0.25       # per-step schedule: at most this fraction of learners decide per control step

@@ -37,3 +37,84 @@ def bench_runs(cases: dict[str, list[str]], extra: list[str], out: Path | None) 
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(out, json.dumps(result, indent=1))
     return result
+
+
+def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2) -> dict:
+    """Control steps/s of the bare env under jit(vmap(scan)) with a hold-position command (every
+    learner commands its current C_p(x)): the physics cost the trainer is compared with."""
+    import jax
+    import jax.numpy as jnp
+
+    def roll(state):
+        def step(s, _):
+            s, r, d, x = env.step(s, env.cp(env.observe(s)))
+            return s, r
+        return jax.lax.scan(step, state, None, length=control_steps)
+
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), batch))
+    fn = jax.jit(jax.vmap(roll))
+    t0 = time.perf_counter()
+    states, _ = fn(states)
+    jax.block_until_ready(states)
+    compile_s = time.perf_counter() - t0
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        states, r = fn(states)
+        jax.block_until_ready(r)
+        best = min(best, time.perf_counter() - t0)
+    rate = batch * control_steps / best
+    return {"control_steps_per_s": round(rate, 1), "compile_and_first_s": round(compile_s, 2), "seconds": round(best, 4)}
+
+
+def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2) -> dict:
+    """Learner control steps/s of the compiled training chunk at ``batch`` learners (episodes set
+    high so that no learner finishes during the measurement)."""
+    import jax
+    import numpy as np
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = compose(overrides + [f"seeds={batch}", "episodes=1000000", f"chunk={iterations}",
+                                   f"out={tmp}", "name=b", "progress=false"])
+        run = Run(cfg, Path(tmp) / "b")
+        carry = run.init()
+        compiled, compile_s = run.compile(carry)
+        carry = compiled(carry)
+        jax.block_until_ready(carry)
+        best, steps = float("inf"), 0
+        for _ in range(repeats):
+            s0 = int(np.asarray(carry[0].env_steps).sum())
+            t0 = time.perf_counter()
+            carry = compiled(carry)
+            jax.block_until_ready(carry)
+            dt = time.perf_counter() - t0
+            if dt < best:
+                best, steps = dt, int(np.asarray(carry[0].env_steps).sum()) - s0
+    return {"control_steps_per_s": round(steps / best, 1), "compile_s": round(compile_s, 2),
+            "seconds": round(best, 4), "env": run.env}
+
+
+def bench_throughput(task: str, methods: list[str], batches: list[int], iterations: int, out: Path | None) -> dict:
+    """Trainer vs raw env throughput per batch size; physics steps/s where the env has substeps."""
+    rows = []
+    for b in batches:
+        for m in methods:
+            ov = [f"task={task}"] + NAV_METHODS.get(m, [f"method={m}"])
+            t = trainer_rate(ov, b, iterations)
+            env = t.pop("env")
+            raw = raw_env_rate(env, b, iterations if task != "nav" else iterations * 10)
+            n_sub = int(getattr(env, "n_sub", 1))
+            row = {"task": task, "method": m, "batch": b, "n_substeps": n_sub,
+                   "trainer_control_steps_per_s": t["control_steps_per_s"],
+                   "raw_env_control_steps_per_s": raw["control_steps_per_s"],
+                   "trainer_physics_steps_per_s": round(t["control_steps_per_s"] * n_sub, 1),
+                   "raw_physics_steps_per_s": round(raw["control_steps_per_s"] * n_sub, 1),
+                   "overhead_vs_raw": round(raw["control_steps_per_s"] / t["control_steps_per_s"] - 1, 4),
+                   "trainer_compile_s": t["compile_s"]}
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    result = {"machine": machine(), "iterations": iterations, "rows": rows, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(out, json.dumps(result, indent=1))
+    return result

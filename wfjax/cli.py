@@ -48,21 +48,70 @@ def run_dir_for(cfg: dict) -> Path:
     return Path(cfg.get("out") or "runs") / name
 
 
+RESUME_FREE = ("progress", "checkpoint", "resume")  # the only overrides that may change on resume
+
+
+def _override_key(arg: str) -> str:
+    return arg.split("=", 1)[0].lstrip("+~")
+
+
+def resume_run(argv: list[str], resume_dir: str):
+    """(Run, cfg) continuing ``resume_dir``: the config comes from its ``config.yaml``; ``cfg`` holds
+    the progress / checkpoint settings (defaults + the given overrides). Any other override must
+    resolve to the run's own config, else a one-line ConfigError."""
+    from .checkpoint import config_diff, normalize
+    from .run import Run
+
+    run = Run.from_dir(resume_dir)
+    free = [a for a in argv if _override_key(a).split(".")[0] in ("progress", "checkpoint")]
+    other = [a for a in argv if _override_key(a).split(".")[0] not in RESUME_FREE]
+    cfg = compose(free)
+    if other:
+        given = compose(other + free)
+        if any(_override_key(a) in ("name", "out") for a in other) and \
+                run_dir_for(given).resolve() != Path(resume_dir).resolve():
+            raise config_mod.ConfigError(f"resume={resume_dir}: out/name point at {run_dir_for(given)}, "
+                                         "not at the run being resumed")
+        diff = config_diff(normalize(run.resolved), normalize(config_mod.build(given)[4]))
+        named = {_override_key(a) for a in other}
+        diff.sort(key=lambda d: not any(d.startswith(k + ":") or d.startswith(k + ".") for k in named))
+        if diff:
+            raise config_mod.ConfigError(
+                f"resume={resume_dir}: the override differs from the run's config.yaml ({diff[0]}, run vs given); "
+                f"only progress= and checkpoint.* may change on resume")
+    return run, cfg
+
+
 def train_main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    from .checkpoint import CheckpointError, TrainingInterrupted
+    from .checkpoint import settings as checkpoint_settings
+
+    resume = next((a.split("=", 1)[1] for a in argv if "=" in a and _override_key(a) == "resume"), None)
+    resume = None if resume in (None, "", "null", "None") else resume
     try:
-        cfg = compose(argv)
         from .run import NonFiniteError, Run
 
-        run = Run(cfg, run_dir_for(cfg))
-    except (config_mod.ConfigError, FileNotFoundError, ValueError) as e:
+        if resume is not None:
+            run, cfg = resume_run(argv, resume)
+        else:
+            cfg = compose(argv)
+            run = Run(cfg, run_dir_for(cfg))
+        ckpt = checkpoint_settings(cfg.get("checkpoint"))
+    except (config_mod.ConfigError, CheckpointError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
-        summary = run.train(progress=bool(cfg.get("progress", True)))
+        summary = run.train(progress=bool(cfg.get("progress", True)), checkpoint=ckpt, resume=resume is not None)
     except NonFiniteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
+    except CheckpointError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except TrainingInterrupted as e:
+        print(str(e), file=sys.stderr)
+        return 130
     print(f"run folder: {run.dir}")
     print(f"final mean return {summary['final_mean_return']:.4f} (last {summary['final_window']} episodes), "
           f"learners ever reaching the goal {summary['fraction_learners_ever_success']:.2f}, "

@@ -120,7 +120,10 @@ def build(cfg: dict):
     loop = LoopConfig(episodes=episodes, sync_actions=bool(_pick("sync_actions", lp, task, default=True)),
                       finish_action=bool(lp.get("finish_action", False)),
                       bootstrap_terminal=bool(lp.get("bootstrap_terminal", False)),
-                      select_before_update=bool(lp.get("select_before_update", False)))
+                      select_before_update=bool(lp.get("select_before_update", False)),
+                      decide_fraction=float(lp.get("decide_fraction", 0.25)))
+    if not 0 < loop.decide_fraction <= 1:
+        raise ConfigError(f"loop.decide_fraction must be in (0, 1], got {loop.decide_fraction}")
 
     env = make_env(task)
     net, bf_info = make_basis(task, cfg.get("bf"))
@@ -199,6 +202,6 @@ def build(cfg: dict):
         "learner": {k: float(v) for k, v in lvals.items()}, "sweep": sweep,
         "devices": None if devices is None else int(devices), "pad": bool(cfg.get("pad", True)),
         "loop": {k: getattr(loop, k) for k in ("sync_actions", "finish_action", "bootstrap_terminal",
-                                               "select_before_update")},
+                                               "select_before_update", "decide_fraction")},
     }
     return env, aset, lcfg, loop, resolved

@@ -260,7 +260,7 @@ def save_dat(net: NGnet, path) -> None:
     for u in range(k):
         out.append(f"  TGaussianUnit {u}")
         out += ["    Wt", "      rows 1", f"      cols {d + 2}", "      row 0 " + " ".join(["0"] * (d + 2)), "    end"]
-        out += ["    mu", f"      dim1 {d}"] + [f"      val {i} {mu[u, i]!r}" for i in range(d)] + ["    end"]
+        out += ["    mu", f"      dim1 {d}"] + [f"      val {i} {float(mu[u, i])!r}" for i in range(d)] + ["    end"]
         out += ["    invSigma", f"      rows {d}", f"      cols {d}"]
         out += [f"      row {r} " + " ".join(repr(float(v)) for v in prec[u, r]) for r in range(d)]
         out += ["    end", "    sig2 1e-12", "  end"]

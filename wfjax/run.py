@@ -151,51 +151,176 @@ class Run:
         plotting.nav_map(self.dir / "map.png", self.env, self.aset.net, paths,
                          f"greedy paths after training ({ok}/{self.n} reach the goal)")
 
-    def train(self, progress: bool = True, carry=None, on_chunk=None) -> dict:
+    # -- checkpoints, resume (wfjax.checkpoint) ------------------------------------------------------
+    @classmethod
+    def from_dir(cls, run_dir) -> "Run":
+        """The run of an existing run folder, rebuilt from its ``config.yaml`` (which must resolve to
+        itself again: a hand-edited or foreign config is a one-line CheckpointError)."""
+        from . import checkpoint as ck
+
+        stored = ck.load_config(run_dir)
+        try:
+            run = cls(ck.config_from_resolved(stored), Path(run_dir))
+        except (config_mod.ConfigError, ValueError, TypeError, KeyError) as e:
+            raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} cannot be rebuilt: {e}") from None
+        diff = ck.config_diff(ck.normalize(stored), ck.normalize(run.resolved))
+        if diff:
+            raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")
+        return run
+
+    def abstract_carry(self):
+        """ShapeDtypeStructs (with the learner sharding) of the carry ``init`` makes: the restore target."""
+        from .checkpoint import with_sharding
+
+        return with_sharding(jax.eval_shape(self.init), sharding.spec(self.mesh))
+
+    def checkpoints(self, keep: int | None = 3, create: bool = True):
+        from .checkpoint import Checkpoints
+
+        return Checkpoints(self.dir, keep=keep, create=create)
+
+    def restore(self, step: int | None = None, checkpoints=None):
+        """(carry, meta, step) of checkpoint ``step`` (None: the latest readable one) of this run."""
+        ckpts = checkpoints or self.checkpoints(keep=None, create=False)
+        return ckpts.restore(self.abstract_carry(), step, config=self.resolved)
+
+    def checkpoint_meta(self, carry, chunks: int, reason: str) -> dict:
+        from .checkpoint import config_hash
+
+        ep = sharding.to_host(carry[0].episode)[: self.n]
+        return {"chunks": int(chunks), "chunk_iterations": self.chunk, "episodes_min": int(ep.min()),
+                "episodes_max": int(ep.max()), "episodes_target": self.loop.episodes, "learners": self.n,
+                "reason": reason, "config_hash": config_hash(self.resolved), "config": self.resolved}
+
+    def train(self, progress: bool = True, carry=None, on_chunk=None, checkpoint: dict | None = None,
+              resume: bool = False) -> dict:
         """Train to the end; returns the summary. ``on_chunk(carry, chunks_done)`` is called after
-        every chunk (checkpoint hook)."""
+        every chunk (``chunks_done`` counts from the start of the run, resumed or not).
+
+        ``checkpoint`` ({"every_episodes": N, "every_chunks": M, "keep": K}; None: no checkpoints)
+        saves the carry to ``checkpoints/`` at chunk boundaries whenever the slowest learner has
+        passed another multiple of N episodes (or every M chunks), at the end, and on Ctrl-C: the
+        first Ctrl-C finishes the running chunk, saves and raises :class:`TrainingInterrupted`; a
+        second one stops at once (the last checkpoint stays). ``resume`` continues from the latest
+        readable checkpoint of this run folder (results identical to an uninterrupted run)."""
+        import signal
+        import sys
+        import threading
+
+        from .checkpoint import TrainingInterrupted
+
+        ckpt = dict(checkpoint) if checkpoint is not None else None
+        ckpts = None
+        chunks = 0
+        if ckpt is not None or resume:
+            keep = (ckpt or {}).get("keep", 3)
+            ckpts = self.checkpoints(keep=keep, create=not resume)
+        if resume:
+            if carry is not None:
+                raise ValueError("train: pass either carry or resume=True, not both")
+            carry, meta, chunks = self.restore(checkpoints=ckpts)
+            print(f"resuming {self.dir} from checkpoint step {chunks} (chunk {chunks}, "
+                  f"{meta['episodes_min']}/{self.loop.episodes} episodes done by every learner)", file=sys.stderr)
         self.write_start()
         carry = self.init() if carry is None else carry
-        compiled, compile_s = self.compile(carry)
         E = self.loop.episodes
+        finished = (np.asarray(carry[0].bad_episode) >= 0).any() or (np.asarray(carry[0].episode) >= E).all()
+        compiled, compile_s = (None, 0.0) if finished else self.compile(carry)  # resumed a finished run
+        every_eps = int((ckpt or {}).get("every_episodes") or 0)
+        every_chunks = int((ckpt or {}).get("every_chunks") or 0)
+        chunks0 = chunks
+        ep0 = int(sharding.to_host(carry[0].episode)[: self.n].min())
+        saved = {"step": chunks if resume else None, "next_ep": (ep0 // every_eps + 1) * every_eps if every_eps else None}
+
+        def save(reason):
+            if ckpts is None or saved["step"] == chunks:
+                return
+            ckpts.save(chunks, carry, self.checkpoint_meta(carry, chunks, reason))
+            saved["step"] = chunks
+
+        stop = {"requested": False, "forced": False}
+        old_handler = None
+        if ckpts is not None and threading.current_thread() is threading.main_thread():
+            def on_sigint(signum, frame):
+                if stop["requested"]:
+                    stop["forced"] = True
+                    raise KeyboardInterrupt
+                stop["requested"] = True
+                print("\ninterrupt: finishing the running chunk, then saving a checkpoint "
+                      "(Ctrl-C again to stop at once)", file=sys.stderr)
+
+            old_handler = signal.signal(signal.SIGINT, on_sigint)
         bar = None
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=E, desc=f"{self.resolved['method']['name']}/{self.resolved['task']['name']}",
+            bar = tqdm(total=E, initial=ep0, desc=f"{self.resolved['method']['name']}/{self.resolved['task']['name']}",
                        unit="ep", dynamic_ncols=True)
         t0 = time.perf_counter()
         steps0 = int(np.asarray(carry[0].env_steps).sum())
-        chunks = 0
-        done_eps = 0
-        while True:
-            carry = compiled(carry)
-            chunks += 1
-            L, rec = carry
-            ep = np.asarray(L.episode)
-            bad = np.asarray(L.bad_episode)
+        done_eps = ep0
+        at_boundary = True
+        try:
+            L = carry[0]
+            ep, bad = np.asarray(L.episode), np.asarray(L.bad_episode)
+            while not ((bad >= 0).any() or (ep >= E).all()):
+                at_boundary = False
+                carry = compiled(carry)
+                chunks += 1
+                at_boundary = True
+                L, rec = carry
+                ep = np.asarray(L.episode)
+                bad = np.asarray(L.bad_episode)
+                lo = int(ep[: self.n].min())
+                if bar is not None:
+                    bar.update(lo - done_eps)
+                    done_eps = lo
+                    elapsed = time.perf_counter() - t0
+                    steps = int(np.asarray(L.env_steps).sum()) - steps0
+                    recent = np.asarray(rec.returns)[np.arange(self.n), np.clip(ep[: self.n] - 1, 0, E - 1)]
+                    bar.set_postfix(steps_s=f"{steps / max(elapsed, 1e-9):.3g}", ret=f"{recent.mean():.3g}")
+                if ckpts is not None:
+                    if every_eps and lo >= saved["next_ep"] and lo < E:
+                        save("periodic")
+                        saved["next_ep"] = (lo // every_eps + 1) * every_eps
+                    elif every_chunks and chunks % every_chunks == 0 and lo < E:
+                        save("periodic")
+                if on_chunk is not None:
+                    on_chunk(carry, chunks)
+                if stop["requested"]:
+                    raise KeyboardInterrupt
+        except KeyboardInterrupt:
             if bar is not None:
-                lo = int(ep.min())
-                bar.update(lo - done_eps)
-                done_eps = lo
-                elapsed = time.perf_counter() - t0
-                steps = int(np.asarray(L.env_steps).sum()) - steps0
-                recent = np.asarray(rec.returns)[np.arange(self.n), np.clip(ep - 1, 0, E - 1)]
-                bar.set_postfix(steps_s=f"{steps / max(elapsed, 1e-9):.3g}", ret=f"{recent.mean():.3g}")
-            if on_chunk is not None:
-                on_chunk(carry, chunks)
-            if (bad >= 0).any() or (ep >= E).all():
-                break
+                bar.close()
+            if ckpts is None:
+                raise
+            if at_boundary and not stop["forced"]:
+                save("interrupt")
+                msg = (f"interrupted: checkpoint step {chunks} saved in {ckpts.path}; continue with "
+                       f"python scripts/train.py resume={self.dir}")
+            else:
+                msg = (f"interrupted at once: not saved; the last checkpoint is step {saved['step']}"
+                       if saved["step"] is not None else "interrupted at once: no checkpoint was saved")
+            raise TrainingInterrupted(msg, saved["step"]) from None
+        finally:
+            if old_handler is not None:
+                signal.signal(signal.SIGINT, old_handler)
         jax.block_until_ready(carry)
         wall = time.perf_counter() - t0
         if bar is not None:
             bar.close()
         L, rec = carry
+        if ckpts is not None:
+            save("nonfinite" if (np.asarray(L.bad_episode) >= 0).any() else "final")
         steps = int(np.asarray(L.env_steps).sum()) - steps0
         extra = {"compile_s": round(compile_s, 3), "train_wall_s": round(wall, 3),
                  "total_wall_s": round(wall + compile_s, 3), "env_steps": steps,
                  "env_steps_per_s": round(steps / max(wall, 1e-9), 1), "chunks": chunks,
                  "chunk_iterations": self.chunk, "machine": machine()}
+        if resume:
+            extra.update(resumed_from_chunk=chunks0, chunks_this_session=chunks - chunks0)
+        if ckpts is not None:
+            extra["checkpoints"] = ckpts.steps()
         self.carry = carry
         summary = self.write_logs(rec, extra)
         if self.resolved["task"]["name"] == "nav":

@@ -31,6 +31,7 @@ so the stored values are stale by one update).
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import chex
@@ -50,6 +51,7 @@ class LoopConfig:
     finish_action: bool = False
     bootstrap_terminal: bool = False
     select_before_update: bool = False
+    decide_fraction: float = 0.25  # async: decisions per control step, as a fraction of the batch
 
 
 @chex.dataclass
@@ -210,6 +212,25 @@ class Trainer:
         return jax.lax.cond(jnp.any(ending), jax.vmap(self._end_episode), lambda b, r, e: (b, r),
                             batch, rec, ending)
 
+    def _decide_some(self, batch, rec):
+        """Decision phase for at most M learners (those waiting first), gathered and scattered back.
+
+        A waiting learner that gets no slot waits one more control step (its env is not stepped), so
+        each learner's own history does not depend on M or on the other learners; the dense update
+        then costs M/B of a full-batch one. Skipped entirely when no learner waits."""
+        B = batch.waiting.shape[0]
+        M = min(B, max(4, math.ceil(self.loop.decide_fraction * B)))
+        waiting = jax.vmap(self.active)(batch) & batch.waiting
+
+        def some(batch, rec):
+            idx = jnp.argsort(~waiting, stable=True)[:M]
+            take = lambda t: jax.tree.map(lambda a: a[idx], t)  # noqa: E731
+            sub, sub_rec = self._decide_batch(take(batch), take(rec))
+            put = lambda t, s: jax.tree.map(lambda a, b: a.at[idx].set(b), t, s)  # noqa: E731
+            return put(batch, sub), put(rec, sub_rec)
+
+        return jax.lax.cond(jnp.any(waiting), some, lambda b, r: (b, r), batch, rec)
+
     # -- schedules -------------------------------------------------------------------------------
     def iteration(self, carry):
         """One scan iteration: one action (sync) or one control step (async) of every learner."""
@@ -219,9 +240,9 @@ class Trainer:
                 return jnp.any(self.active(b) & ~b.waiting)
 
             batch = jax.lax.while_loop(pending, jax.vmap(self.follow), batch)
-        else:
-            batch = jax.vmap(self.follow)(batch)
-        return self._decide_batch(batch, rec)
+            return self._decide_batch(batch, rec)
+        batch = jax.vmap(self.follow)(batch)
+        return self._decide_some(batch, rec)
 
     def run_chunk(self, carry, iterations: int):
         """``iterations`` scan iterations of the whole batch (jit with ``iterations`` static)."""

@@ -1,0 +1,55 @@
+"""``scripts/make_basis.py``: generate and save humanoid basis-function sets with their provenance."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from . import basis, ngnet
+from .run import atomic_write
+
+# Joint-angle box of C_p = (J1, J3, J8, J9, J10) in radians (reference_humanoid.md §1.3 limits).
+JOINT_LOW = (-np.pi / 2, -np.pi / 2, -np.pi / 2, -0.78 * np.pi, -np.pi)
+JOINT_HIGH = (0.99 * np.pi, np.pi / 2, np.pi / 2, np.pi / 18, np.pi)
+JOINT_DIMS = (5, 6, 7, 8, 9)
+STATE_DIM = 21
+DATA_DIR = Path(__file__).resolve().parent / "data"
+
+
+def stats(net: ngnet.NGnet) -> dict:
+    cp = np.eye(STATE_DIM)[list(JOINT_DIMS)]
+    dn = ngnet.nearest_distances(net, cp, "l2", "none")
+    c = np.asarray(net.mu)[:, list(JOINT_DIMS)]
+    return {"units": net.size, "nearest_distance_min": float(dn.min()), "nearest_distance_median": float(np.median(dn)),
+            "nearest_distance_max": float(dn.max()), "centre_low": c.min(0).round(4).tolist(),
+            "centre_high": c.max(0).round(4).tolist()}
+
+
+def main(a, argv) -> int:
+    out = Path(a.out) if a.out else DATA_DIR / f"humanoid_{a.kind}{a.units}.dat"
+    t0 = time.time()
+    record = {"command": "python scripts/make_basis.py " + " ".join(argv[1:]), "kind": a.kind, "seed": a.seed,
+              "dims": list(JOINT_DIMS), "joint_box": [list(JOINT_LOW), list(JOINT_HIGH)]}
+    if a.kind == "grid":
+        net = basis.space_filling(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM)
+    else:
+        from .envs.humanoid import Humanoid
+
+        env = Humanoid(task=a.task)
+        key = jax.random.PRNGKey(a.seed)
+        k_collect, k_em = jax.random.split(key)
+        data = basis.collect_states(env, k_collect, a.robots, a.steps, low=JOINT_LOW, high=JOINT_HIGH)
+        net, log = basis.fit_em(data, a.units, k_em, JOINT_DIMS, STATE_DIM, iters=a.iters)
+        record.update(task=a.task, robots=a.robots, control_steps=a.steps, states=int(data.shape[0]),
+                      em_iterations=a.iters, log_likelihood_first_last=[log["log_likelihood"][0], log["log_likelihood"][-1]],
+                      smallest_weight=float(min(log["weights"])))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    ngnet.save_dat(net, out)
+    record.update(stats(net), seconds=round(time.time() - t0, 1), file=out.name)
+    atomic_write(out.with_suffix(".json"), json.dumps(record, indent=1))
+    print(json.dumps(record, indent=1))
+    return 0

@@ -1,0 +1,349 @@
+"""Checkpoints of a run: the whole training carry of every learner, saved with orbax.
+
+A run folder's ``checkpoints/`` is an orbax ``CheckpointManager`` directory with one step per saved
+chunk boundary (the step number is the number of chunks done since the start of the run)::
+
+    checkpoints/<step>/state/   the carry (LearnerState, Records) of every learner: parameters,
+                                traces, hyper-parameters, environment state, RNG keys, counters and
+                                the per-episode return / length / outcome buffers (StandardSave)
+    checkpoints/<step>/meta/    JSON: the resolved config, its hash, chunks and episodes done, why
+                                the checkpoint was written (periodic / final / interrupt / nonfinite)
+
+Saving is synchronous and atomic: orbax writes ``<step>.orbax-checkpoint-tmp-*`` and renames it to
+``<step>`` after writing ``commit_success.txt``; a process killed while saving leaves at most a tmp
+folder, which is never taken for a checkpoint. Restoring checks the saved leaf shapes and dtypes
+against the abstract carry of the run (built from ``Run.init`` shapes) and the config hash against
+the run's config before reading any array, so a mismatch is a one-line :class:`CheckpointError`.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import logging
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+import yaml
+
+FORMAT = 1
+COMMIT_FILE = "commit_success.txt"
+
+
+class CheckpointError(RuntimeError):
+    """A run folder or checkpoint is missing, unreadable or does not match the run (one line)."""
+
+
+class TrainingInterrupted(Exception):
+    """Training was stopped by Ctrl-C (SIGINT); ``step`` is the checkpoint saved (None: none)."""
+
+    def __init__(self, message: str, step: int | None):
+        super().__init__(message)
+        self.step = step
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip().splitlines()
+    return f"{type(e).__name__}: {text[0] if text else ''}".rstrip(": ")
+
+
+def normalize(tree: Any) -> Any:
+    """A config as it reads back from YAML (tuples become lists, numpy scalars plain numbers)."""
+    return yaml.safe_load(yaml.safe_dump(json.loads(json.dumps(tree, default=float)), sort_keys=True))
+
+
+def config_hash(resolved: dict) -> str:
+    """Stable hash of a resolved config (sha256 of its sorted JSON, 16 hex digits)."""
+    text = json.dumps(normalize(resolved), sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two (nested) configs, ``key: a vs b``."""
+    out = []
+    for k in sorted(set(a) | set(b), key=str):
+        va, vb = a.get(k, "<missing>"), b.get(k, "<missing>")
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += config_diff(va, vb, f"{prefix}{k}.")
+        elif va != vb:
+            out.append(f"{prefix}{k}: {va!r} vs {vb!r}")
+    return out
+
+
+def _key_name(k) -> str:
+    for attr in ("key", "name", "idx"):
+        if hasattr(k, attr):
+            return str(getattr(k, attr))
+    return str(k)
+
+
+def leaf_table(tree) -> dict[str, tuple[tuple[int, ...], str]]:
+    """``path -> (shape, dtype)`` of every leaf (paths as ``0/params/theta``)."""
+    leaves = jax.tree_util.tree_flatten_with_path(tree)[0]
+    return {"/".join(_key_name(k) for k in path): (tuple(int(d) for d in leaf.shape), str(np.dtype(leaf.dtype)))
+            for path, leaf in leaves}
+
+
+def compare_leaves(saved: dict, expected: dict) -> str | None:
+    """First difference between two leaf tables (None: identical)."""
+    missing = sorted(set(expected) - set(saved))
+    extra = sorted(set(saved) - set(expected))
+    if missing or extra:
+        parts = []
+        if missing:
+            parts.append(f"missing {', '.join(missing[:3])}{' …' if len(missing) > 3 else ''}")
+        if extra:
+            parts.append(f"unexpected {', '.join(extra[:3])}{' …' if len(extra) > 3 else ''}")
+        return "the carry structure differs (" + "; ".join(parts) + ")"
+    for k in expected:
+        if saved[k] != expected[k]:
+            (ss, sd), (es, ed) = saved[k], expected[k]
+            return f"{k} is {sd}{list(ss)} in the checkpoint but the config gives {ed}{list(es)}"
+    return None
+
+
+def to_named(tree) -> dict:
+    """The carry as nested dicts keyed by its field names (what orbax stores), leaving out leaves
+    of size zero (orbax cannot store them; e.g. ``mjx.Data.act`` of a model without activations)."""
+    out: dict = {}
+    for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]:
+        if int(np.prod(leaf.shape)) == 0:
+            continue
+        names = [_key_name(k) for k in path]
+        d = out
+        for n in names[:-1]:
+            d = d.setdefault(n, {})
+        d[names[-1]] = leaf
+    return out
+
+
+def from_named(named: dict, abstract):
+    """Inverse of :func:`to_named` onto the structure of ``abstract`` (zero-size leaves recreated)."""
+    leaves = []
+    for path, a in jax.tree_util.tree_flatten_with_path(abstract)[0]:
+        if int(np.prod(a.shape)) == 0:
+            z = np.zeros(a.shape, a.dtype)
+            leaves.append(jax.device_put(z, a.sharding) if getattr(a, "sharding", None) is not None else z)
+            continue
+        d = named
+        for k in path:
+            d = d[_key_name(k)]
+        leaves.append(d)
+    return jax.tree.unflatten(jax.tree.structure(abstract), leaves)
+
+
+def with_sharding(abstract, sharding):
+    """Abstract carry (ShapeDtypeStruct leaves) with ``sharding`` on every leaf (a pytree prefix
+    sharding such as the learner axis ``NamedSharding`` applies to all)."""
+    return jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=sharding), abstract)
+
+
+class Checkpoints:
+    """The orbax ``CheckpointManager`` of a run folder (``<run dir>/checkpoints``).
+
+    ``create=False`` (evaluation, resume) raises :class:`CheckpointError` when the folder is absent.
+    """
+
+    def __init__(self, run_dir: Path | str, keep: int | None = 3, create: bool = True):
+        import orbax.checkpoint as ocp
+
+        self.ocp = ocp
+        self.run_dir = Path(run_dir)
+        self.path = (self.run_dir / "checkpoints").absolute()
+        if not create and not self.path.is_dir():
+            raise CheckpointError(f"no checkpoints in {self.run_dir} ({self.path} does not exist)")
+        if keep is not None and int(keep) < 1:
+            raise CheckpointError(f"checkpoint.keep must be >= 1 (or null: keep all), got {keep}")
+        logging.getLogger("absl").setLevel(logging.WARNING)
+        options = ocp.CheckpointManagerOptions(max_to_keep=None if keep is None else int(keep), create=create,
+                                               enable_async_checkpointing=False)
+        try:
+            self.manager = ocp.CheckpointManager(
+                self.path, options=options,
+                item_handlers={"state": ocp.StandardCheckpointHandler(), "meta": ocp.JsonCheckpointHandler()})
+        except Exception as e:  # noqa: BLE001 - any orbax failure becomes one line
+            raise CheckpointError(f"cannot open checkpoints in {self.path}: {_first_line(e)}") from None
+
+    # -- listing ----------------------------------------------------------------------------------
+    def _step_dir(self, step: int) -> Path:
+        return self.path / str(step)
+
+    def complete(self, step: int) -> bool:
+        """A finalized step: its folder exists (renamed from tmp) and holds the commit file."""
+        d = self._step_dir(step)
+        return d.is_dir() and (d / COMMIT_FILE).is_file() and (d / "state").is_dir() and (d / "meta").is_dir()
+
+    def steps(self) -> list[int]:
+        """Complete checkpoints, oldest first (orbax tmp folders and partial steps left out)."""
+        self.manager.reload()
+        return sorted(s for s in self.manager.all_steps() if self.complete(s))
+
+    def latest(self) -> int | None:
+        s = self.steps()
+        return s[-1] if s else None
+
+    # -- saving -----------------------------------------------------------------------------------
+    def save(self, step: int, carry, meta: dict) -> None:
+        """Write ``carry`` and ``meta`` as step ``step`` (synchronous, atomic); an unreadable step of
+        the same number left by an earlier process is moved aside first."""
+        ocp = self.ocp
+        if self._step_dir(step).exists():
+            if self.complete(step) and step in self.steps():
+                return  # already saved (e.g. final save right after a periodic one)
+            self.quarantine(step)
+        meta = {"format": FORMAT, "step": int(step), "saved": datetime.datetime.now().isoformat(timespec="seconds"),
+                **meta}
+        self.manager.save(int(step), args=ocp.args.Composite(state=ocp.args.StandardSave(to_named(carry)),
+                                                             meta=ocp.args.JsonSave(json.loads(
+                                                                 json.dumps(meta, default=float)))),
+                          force=True)
+        self.manager.wait_until_finished()
+
+    def quarantine(self, step: int) -> Path:
+        """Move an unreadable step folder to ``checkpoints/unreadable-<step>-<n>`` (never deleted)."""
+        src = self._step_dir(step)
+        n = 0
+        while (dst := self.path / f"unreadable-{step}-{n}").exists():
+            n += 1
+        shutil.move(str(src), str(dst))
+        self.manager.reload()
+        print(f"warning: moved unreadable checkpoint step {step} to {dst}", file=sys.stderr)
+        return dst
+
+    # -- restoring --------------------------------------------------------------------------------
+    def read_meta(self, step: int) -> dict:
+        path = self._step_dir(step) / "meta" / "metadata"
+        try:
+            return json.loads(path.read_text())
+        except Exception:  # noqa: BLE001
+            try:
+                ocp = self.ocp
+                return dict(self.manager.restore(step, args=ocp.args.Composite(meta=ocp.args.JsonRestore()))["meta"])
+            except Exception as e:  # noqa: BLE001
+                raise CheckpointError(f"checkpoint step {step} in {self.path} is unreadable "
+                                      f"(metadata: {_first_line(e)})") from None
+
+    def saved_leaves(self, step: int) -> dict:
+        try:
+            md = self.manager.item_metadata(step)["state"]
+        except Exception as e:  # noqa: BLE001
+            raise CheckpointError(f"checkpoint step {step} in {self.path} is unreadable "
+                                  f"(array metadata: {_first_line(e)})") from None
+        if md is None:
+            raise CheckpointError(f"checkpoint step {step} in {self.path} is unreadable (no array metadata)")
+        return leaf_table(md)
+
+    def restore_step(self, step: int, abstract, config: dict | None = None) -> tuple[Any, dict]:
+        """Carry and metadata of ``step``; checks the config hash (when ``config``, the run's
+        resolved config, is given), the structure, shapes and dtypes before reading arrays."""
+        if step not in self.steps():
+            have = self.steps()
+            partial = self._step_dir(step).exists()
+            raise CheckpointError(
+                f"checkpoint step {step} in {self.path} is {'incomplete (partial save)' if partial else 'missing'}; "
+                f"complete steps: {', '.join(map(str, have)) or 'none'}")
+        meta = self.read_meta(step)
+        if meta.get("format") != FORMAT:
+            raise CheckpointError(f"checkpoint step {step} has format {meta.get('format')!r}, expected {FORMAT}")
+        if config is not None and meta.get("config_hash") != config_hash(config):
+            diff = config_diff(normalize(meta.get("config") or {}), normalize(config))
+            raise CheckpointError(
+                f"checkpoint step {step} was written with another config (checkpoint vs run: "
+                f"{diff[0] if diff else 'hash ' + str(meta.get('config_hash')) + ' vs ' + config_hash(config)})")
+        problem = compare_leaves(self.saved_leaves(step), leaf_table(to_named(abstract)))
+        if problem:
+            raise CheckpointError(f"checkpoint step {step} does not match the run's shapes: {problem}")
+        ocp = self.ocp
+        try:
+            out = self.manager.restore(step, args=ocp.args.Composite(
+                state=ocp.args.StandardRestore(to_named(abstract))))
+            carry = from_named(out["state"], abstract)
+            jax.block_until_ready(carry)
+        except Exception as e:  # noqa: BLE001
+            raise CheckpointError(f"checkpoint step {step} in {self.path} is corrupt: {_first_line(e)}") from None
+        return carry, meta
+
+    def restore(self, abstract, step: int | None = None, config: dict | None = None) -> tuple[Any, dict, int]:
+        """Restore ``step`` (None: the latest readable one, falling back to older steps with a
+        warning when the newest is corrupt). Returns (carry, meta, step)."""
+        if step is not None:
+            carry, meta = self.restore_step(int(step), abstract, config)
+            return carry, meta, int(step)
+        steps = self.steps()
+        if not steps:
+            raise CheckpointError(f"no complete checkpoint in {self.path}")
+        errors = []
+        for s in reversed(steps):
+            try:
+                carry, meta = self.restore_step(s, abstract, config)
+            except CheckpointError as e:
+                if "does not match" in str(e) or "another config" in str(e):
+                    raise  # a config problem, not a broken file: older steps will not match either
+                errors.append(str(e))
+                print(f"warning: {e}; trying an older checkpoint", file=sys.stderr)
+                continue
+            return carry, meta, s
+        raise CheckpointError(f"no readable checkpoint in {self.path} (newest: {errors[0]})")
+
+    def close(self) -> None:
+        self.manager.close()
+
+
+def config_from_resolved(resolved: dict) -> dict:
+    """A config that :func:`wfjax.config.build` resolves to ``resolved`` again (the resolved config
+    of a run folder's ``config.yaml`` names its basis functions by kind, not as a task default)."""
+    cfg = json.loads(json.dumps(resolved, default=float))
+    bf = dict(cfg.get("bf") or {})
+    cfg["task"] = dict(cfg.get("task") or {})
+    if bf.get("kind") == "file":
+        cfg["bf"] = bf["path"]
+    else:
+        cfg["task"]["bf"] = bf
+        cfg["bf"] = None
+    return cfg
+
+
+def load_config(run_dir: Path | str) -> dict:
+    """The resolved config of a run folder (``config.yaml``), with one-line errors."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise CheckpointError(f"run folder {run_dir} does not exist")
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        raise CheckpointError(f"{run_dir} is not a run folder (no config.yaml)")
+    try:
+        cfg = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise CheckpointError(f"{path} is not valid YAML: {_first_line(e)}") from None
+    if not isinstance(cfg, dict) or "method" not in cfg or "task" not in cfg:
+        raise CheckpointError(f"{path} is not a wfjax run config (no method/task)")
+    return cfg
+
+
+def settings(block: dict | None) -> dict | None:
+    """Validated ``checkpoint:`` config block (None or enabled=false: no checkpoints)."""
+    if block is None:
+        return None
+    block = dict(block)
+    unknown = sorted(set(block) - {"enabled", "every_episodes", "every_chunks", "keep"})
+    if unknown:
+        raise CheckpointError(f"unknown checkpoint setting {unknown[0]!r}; choose from enabled, every_episodes, "
+                              "every_chunks, keep")
+    if not block.get("enabled", True):
+        return None
+    out = {}
+    for k in ("every_episodes", "every_chunks"):
+        v = block.get(k)
+        if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 0):
+            raise CheckpointError(f"checkpoint.{k} must be a non-negative integer or null, got {v!r}")
+        out[k] = int(v or 0)
+    keep = block.get("keep", 3)
+    if keep is not None and (not isinstance(keep, int) or isinstance(keep, bool) or keep < 1):
+        raise CheckpointError(f"checkpoint.keep must be a positive integer or null (keep all), got {keep!r}")
+    out["keep"] = keep
+    return out

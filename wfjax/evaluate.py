@@ -1,0 +1,278 @@
+"""Evaluation of a saved run: load a checkpoint, roll out every learner's greedy policy (eqs. 4-5:
+the wire with the largest value) and optionally its Boltzmann policy (eq. 18) at the temperature
+the learner had at the checkpoint, τ = τ0·exp(−δτ·N_eps) (floored at τ_min, per learner: a sweep
+gives learners different schedules), and report per-learner statistics.
+
+``python scripts/evaluate.py run=<run dir> [step=<chunk>|latest] [episodes=10] [boltzmann=true]
+[seed=0] [max_steps=N] [video=<learner>] [video_format=gif|mp4] [fps=50]`` prints a per-learner table
+and writes ``<run dir>/evaluation.json`` (``evaluation-<step>.json`` when a step is named); on the
+maze also ``eval-map[-<step>].png`` (every learner's greedy path on the map, Fig. 2 style); on the
+humanoid with ``video=<learner>`` a video and a PNG strip of key frames of that learner's greedy
+episode (:mod:`wfjax.render`). Errors are one line (``error: ...``, exit code 2).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .checkpoint import CheckpointError
+from .envs.base import OUTCOME_FAILURE, OUTCOME_NAMES, OUTCOME_SUCCESS
+
+DEFAULTS = {"run": None, "step": "latest", "episodes": 10, "boltzmann": False, "seed": 0, "max_steps": None,
+            "video": None, "video_format": "gif", "fps": 50, "pictures": True}
+
+
+class EvaluationError(CheckpointError):
+    """Bad evaluation arguments (one-line message)."""
+
+
+def _bool(key, v: str) -> bool:
+    if v.lower() in ("true", "1", "yes", "on"):
+        return True
+    if v.lower() in ("false", "0", "no", "off"):
+        return False
+    raise EvaluationError(f"{key} must be true or false, got {v!r}")
+
+
+def _int(key, v: str, lo: int, null_ok: bool = False):
+    if null_ok and v.lower() in ("null", "none", ""):
+        return None
+    try:
+        n = int(v)
+    except ValueError:
+        raise EvaluationError(f"{key} must be an integer{' or null' if null_ok else ''}, got {v!r}") from None
+    if n < lo:
+        raise EvaluationError(f"{key} must be >= {lo}, got {n}")
+    return n
+
+
+def parse_args(argv: list[str]) -> dict:
+    """``key=value`` arguments of ``scripts/evaluate.py`` (see the module docstring)."""
+    args = dict(DEFAULTS)
+    for arg in argv:
+        if "=" not in arg or arg.startswith("="):
+            raise EvaluationError(f"arguments must be key=value, got {arg!r}")
+        k, v = arg.split("=", 1)
+        if k not in DEFAULTS:
+            raise EvaluationError(f"unknown argument {k!r}; choose from {', '.join(DEFAULTS)}")
+        if k == "run":
+            args[k] = v
+        elif k == "step":
+            args[k] = "latest" if v in ("latest", "", "null") else _int(k, v, 0)
+        elif k in ("episodes", "fps"):
+            args[k] = _int(k, v, 1)
+        elif k == "seed":
+            args[k] = _int(k, v, 0)
+        elif k in ("max_steps", "video"):
+            args[k] = _int(k, v, 1 if k == "max_steps" else 0, null_ok=True)
+        elif k in ("boltzmann", "pictures"):
+            args[k] = _bool(k, v)
+        elif k == "video_format":
+            if v not in ("gif", "mp4"):
+                raise EvaluationError(f"video_format must be gif or mp4, got {v!r}")
+            args[k] = v
+    if not args["run"]:
+        raise EvaluationError("missing run=<run dir>")
+    return args
+
+
+# -- roll-outs -------------------------------------------------------------------------------------
+@chex.dataclass
+class _Roll:
+    env: object
+    x: jax.Array
+    exe: object
+    done: jax.Array
+    ret: jax.Array
+    steps: jax.Array
+    key: jax.Array
+
+
+def make_recording_rollout(env, aset, max_steps: int, tau=None, record=None):
+    """The roll-out of :func:`wfjax.evaluation.make_rollout` (same policy, same random stream) that
+    also returns ``record(env_state)`` after every control step (e.g. the MuJoCo ``qpos`` for
+    rendering): ``rollout(params, key) -> (return, steps, outcome, observations, records)``.
+    ``tau`` may be a traced value (per learner)."""
+    from .learner import boltzmann
+
+    record = record or (lambda s: jnp.zeros(()))
+
+    def choose(params, x, key):
+        phi = aset.features(x)
+        q = aset.choice_values(params, phi)
+        i = jnp.argmax(q).astype(jnp.int32) if tau is None else boltzmann(key, q, tau)
+        return aset.begin(params, i, env.cp(x), phi)
+
+    def step(params, s):
+        key, k = jax.random.split(s.key)
+        q_des = aset.command(s.exe, env.cp(s.x))
+        es, r, done, x1 = env.step(s.env, q_des)
+        exe = s.exe.replace(j=s.exe.j + 1)
+        exe = jax.tree.map(lambda a, b: jnp.where(exe.j >= exe.n, a, b), choose(params, x1, k), exe)
+        es = jax.tree.map(lambda a, b: jnp.where(exe.j == 0, a, b), env.start_action(es), es)
+        new = _Roll(env=es, x=x1, exe=exe, done=s.done | done, ret=s.ret + r, steps=s.steps + 1, key=key)
+        new = jax.tree.map(lambda a, b: jnp.where(s.done, b, a), new, s)
+        return new, (new.x, record(new.env))
+
+    def rollout(params, key):
+        k_env, k_sel, key = jax.random.split(key, 3)
+        es = env.reset(k_env)
+        x = env.observe(es)
+        s = _Roll(env=env.start_action(es), x=x, exe=choose(params, x, k_sel), done=jnp.bool_(False),
+                  ret=jnp.float32(0.0), steps=jnp.int32(0), key=key)
+        rec0 = record(s.env)
+        s, (xs, recs) = jax.lax.scan(lambda c, _: step(params, c), s, None, length=max_steps)
+        return (s.ret, s.steps, s.env.outcome, jnp.concatenate([x[None], xs], axis=0),
+                jax.tree.map(lambda a, b: jnp.concatenate([a[None], b], axis=0), rec0, recs))
+
+    return rollout
+
+
+def eval_keys(seed: int, n: int, episodes: int) -> jax.Array:
+    """Key of (learner s, episode e) = fold_in(fold_in(PRNGKey(seed + 104729), s), e)."""
+    base = jax.random.PRNGKey(seed + 104729)
+    return jax.vmap(lambda s: jax.vmap(lambda e: jax.random.fold_in(jax.random.fold_in(base, s), e))(
+        jnp.arange(episodes)))(jnp.arange(n))
+
+
+def policy_rollouts(run, params, keys, taus=None, max_steps: int | None = None, paths: bool = False):
+    """Episodes of every learner (``params`` and ``keys`` batched over learners, ``keys`` (n, E, 2)):
+    greedy when ``taus`` is None, else Boltzmann at each learner's ``taus[s]``. Returns numpy
+    (returns, steps, outcomes) of shape (n, E) and, with ``paths``, the observations (n, E, T+1, obs)."""
+    from .evaluation import make_rollout
+
+    steps = int(max_steps or run.env.max_steps)
+
+    def learner(p, ks, tau):
+        roll = make_rollout(run.env, run.aset, steps, None if taus is None else tau)
+        out = jax.vmap(lambda k: roll(p, k))(ks)
+        return out if paths else out[:3]
+
+    t = jnp.zeros(keys.shape[0], jnp.float32) if taus is None else jnp.asarray(taus, jnp.float32)
+    return jax.tree.map(np.asarray, jax.jit(jax.vmap(learner))(params, keys, t))
+
+
+def stats(ret: np.ndarray, steps: np.ndarray, outcome: np.ndarray) -> dict:
+    """Statistics of one learner's evaluation episodes."""
+    return {"mean_return": float(ret.mean()), "std_return": float(ret.std()),
+            "success_rate": float((outcome == OUTCOME_SUCCESS).mean()),
+            "failure_rate": float((outcome == OUTCOME_FAILURE).mean()),
+            "mean_length": float(steps.mean()),
+            "outcomes": {OUTCOME_NAMES[c]: int((outcome == c).sum()) for c in np.unique(outcome)},
+            "returns": [float(r) for r in ret]}
+
+
+def _host(tree, n):
+    from .sharding import to_host
+
+    return jax.tree.map(lambda a: to_host(a)[:n], tree)
+
+
+def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, seed: int = 0,
+             max_steps: int | None = None, pictures: bool = True, video: int | None = None,
+             video_format: str = "gif", fps: int = 50, write: bool = True) -> dict:
+    """Evaluate checkpoint ``step`` (None / "latest": the latest readable) of ``run_dir``; returns
+    the result written to ``evaluation[-<step>].json``."""
+    from .learner import decayed
+    from .run import Run
+
+    run = Run.from_dir(run_dir)
+    named = step not in (None, "latest")
+    carry, meta, step = run.restore(int(step) if named else None)
+    L = _host(carry[0], run.n)
+    table = run.learner_table()
+    if video is not None and video >= run.n:
+        raise EvaluationError(f"video={video}: the run has learners 0..{run.n - 1}")
+    keys = eval_keys(seed, run.n, episodes)
+    nav = run.resolved["task"]["name"] == "nav"
+    steps_max = int(max_steps or run.env.max_steps)
+    result = {"run": str(run.dir), "step": int(step), "checkpoint_reason": meta.get("reason"),
+              "task": run.resolved["task"]["name"], "method": run.resolved["method"]["name"],
+              "learners": run.n, "eval_episodes": episodes, "eval_seed": seed, "max_steps": steps_max,
+              "episodes_trained": [int(e) for e in L.episode], "policies": {}}
+    policies = {"greedy": None}
+    if boltzmann:
+        h = L.hyper
+        policies["boltzmann"] = np.asarray(decayed(h.tau0, h.tau_decay, h.tau_min, L.episode.astype(np.float32)))
+    paths = None
+    for name, taus in policies.items():
+        out = policy_rollouts(run, L.params, keys, taus, steps_max, paths=nav and name == "greedy" and pictures)
+        ret, stp, oc = out[:3]
+        if len(out) > 3:
+            paths = [out[3][s, 0, : int(stp[s, 0]) + 1] for s in range(run.n)]
+        rows = []
+        for s in range(run.n):
+            row = {"learner": s, "setting": table[s]["setting"], "seed_index": table[s]["seed_index"],
+                   "episodes_trained": int(L.episode[s]), **stats(ret[s], stp[s], oc[s])}
+            if taus is not None:
+                row["tau"] = float(taus[s])
+            rows.append(row)
+        result["policies"][name] = {
+            "per_learner": rows,
+            "overall": {"mean_return": float(ret.mean()), "std_of_learner_means": float(ret.mean(1).std()),
+                        "success_rate": float((oc == OUTCOME_SUCCESS).mean()), "mean_length": float(stp.mean())}}
+    suffix = f"-{step}" if named else ""
+    if write:
+        from .run import atomic_write
+
+        if nav and pictures and paths is not None:
+            from . import plotting
+
+            ok = int(sum(r["success_rate"] > 0 for r in result["policies"]["greedy"]["per_learner"]))
+            img = run.dir / f"eval-map{suffix}.png"
+            plotting.nav_map(img, run.env, run.aset.net, paths,
+                             f"greedy paths at checkpoint {step} ({ok}/{run.n} reach the goal)")
+            result["map"] = str(img)
+        if video is not None:
+            if nav:
+                raise EvaluationError("video= is for the humanoid tasks; the maze gets eval-map.png")
+            from . import render
+
+            out = render.render_learner(run, L.params, video, run.dir / f"video-learner{video}{suffix}.{video_format}",
+                                        run.dir / f"frames-learner{video}{suffix}.png", fps=fps,
+                                        max_steps=steps_max, key=keys[video, 0])
+            result["video"] = out
+        path = run.dir / f"evaluation{suffix}.json"
+        atomic_write(path, json.dumps(result, indent=1))
+        result["json"] = str(path)
+    return result
+
+
+def format_table(result: dict) -> str:
+    lines = [f"{result['method']} on {result['task']}, checkpoint step {result['step']} "
+             f"({result['checkpoint_reason']}), {result['eval_episodes']} episodes per learner"]
+    for name, pol in result["policies"].items():
+        lines.append(f"\n{name} policy")
+        head = f"{'learner':>7} {'setting':>7} {'seed':>4} {'trained':>7} {'mean ret':>10} {'std':>9} " \
+               f"{'success':>7} {'mean len':>9}" + (f" {'tau':>9}" if name == "boltzmann" else "")
+        lines.append(head)
+        for r in pol["per_learner"]:
+            lines.append(f"{r['learner']:>7} {r['setting']:>7} {r['seed_index']:>4} {r['episodes_trained']:>7} "
+                         f"{r['mean_return']:>10.4f} {r['std_return']:>9.4f} {r['success_rate']:>7.2f} "
+                         f"{r['mean_length']:>9.1f}" + (f" {r['tau']:>9.3g}" if "tau" in r else ""))
+        o = pol["overall"]
+        lines.append(f"{'all':>7} {'':>7} {'':>4} {'':>7} {o['mean_return']:>10.4f} "
+                     f"{o['std_of_learner_means']:>9.4f} {o['success_rate']:>7.2f} {o['mean_length']:>9.1f}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = parse_args(argv)
+        run = args.pop("run")
+        result = evaluate(run, **args)
+    except CheckpointError as e:  # EvaluationError, RenderError and checkpoint faults
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(format_table(result))
+    print(f"\nwritten: {result['json']}" + (f", {result['map']}" if "map" in result else "")
+          + (f", {', '.join(result['video'].values())}" if "video" in result else ""))
+    return 0
