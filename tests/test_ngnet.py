@@ -202,11 +202,6 @@ def test_maze_file_features(shared_data):
 # .dat round trip and malformed files
 
 
-SAVE_BUG = ("BUG: save_dat writes numpy scalars with !r, which numpy>=2 renders as 'np.float64(...)', so "
-            "load_dat cannot read its own output (ngnet.py:263: use {float(mu[u, i])!r})")
-
-
-@pytest.mark.xfail(reason=SAVE_BUG, strict=True)
 def test_save_load_round_trip(tmp_path):
     rng = np.random.default_rng(2)
     mu, sigma = random_net(rng, 5, 3)
@@ -215,6 +210,7 @@ def test_save_load_round_trip(tmp_path):
     ngnet.save_dat(net, path)
     assert not (tmp_path / "net.dat.tmp").exists()
     text = path.read_text()
+    assert "np.float" not in text  # numpy>=2 scalar reprs are not numbers (an earlier bug)
     # the layout of reference §2.2 (one item per line, index first, closing 'end')
     assert re.search(r"^\s*TGaussianUnit 4$", text, re.M)
     assert re.search(r"^\s*dim1 3$", text, re.M)
@@ -231,7 +227,6 @@ def test_save_load_round_trip(tmp_path):
     np.testing.assert_allclose(prec_i, np.asarray(net.prec), rtol=1e-7)
 
 
-@pytest.mark.xfail(reason=SAVE_BUG, strict=True)
 def test_save_load_round_trip_float64_exact(tmp_path):
     rng = np.random.default_rng(4)
     mu, sigma = random_net(rng, 4, 2)
@@ -366,8 +361,6 @@ def test_dat_empty_and_missing(tmp_path):
         ngnet.load_dat(tmp_path / "nope.dat")
 
 
-@pytest.mark.xfail(reason="BUG: 'rows'/'cols' without a value inside invSigma raises IndexError, not "
-                          "DatFormatError naming the line (ngnet.py:219-222 index t[1] unguarded)", strict=True)
 @pytest.mark.parametrize("key", ["rows", "cols"])
 def test_dat_rows_without_value(tmp_path, dat_lines, key):
     i = _index(dat_lines, "invSigma") + (1 if key == "rows" else 2)

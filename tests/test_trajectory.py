@@ -27,26 +27,37 @@ def ref_coeffs(q0, qf, dqf, ddqf, T):
 # The cubic
 
 
+FRACS = (0.1, 0.37, 0.5, 0.81)
+
+
+@jax.jit
+def _boundary_values(q0, qf, dqf, ddqf, T):
+    f = lambda t: trajectory.cubic(q0, qf, dqf, ddqf, T, t)  # noqa: E731
+    df = jax.grad(f)
+    ddf = jax.grad(df)
+    tT = T * (1 - 1e-12)  # just inside [0, T]: the clamp is not differentiated
+    inner = jax.vmap(f)(T * jnp.asarray(FRACS))
+    return f(0.0 * T), f(T), df(tT), ddf(tT), df(T * 1e-12), inner
+
+
 @given(q0=st.floats(-2, 2), qf=st.floats(-2, 2), dqf=st.floats(-3, 3), ddqf=st.floats(-5, 5),
        T=st.floats(0.02, 2.0))
 @FAST
 def test_cubic_boundary_conditions_float64(q0, qf, dqf, ddqf, T):
     with jax.enable_x64(True):
-        f = lambda t: trajectory.cubic(q0, qf, dqf, ddqf, T, t)  # noqa: E731
-        df = jax.grad(f)
-        ddf = jax.grad(df)
-        t0 = jnp.float64(0.0)
-        tT = jnp.float64(T * (1 - 1e-12))  # just inside [0, T]: the clamp is not differentiated
-        assert float(f(t0)) == pytest.approx(q0, abs=1e-12)
-        assert float(f(jnp.float64(T))) == pytest.approx(qf, abs=1e-9)
-        assert float(df(tT)) == pytest.approx(dqf, abs=1e-7)
-        assert float(ddf(tT)) == pytest.approx(ddqf, abs=1e-6)
-        # the initial velocity is free: it is the reference's c1 (§1.2), not 0
-        c0, c1, c2, c3 = ref_coeffs(q0, qf, dqf, ddqf, T)
-        assert float(df(jnp.float64(T * 1e-12))) == pytest.approx(c1, rel=1e-6, abs=1e-6)
-        for frac in (0.1, 0.37, 0.5, 0.81):
-            t = frac * T
-            assert float(f(jnp.float64(t))) == pytest.approx(c0 + c1 * t + c2 * t**2 + c3 * t**3, abs=1e-9)
+        f0, fT, dfT, ddfT, df0, inner = (np.asarray(v) for v in _boundary_values(
+            *(jnp.float64(v) for v in (q0, qf, dqf, ddqf, T))))
+    assert f0.dtype == np.float64
+    assert float(f0) == pytest.approx(q0, abs=1e-12)
+    assert float(fT) == pytest.approx(qf, abs=1e-9)
+    assert float(dfT) == pytest.approx(dqf, abs=1e-7)
+    assert float(ddfT) == pytest.approx(ddqf, abs=1e-6)
+    # the initial velocity is free: it is the reference's c1 (§1.2), not 0
+    c0, c1, c2, c3 = ref_coeffs(q0, qf, dqf, ddqf, T)
+    assert float(df0) == pytest.approx(c1, rel=1e-6, abs=1e-6)
+    for frac, got in zip(FRACS, inner):
+        t = frac * T
+        assert float(got) == pytest.approx(c0 + c1 * t + c2 * t**2 + c3 * t**3, abs=1e-9)
 
 
 @given(q0=st.floats(-2, 2), qf=st.floats(-2, 2), T=st.floats(0.005, 2.0), frac=st.floats(0.0, 1.0))

@@ -93,7 +93,7 @@ def boltzmann(key: jax.Array, q: jax.Array, tau) -> jax.Array:
     inverting the cumulative distribution with one uniform number."""
     p = jax.nn.softmax((q - jnp.max(q)) / tau)
     c = jnp.cumsum(p)
-    u = jax.random.uniform(key) * c[-1]
+    u = (1.0 - jax.random.uniform(key)) * c[-1]  # in (0, total]: a zero-probability first entry is never drawn
     return jnp.minimum(jnp.sum(c < u), q.shape[0] - 1).astype(jnp.int32)
 
 

@@ -216,9 +216,9 @@ def load_dat(path, dtype=jnp.float32) -> NGnet:
                 mat = {}
                 while i < len(lines) and lines[i].split() != ["end"]:
                     t = lines[i].split()
-                    if t and t[0] == "rows":
+                    if t and t[0] == "rows" and len(t) == 2:
                         rows = int(number(t[1], i))
-                    elif t and t[0] == "cols":
+                    elif t and t[0] == "cols" and len(t) == 2:
                         cols = int(number(t[1], i))
                     elif t and t[0] == "row":
                         if cols is None or len(t) != cols + 2:

@@ -51,15 +51,20 @@ class NavState:
 
 
 def crosses(p, q, walls):
-    """Whether segment p→q touches or crosses each wall (an exact zero counts as touching)."""
+    """Whether segment p→q touches or crosses each wall (an exact zero counts as touching; a
+    collinear move only touches where the segments' boxes overlap)."""
     a, b = walls[:, :2], walls[:, 2:]
 
-    def side(o, d, r):  # z of (d − o) × (r − o)
-        return (d[..., 0] - o[..., 0]) * (r[..., 1] - o[..., 1]) - (d[..., 1] - o[..., 1]) * (r[..., 0] - o[..., 0])
+    def side(o, d, r):  # sign of the z of (d − o) × (r − o)
+        return jnp.sign((d[..., 0] - o[..., 0]) * (r[..., 1] - o[..., 1]) - (d[..., 1] - o[..., 1]) * (r[..., 0] - o[..., 0]))
+
+    def overlap(k):
+        return (jnp.maximum(p[k], q[k]) >= jnp.minimum(a[:, k], b[:, k])) & \
+            (jnp.maximum(a[:, k], b[:, k]) >= jnp.minimum(p[k], q[k]))
 
     s1 = side(a, b, p[None]) * side(a, b, q[None])
     s2 = side(p[None], q[None], a) * side(p[None], q[None], b)
-    return (s1 <= 0) & (s2 <= 0)
+    return (s1 <= 0) & (s2 <= 0) & overlap(0) & overlap(1)
 
 
 def wall_effect(pos, dx, walls):
