@@ -5,7 +5,9 @@ chunk boundary (the step number is the number of chunks done since the start of 
 
     checkpoints/<step>/state/   the carry (LearnerState, Records) of every learner: parameters,
                                 traces, hyper-parameters, environment state, RNG keys, counters and
-                                the per-episode return / length / outcome buffers (StandardSave)
+                                the per-episode return / length / outcome buffers (StandardSave of
+                                the carry as nested dicts by field name, ``0/params/theta``; leaves
+                                of size zero, which orbax cannot store, are rebuilt from the target)
     checkpoints/<step>/meta/    JSON: the resolved config, its hash, chunks and episodes done, why
                                 the checkpoint was written (periodic / final / interrupt / nonfinite)
 
@@ -63,16 +65,30 @@ def config_hash(resolved: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def config_diff(a: dict, b: dict, prefix: str = "") -> list[str]:
-    """Dotted keys whose values differ between two (nested) configs, ``key: a vs b``."""
+MISSING = "<missing>"
+
+
+def config_changes(a: dict, b: dict, prefix: str = "") -> list[tuple[str, Any, Any]]:
+    """(dotted key, value in a, value in b) where two (nested) configs differ (MISSING: absent)."""
     out = []
     for k in sorted(set(a) | set(b), key=str):
-        va, vb = a.get(k, "<missing>"), b.get(k, "<missing>")
+        va, vb = a.get(k, MISSING), b.get(k, MISSING)
         if isinstance(va, dict) and isinstance(vb, dict):
-            out += config_diff(va, vb, f"{prefix}{k}.")
+            out += config_changes(va, vb, f"{prefix}{k}.")
         elif va != vb:
-            out.append(f"{prefix}{k}: {va!r} vs {vb!r}")
+            out.append((f"{prefix}{k}", va, vb))
     return out
+
+
+def config_diff(a: dict, b: dict, added_ok: bool = False) -> list[str]:
+    """``key: a vs b`` for every difference; ``added_ok`` ignores keys absent from ``a`` (options
+    added to wfjax after ``a`` was written: they take their defaults)."""
+    return [f"{k}: {va!r} vs {vb!r}" for k, va, vb in config_changes(a, b) if not (added_ok and va is MISSING)]
+
+
+def added_keys(old: dict, new: dict) -> list[str]:
+    """``key = value`` of the options ``new`` has and ``old`` lacks."""
+    return [f"{k}={vb!r}" for k, va, vb in config_changes(old, new) if va is MISSING]
 
 
 def _key_name(k) -> str:
@@ -250,11 +266,12 @@ class Checkpoints:
         meta = self.read_meta(step)
         if meta.get("format") != FORMAT:
             raise CheckpointError(f"checkpoint step {step} has format {meta.get('format')!r}, expected {FORMAT}")
-        if config is not None and meta.get("config_hash") != config_hash(config):
-            diff = config_diff(normalize(meta.get("config") or {}), normalize(config))
+        diff = config_diff(normalize(meta.get("config") or {}), normalize(config), added_ok=True) \
+            if config is not None and meta.get("config_hash") != config_hash(config) else []
+        if diff:
             raise CheckpointError(
                 f"checkpoint step {step} was written with another config (checkpoint vs run: "
-                f"{diff[0] if diff else 'hash ' + str(meta.get('config_hash')) + ' vs ' + config_hash(config)})")
+                f"{diff[0]})")
         problem = compare_leaves(self.saved_leaves(step), leaf_table(to_named(abstract)))
         if problem:
             raise CheckpointError(f"checkpoint step {step} does not match the run's shapes: {problem}")

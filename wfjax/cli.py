@@ -4,6 +4,7 @@ compilation."""
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from pathlib import Path
@@ -39,8 +40,32 @@ def compose(argv: list[str]) -> dict:
             cfg = hydra_compose(config_name="config", overrides=overrides)
     except (HydraException, OmegaConfBaseException) as e:
         first = str(e).strip().splitlines()[0]
+        m = re.match(r"Could not override '([^']+)'", first)
+        if m:
+            raise config_mod.ConfigError(unknown_key_message(m.group(1), overrides)) from None
         raise config_mod.ConfigError(f"bad override: {first}") from None
     return OmegaConf.to_container(cfg, resolve=True)
+
+
+def unknown_key_message(key: str, overrides: list[str]) -> str:
+    """'unknown option' with the keys that are valid at that level (for the chosen method/task)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from omegaconf import OmegaConf
+
+    groups = [o for o in overrides if o.split("=", 1)[0] in ("method", "task")]
+    with initialize_config_dir(config_dir=str(config_mod.CONFIG_DIR), version_base="1.3"):
+        node = OmegaConf.to_container(hydra_compose(config_name="config", overrides=groups))
+    parts = key.split(".")
+    for p in parts[:-1]:
+        node = node.get(p) if isinstance(node, dict) else None
+        if node is None:
+            break
+    where = ".".join(parts[:-1])
+    if not isinstance(node, dict):
+        return f"unknown option {key!r}"
+    label = f"{where} ({node['name']})" if isinstance(node.get("name"), str) and where in ("method", "task") else (where or "top level")
+    return f"unknown option {key!r}; valid keys at {label}: {', '.join(sorted(node))}"
 
 
 def run_dir_for(cfg: dict) -> Path:
@@ -111,6 +136,10 @@ def train_main(argv: list[str] | None = None) -> int:
         return 2
     except TrainingInterrupted as e:
         print(str(e), file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:  # outside the chunk loop (compilation, final logs and figures)
+        print(f"interrupted; checkpoints (if any) are in {run.dir / 'checkpoints'}; "
+              f"python scripts/train.py resume={run.dir} continues or rewrites the logs", file=sys.stderr)
         return 130
     print(f"run folder: {run.dir}")
     print(f"final mean return {summary['final_mean_return']:.4f} (last {summary['final_window']} episodes), "

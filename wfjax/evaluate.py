@@ -142,16 +142,23 @@ def eval_keys(seed: int, n: int, episodes: int) -> jax.Array:
         jnp.arange(episodes)))(jnp.arange(n))
 
 
-def policy_rollouts(run, params, keys, taus=None, max_steps: int | None = None, paths: bool = False):
+def policy_rollouts(run, params, keys, taus=None, max_steps: int | None = None, paths: bool = False,
+                    record=None):
     """Episodes of every learner (``params`` and ``keys`` batched over learners, ``keys`` (n, E, 2)):
     greedy when ``taus`` is None, else Boltzmann at each learner's ``taus[s]``. Returns numpy
-    (returns, steps, outcomes) of shape (n, E) and, with ``paths``, the observations (n, E, T+1, obs)."""
+    (returns, steps, outcomes) of shape (n, E) and, with ``paths``, the observations (n, E, T+1, obs);
+    with ``record`` (a function of the env state) also its values (n, E, T+1, ...)."""
     from .evaluation import make_rollout
 
     steps = int(max_steps or run.env.max_steps)
 
     def learner(p, ks, tau):
-        roll = make_rollout(run.env, run.aset, steps, None if taus is None else tau)
+        t = None if taus is None else tau
+        if record is not None:
+            roll = make_recording_rollout(run.env, run.aset, steps, t, record)
+            out = jax.vmap(lambda k: roll(p, k))(ks)
+            return out if paths else (*out[:3], out[4])
+        roll = make_rollout(run.env, run.aset, steps, t)
         out = jax.vmap(lambda k: roll(p, k))(ks)
         return out if paths else out[:3]
 
@@ -188,10 +195,12 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
     carry, meta, step = run.restore(int(step) if named else None)
     L = _host(carry[0], run.n)
     table = run.learner_table()
+    nav = run.resolved["task"]["name"] == "nav"
+    if video is not None and (nav or not hasattr(run.env, "mj_model")):
+        raise EvaluationError("video= is for the humanoid tasks; the maze gets eval-map.png")
     if video is not None and video >= run.n:
         raise EvaluationError(f"video={video}: the run has learners 0..{run.n - 1}")
     keys = eval_keys(seed, run.n, episodes)
-    nav = run.resolved["task"]["name"] == "nav"
     steps_max = int(max_steps or run.env.max_steps)
     result = {"run": str(run.dir), "step": int(step), "checkpoint_reason": meta.get("reason"),
               "task": run.resolved["task"]["name"], "method": run.resolved["method"]["name"],
@@ -201,12 +210,16 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
     if boltzmann:
         h = L.hyper
         policies["boltzmann"] = np.asarray(decayed(h.tau0, h.tau_decay, h.tau_min, L.episode.astype(np.float32)))
-    paths = None
+    paths = qpos = None
     for name, taus in policies.items():
-        out = policy_rollouts(run, L.params, keys, taus, steps_max, paths=nav and name == "greedy" and pictures)
+        greedy = name == "greedy"
+        rec = (lambda st: st.data.qpos) if greedy and video is not None and hasattr(run.env, "mj_model") else None
+        out = policy_rollouts(run, L.params, keys, taus, steps_max, paths=nav and greedy and pictures, record=rec)
         ret, stp, oc = out[:3]
-        if len(out) > 3:
+        if nav and greedy and pictures:
             paths = [out[3][s, 0, : int(stp[s, 0]) + 1] for s in range(run.n)]
+        if rec is not None:  # the video shows exactly the first evaluated episode of that learner
+            qpos = (out[-1][video, 0, : int(stp[video, 0]) + 1], float(ret[video, 0]))
         rows = []
         for s in range(run.n):
             row = {"learner": s, "setting": table[s]["setting"], "seed_index": table[s]["seed_index"],
@@ -231,13 +244,11 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
                              f"greedy paths at checkpoint {step} ({ok}/{run.n} reach the goal)")
             result["map"] = str(img)
         if video is not None:
-            if nav:
-                raise EvaluationError("video= is for the humanoid tasks; the maze gets eval-map.png")
             from . import render
 
             out = render.render_learner(run, L.params, video, run.dir / f"video-learner{video}{suffix}.{video_format}",
                                         run.dir / f"frames-learner{video}{suffix}.png", fps=fps,
-                                        max_steps=steps_max, key=keys[video, 0])
+                                        max_steps=steps_max, key=keys[video, 0], qpos=qpos)
             result["video"] = out
         path = run.dir / f"evaluation{suffix}.json"
         atomic_write(path, json.dumps(result, indent=1))

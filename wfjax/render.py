@@ -143,16 +143,21 @@ def greedy_qpos(run, params, max_steps: int, key) -> tuple[np.ndarray, int, floa
 
 
 def render_learner(run, params, learner: int, video_path, strip_path, fps: int = 50,
-                   max_steps: int | None = None, key=None, width: int = 480, height: int = 360) -> dict:
-    """Video and key-frame strip of learner ``learner``'s greedy episode (humanoid runs)."""
+                   max_steps: int | None = None, key=None, width: int = 480, height: int = 360,
+                   qpos=None) -> dict:
+    """Video and key-frame strip of learner ``learner``'s greedy episode (humanoid runs); ``qpos``
+    = (positions (T+1, nq), return) of an episode already rolled out (else rolled out here)."""
     import jax
 
     env = run.env
     if not hasattr(env, "mj_model"):
         raise RenderError(f"task {run.resolved['task']['name']} has no MuJoCo model to render")
-    p = jax.tree.map(lambda a: np.asarray(a)[learner], params)
-    key = jax.random.PRNGKey(learner) if key is None else key
-    qpos, steps, ret, outcome = greedy_qpos(run, p, max_steps or env.max_steps, key)
+    if qpos is not None:
+        qpos, ret = np.asarray(qpos[0]), float(qpos[1])
+    else:
+        p = jax.tree.map(lambda a: np.asarray(a)[learner], params)
+        key = jax.random.PRNGKey(learner) if key is None else key
+        qpos, _, ret, _ = greedy_qpos(run, p, max_steps or env.max_steps, key)
     stride = max(1, round(1.0 / (fps * env.control_dt)))
     idx = np.arange(0, len(qpos), stride)
     frames = render_frames(env.mj_model, qpos[idx], width, height)

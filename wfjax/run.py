@@ -163,9 +163,15 @@ class Run:
             run = cls(ck.config_from_resolved(stored), Path(run_dir))
         except (config_mod.ConfigError, ValueError, TypeError, KeyError) as e:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} cannot be rebuilt: {e}") from None
-        diff = ck.config_diff(ck.normalize(stored), ck.normalize(run.resolved))
+        diff = ck.config_diff(ck.normalize(stored), ck.normalize(run.resolved), added_ok=True)
         if diff:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")
+        added = ck.added_keys(ck.normalize(stored), ck.normalize(run.resolved))
+        if added:
+            import sys
+
+            print(f"warning: {Path(run_dir) / 'config.yaml'} predates the option(s) {', '.join(added)}; "
+                  "using these defaults", file=sys.stderr)
         return run
 
     def abstract_carry(self):

@@ -1,0 +1,225 @@
+"""Checkpoints, resume and their faults (issue 5): orbax save / restore of the whole carry, a resumed
+run identical to an uninterrupted one, one-line errors, atomic saves under SIGKILL."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from wfjax import checkpoint as ck
+from wfjax.cli import compose, train_main
+from wfjax.run import Run
+
+ARGS = ["seeds=3", "episodes=30", "chunk=50", "progress=false"]
+CKPT = {"every_episodes": 10, "every_chunks": 0, "keep": 3}
+TABLES = ("returns.csv", "lengths.csv", "outcomes.csv")
+
+
+class Stop(Exception):
+    pass
+
+
+def make_run(tmp: Path, name: str, extra=()) -> Run:
+    cfg = compose(ARGS + list(extra) + [f"out={tmp}", f"name={name}"])
+    return Run(cfg, tmp / name)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compilation_cache(tmp_path_factory):
+    """Runs A, B and B's resume compile the same chunk: share it through JAX's compilation cache."""
+    names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
+             "jax_persistent_cache_min_entry_size_bytes")
+    old = {n: getattr(jax.config, n) for n in names}
+    jax.config.update(names[0], str(tmp_path_factory.mktemp("jax-cache")))
+    jax.config.update(names[1], 0)
+    jax.config.update(names[2], 0)
+    yield
+    for n, v in old.items():
+        jax.config.update(n, v)
+
+
+def shared_once(tmp_path_factory, name: str, build) -> Path:
+    """``build(path)`` once per test session, shared by the pytest-xdist workers (a file lock in
+    their common temporary root); returns the path."""
+    import fcntl
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent
+    path = root / name
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (path / "done").exists():
+            shutil.rmtree(path, ignore_errors=True)
+            path.mkdir(parents=True)
+            build(path)
+            (path / "done").write_text("ok")
+    return path
+
+
+def build_runs(tmp: Path) -> None:
+    """Run A uninterrupted; run B stopped by Ctrl-C (KeyboardInterrupt from the hook) after 60
+    chunks, then resumed from its run folder through the CLI."""
+    a = make_run(tmp, "a")
+    a.train(progress=False, checkpoint=CKPT)
+    b = make_run(tmp, "b")
+
+    def hook(carry, chunks):
+        if chunks == 60:
+            raise KeyboardInterrupt
+
+    with pytest.raises(ck.TrainingInterrupted) as info:
+        b.train(progress=False, checkpoint=CKPT, on_chunk=hook)
+    assert info.value.step == 60
+    steps = b.checkpoints(create=False).steps()
+    assert b.restore(60)[1]["reason"] == "interrupt"
+    (tmp / "interrupted_steps.json").write_text(json.dumps(steps))
+    assert train_main([f"resume={tmp / 'b'}", "progress=false"]) == 0
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    tmp = shared_once(tmp_path_factory, "ckpt-runs", build_runs)
+    return tmp, Run.from_dir(tmp / "a"), json.loads((tmp / "interrupted_steps.json").read_text())
+
+
+def test_resumed_run_is_identical(runs):
+    tmp, a, interrupted_steps = runs
+    assert interrupted_steps[-1] == 60
+    for name in TABLES:
+        assert (tmp / "a" / name).read_text() == (tmp / "b" / name).read_text(), name
+    # final checkpoints hold identical carries
+    ca, _, sa = Run.from_dir(tmp / "a").restore()
+    cb, meta, sb = Run.from_dir(tmp / "b").restore()
+    assert sa == sb and meta["reason"] == "final"
+    for x, y in zip(jax.tree.leaves(ca), jax.tree.leaves(cb)):
+        assert x.dtype == y.dtype and np.array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_checkpoint_holds_whole_carry_and_config(runs):
+    tmp, a, _ = runs
+    ckpts = a.checkpoints(create=False)
+    steps = ckpts.steps()
+    assert len(steps) == 3  # keep=3
+    carry, meta, step = a.restore(steps[0])
+    ref = a.abstract_carry()
+    assert jax.tree.structure(carry) == jax.tree.structure(ref)
+    for x, r in zip(jax.tree.leaves(carry), jax.tree.leaves(ref)):
+        assert x.shape == r.shape and x.dtype == r.dtype
+    assert meta["config_hash"] == ck.config_hash(a.resolved) and meta["config"]["seeds"] == 3
+    assert meta["reason"] == "periodic" and meta["episodes_min"] >= 10 and meta["chunks"] == step
+    assert int(np.asarray(carry[0].episode).min()) == meta["episodes_min"]
+
+
+def test_resume_rejects_other_overrides(runs, capsys, tmp_path):
+    tmp, _, _ = runs
+    shutil.copytree(tmp / "b", tmp_path / "b")
+    assert train_main([f"resume={tmp_path / 'b'}", "seeds=5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "seeds" in err and len(err.splitlines()) == 1
+    # matching overrides are accepted (the run is complete: nothing left to train, logs rewritten)
+    assert train_main([f"resume={tmp_path / 'b'}", "seeds=3", "episodes=30", "chunk=50", "progress=false"]) == 0
+    assert (tmp_path / "b" / "returns.csv").read_text() == (tmp / "b" / "returns.csv").read_text()
+
+
+@pytest.mark.parametrize("case", ["missing_dir", "no_checkpoints", "not_a_run"])
+def test_missing_inputs_are_one_line_errors(tmp_path, capsys, case):
+    path = tmp_path / "nope"
+    if case == "no_checkpoints":
+        make_run(tmp_path, "nope").write_start()
+    elif case == "not_a_run":
+        path.mkdir()
+    assert train_main([f"resume={path}"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and len(err.splitlines()) == 1, err
+
+
+def test_shape_mismatch_is_detected(runs, tmp_path):
+    tmp, a, _ = runs
+    other = make_run(tmp_path, "x", ["seeds=2"])
+    ckpts = a.checkpoints(create=False)
+    with pytest.raises(ck.CheckpointError, match="another config"):
+        ckpts.restore(other.abstract_carry(), config=other.resolved)
+    with pytest.raises(ck.CheckpointError, match=r"does not match the run's shapes: .*\[3\].*\[2\]"):
+        ckpts.restore(other.abstract_carry())
+
+
+def test_corrupt_and_partial_checkpoints(runs, tmp_path):
+    tmp, _, _ = runs
+    shutil.copytree(tmp / "a", tmp_path / "a")
+    run = Run.from_dir(tmp_path / "a")
+    ckpts = run.checkpoints(create=False)
+    steps = ckpts.steps()
+    root = ckpts.path
+    # a save killed before its rename: an orbax tmp folder of a newer step is ignored
+    shutil.copytree(root / str(steps[-1]), root / f"{steps[-1] + 7}.orbax-checkpoint-tmp-123")
+    # a step folder without its commit file (partial) is not a checkpoint either
+    shutil.copytree(root / str(steps[-1]), root / str(steps[-1] + 9))
+    (root / str(steps[-1] + 9) / ck.COMMIT_FILE).unlink()
+    assert ckpts.steps() == steps
+    _, _, got = run.restore()
+    assert got == steps[-1]
+    with pytest.raises(ck.CheckpointError, match="incomplete"):
+        run.restore(steps[-1] + 9)
+    # corrupt the newest complete step's array data: explicit step fails, latest falls back
+    for f in (root / str(steps[-1]) / "state").rglob("*"):
+        if f.is_file() and f.parent.name == "d":
+            f.write_bytes(b"garbage")
+    with pytest.raises(ck.CheckpointError, match="corrupt|unreadable"):
+        run.restore(steps[-1])
+    _, _, got = run.restore()
+    assert got == steps[-2]
+    # metadata missing
+    shutil.rmtree(root / str(steps[-2]) / "meta")
+    assert steps[-2] not in ckpts.steps()
+
+
+KILLER = textwrap.dedent("""
+    import sys
+    import numpy as np
+    from wfjax import checkpoint as ck
+    ckpts = ck.Checkpoints(sys.argv[1], keep=None)
+    tree = {"w": np.arange(2_000_000, dtype=np.float32), "k": np.arange(7, dtype=np.uint32)}
+    for s in range(1, 100000):
+        tree["k"] = tree["k"] + 1
+        ckpts.save(s, tree, {"n": s})
+        print(s, flush=True)
+""")
+
+
+def test_sigkill_during_save_keeps_latest_readable(tmp_path):
+    """A process SIGKILLed while orbax writes a step leaves only a tmp folder: every listed step
+    restores, the newest complete one is the latest, and saving goes on from there."""
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    p = subprocess.Popen([sys.executable, "-c", KILLER, str(tmp_path)], stdout=subprocess.PIPE,
+                         stderr=subprocess.DEVNULL, env=env)
+    root = tmp_path / "checkpoints"
+    while int(p.stdout.readline() or 0) < 3:  # three complete saves first
+        pass
+    deadline = time.time() + 30
+    while time.time() < deadline and not list(root.glob("*.orbax-checkpoint-tmp*")):
+        time.sleep(0.0005)
+    p.send_signal(signal.SIGKILL)  # while a save is in progress (its tmp folder exists)
+    p.wait()
+    assert list(root.glob("*.orbax-checkpoint-tmp*")), "the kill did not land inside a save"
+    ckpts = ck.Checkpoints(tmp_path, keep=None, create=False)
+    steps = ckpts.steps()
+    assert steps == list(range(1, len(steps) + 1)) and len(steps) >= 3
+    abstract = {"w": jax.ShapeDtypeStruct((2_000_000,), np.float32), "k": jax.ShapeDtypeStruct((7,), np.uint32)}
+    for s in steps:
+        tree, meta, got = ckpts.restore(abstract, s)
+        assert got == s and meta["n"] == s and np.array_equal(tree["k"], np.arange(7) + s)
+    assert ckpts.restore(abstract)[2] == steps[-1]
+    ckpts.save(steps[-1] + 1, {"w": np.zeros(2_000_000, np.float32), "k": np.zeros(7, np.uint32)}, {"n": 0})
+    assert ckpts.latest() == steps[-1] + 1

@@ -1,0 +1,151 @@
+"""Evaluation of saved runs and offscreen rendering (issue 5): greedy / Boltzmann roll-outs from a
+checkpoint, the per-learner table and JSON, the maze path map, humanoid frames, video and strip."""
+
+from __future__ import annotations
+
+import json
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from wfjax import evaluate as ev  # noqa: E402
+from wfjax.cli import compose  # noqa: E402
+from wfjax.evaluation import make_rollout  # noqa: E402
+from wfjax.run import Run  # noqa: E402
+
+
+EPISODES, MAX_STEPS = "episodes=2", "max_steps=2000"  # one roll-out program for every evaluation
+
+
+def shared_once(tmp_path_factory, name: str, build):
+    """``build(path)`` once per test session, shared by the pytest-xdist workers (file lock)."""
+    import fcntl
+    import shutil
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent
+    path = root / name
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (path / "done").exists():
+            shutil.rmtree(path, ignore_errors=True)
+            path.mkdir(parents=True)
+            build(path)
+            (path / "done").write_text("ok")
+    return path
+
+
+@pytest.fixture(scope="module", autouse=True)
+def compilation_cache(tmp_path_factory):
+    """Evaluations of the same shapes compile once (JAX's compilation cache)."""
+    names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
+             "jax_persistent_cache_min_entry_size_bytes")
+    old = {n: getattr(jax.config, n) for n in names}
+    jax.config.update(names[0], str(tmp_path_factory.mktemp("jax-cache")))
+    jax.config.update(names[1], 0)
+    jax.config.update(names[2], 0)
+    yield
+    for n, v in old.items():
+        jax.config.update(n, v)
+
+
+def _train(tmp):
+    cfg = compose(["method=dcob", "seeds=2", "episodes=20", "chunk=100", "progress=false", f"out={tmp}", "name=r"])
+    Run(cfg, tmp / "r").train(progress=False, checkpoint={"every_episodes": 10, "every_chunks": 0, "keep": 3})
+
+
+@pytest.fixture(scope="module")
+def nav_run(tmp_path_factory):
+    return Run.from_dir(shared_once(tmp_path_factory, "eval-run", _train) / "r")
+
+
+def test_evaluate_cli_writes_table_json_and_map(nav_run, capsys):
+    d = nav_run.dir
+    assert ev.main([f"run={d}", EPISODES, "boltzmann=true", MAX_STEPS]) == 0
+    out = capsys.readouterr().out
+    assert "greedy policy" in out and "boltzmann policy" in out and "mean ret" in out
+    res = json.loads((d / "evaluation.json").read_text())
+    steps = nav_run.checkpoints(create=False).steps()
+    assert res["step"] == steps[-1] and res["checkpoint_reason"] == "final"
+    g, b = res["policies"]["greedy"], res["policies"]["boltzmann"]
+    assert len(g["per_learner"]) == 2 and len(g["per_learner"][0]["returns"]) == 2
+    # greedy policy on a deterministic start: every episode is the same
+    for r in g["per_learner"]:
+        assert r["std_return"] == 0.0 and 0.0 <= r["success_rate"] <= 1.0
+    tau = nav_run.lcfg.tau0 * np.exp(-nav_run.lcfg.tau_decay * 20)
+    assert np.allclose([r["tau"] for r in b["per_learner"]], tau, rtol=1e-5)
+    assert (d / "eval-map.png").stat().st_size > 10_000
+
+
+def test_evaluate_named_step(nav_run):
+    steps = nav_run.checkpoints(create=False).steps()
+    res = ev.evaluate(nav_run.dir, step=steps[-1], episodes=2, max_steps=2000, pictures=False)
+    assert (nav_run.dir / f"evaluation-{steps[-1]}.json").is_file() and res["step"] == steps[-1]
+    older = ev.evaluate(nav_run.dir, step=steps[0], episodes=2, max_steps=2000, pictures=False, write=False)
+    assert older["step"] == steps[0] and older["episodes_trained"] < res["episodes_trained"]
+    again = ev.evaluate(nav_run.dir, step=steps[-1], episodes=2, max_steps=2000, pictures=False, write=False)
+    assert again["policies"] == res["policies"]  # deterministic
+
+
+def test_recording_rollout_matches_make_rollout(nav_run):
+    params = jax.tree.map(lambda a: np.asarray(a)[0], nav_run.restore()[0][0].params)
+    key = jax.random.PRNGKey(3)
+    for tau in (0.05,):
+        a = jax.jit(make_rollout(nav_run.env, nav_run.aset, 300, tau))(params, key)
+        b = jax.jit(ev.make_recording_rollout(nav_run.env, nav_run.aset, 300, tau,
+                                              record=lambda s: s.pos))(params, key)
+        for x, y in zip(a, b[:4]):
+            assert np.array_equal(np.asarray(x), np.asarray(y))
+        assert np.allclose(np.asarray(b[4]), np.asarray(b[3]))  # nav: observation == position
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["episodes=2"], "missing run"),
+    (["run=/nonexistent/run"], "does not exist"),
+    (["run=X", "episodes=0"], "episodes must be >= 1"),
+    (["run=X", "boltzmann=maybe"], "true or false"),
+    (["run=X", "colour=red"], "unknown argument"),
+])
+def test_bad_arguments_are_one_line_errors(argv, msg, capsys):
+    assert ev.main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and msg in err and len(err.splitlines()) == 1
+
+
+def test_missing_step_and_video_on_nav(nav_run, capsys):
+    assert ev.main([f"run={nav_run.dir}", "step=99999"]) == 2
+    assert "missing" in capsys.readouterr().err
+    assert ev.main([f"run={nav_run.dir}", "episodes=1", "max_steps=10", "video=0"]) == 2
+    assert "humanoid" in capsys.readouterr().err
+
+
+def test_render_humanoid_frames_video_and_strip(tmp_path):
+    """Offscreen rendering of humanoid poses (C MuJoCo, MUJOCO_GL=egl), without an MJX roll-out."""
+    from wfjax import render
+    from wfjax.envs.humanoid_model import PhysicsConfig, load_mj_model
+
+    model = load_mj_model(PhysicsConfig())
+    import mujoco
+
+    d = mujoco.MjData(model)
+    q0 = d.qpos.copy()
+    qpos = np.repeat(q0[None], 6, 0)
+    qpos[:, 0] = np.linspace(0, 0.3, 6)  # slide the root forward
+    try:
+        frames = render.render_frames(model, qpos, width=160, height=120)
+    except render.RenderError as e:
+        pytest.skip(f"no offscreen GL here: {e}")
+    assert frames.shape == (6, 120, 160, 3) and frames.dtype == np.uint8 and frames.std() > 1
+    gif = render.write_video(frames, tmp_path / "v.gif", fps=20)
+    from PIL import Image
+
+    assert Image.open(gif).n_frames == 6
+    strip = render.frame_strip(frames, np.arange(6) * 0.05, tmp_path / "s.png", count=4, title="t")
+    assert strip.stat().st_size > 1000
+    with pytest.raises(render.RenderError, match="qpos must have shape"):
+        render.render_frames(model, qpos[:, :3])
