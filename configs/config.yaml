@@ -12,6 +12,7 @@ chunk: null        # scan iterations per compiled chunk (null: task default); pr
 out: runs          # parent folder of run folders
 name: null         # run folder name (null: <task>-<method>-<timestamp>)
 progress: true     # tqdm progress bar
+time_limit_s: null # stop training at the first chunk boundary after this many seconds (logs keep the completed episodes)
 bf: null           # basis functions: null = the task's default set, or a path to a .dat file
 
 learner:           # Peng's Q(lambda) (eq. 1) and exploration (eq. 18); null = task/method default

@@ -73,7 +73,7 @@ def run_dir_for(cfg: dict) -> Path:
     return Path(cfg.get("out") or "runs") / name
 
 
-RESUME_FREE = ("progress", "checkpoint", "resume")  # the only overrides that may change on resume
+RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s")  # the only overrides that may change on resume
 
 
 def _override_key(arg: str) -> str:
@@ -127,7 +127,9 @@ def train_main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
-        summary = run.train(progress=bool(cfg.get("progress", True)), checkpoint=ckpt, resume=resume is not None)
+        limit = cfg.get("time_limit_s")
+        summary = run.train(progress=bool(cfg.get("progress", True)), checkpoint=ckpt, resume=resume is not None,
+                            time_limit=None if limit is None else float(limit))
     except NonFiniteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3

@@ -52,7 +52,10 @@ def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: flo
     axes[0, 0].legend(fontsize=8)
     if panels == 2:
         axes[0, 1].set(xlabel="episode", title="zoom on the converged part")
-        vals = np.concatenate([m[int(len(m) * zoom_from):] for m in curves.values()])
+        tails = {k: m[int(len(m) * zoom_from):] for k, m in curves.items()}
+        best = max(float(np.median(t)) for t in tails.values())
+        close = [t for t in tails.values() if float(np.median(t)) >= best - 0.1 * max(abs(best), 1e-3)]
+        vals = np.concatenate(close)  # zoom on the curves near the best converged value
         lo, hi = np.percentile(vals, 2), vals.max()
         axes[0, 1].set_ylim(lo - 0.05 * (hi - lo + 1e-9), hi + 0.05 * (hi - lo + 1e-9))
     for ax in axes.ravel():

@@ -38,3 +38,28 @@ def overlay_runs(specs: list[str], out, title: str = "", zoom_from: float | None
         label = label or (m["name"] if m["name"] != "wf" else f"WF-{m['wires']}")
         curves[label] = run["returns"].mean(axis=0)
     plotting.overlay(curves, out, title, zoom_from, log_x)
+
+
+def table(root, specs: list[str]) -> str:
+    """Markdown table of run summaries under ``root``: ``RUN[:LABEL]`` per row."""
+    lines = ["| method | episodes until every seed reached the goal once | first episode all seeds reach the goal | "
+             "converged return (mean of last 10%) | seeds that ever reach the goal | compile s | train s | env steps/s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for spec in specs:
+        name, _, label = spec.partition(":")
+        s = load_run(Path(root) / name)["summary"]
+
+        def fmt(v):
+            return "never" if v is None else str(v)
+
+        lines.append(f"| {label or name} | {fmt(s['episodes_until_all_reached_goal_once'])} | "
+                     f"{fmt(s['first_episode_all_success'])} | {s['final_mean_return']:.4f} | "
+                     f"{s['fraction_learners_ever_success']:.2f} | {s['compile_s']:.1f} | {s['train_wall_s']:.1f} | "
+                     f"{s['env_steps_per_s']:.3g} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    import sys
+
+    print(table(sys.argv[1], sys.argv[2:]), end="")

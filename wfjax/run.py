@@ -116,10 +116,11 @@ class Run:
                                for r in table) + "\n")
         ngnet.save_dat(self.aset.net, self.dir / "bf.dat")
 
-    def write_logs(self, rec, summary_extra: dict) -> dict:
-        returns = sharding.to_host(rec.returns)[: self.n]
-        lengths = sharding.to_host(rec.lengths)[: self.n]
-        outcomes = sharding.to_host(rec.outcomes)[: self.n]
+    def write_logs(self, rec, summary_extra: dict, episodes: int | None = None) -> dict:
+        """Write the per-episode tables, summary and curve (the first ``episodes`` episodes if given)."""
+        returns = sharding.to_host(rec.returns)[: self.n, :episodes]
+        lengths = sharding.to_host(rec.lengths)[: self.n, :episodes]
+        outcomes = sharding.to_host(rec.outcomes)[: self.n, :episodes]
         if len(self.settings) > 1 or self.resolved.get("sweep"):
             sweep.write_outputs(self.dir, self.settings, self.seeds, returns, lengths, outcomes, atomic_write)
         write_table(self.dir / "returns.csv", returns, "%.6g")
@@ -199,7 +200,7 @@ class Run:
                 "reason": reason, "config_hash": config_hash(self.resolved), "config": self.resolved}
 
     def train(self, progress: bool = True, carry=None, on_chunk=None, checkpoint: dict | None = None,
-              resume: bool = False) -> dict:
+              resume: bool = False, time_limit: float | None = None) -> dict:
         """Train to the end; returns the summary. ``on_chunk(carry, chunks_done)`` is called after
         every chunk (``chunks_done`` counts from the start of the run, resumed or not).
 
@@ -208,7 +209,9 @@ class Run:
         passed another multiple of N episodes (or every M chunks), at the end, and on Ctrl-C: the
         first Ctrl-C finishes the running chunk, saves and raises :class:`TrainingInterrupted`; a
         second one stops at once (the last checkpoint stays). ``resume`` continues from the latest
-        readable checkpoint of this run folder (results identical to an uninterrupted run)."""
+        readable checkpoint of this run folder (results identical to an uninterrupted run).
+        ``time_limit`` (seconds of training): stop at the first chunk boundary past it; the logs
+        then hold the episodes every learner has completed (``stopped_by_time_limit`` in the summary)."""
         import signal
         import sys
         import threading
@@ -295,6 +298,8 @@ class Run:
                     on_chunk(carry, chunks)
                 if stop["requested"]:
                     raise KeyboardInterrupt
+                if time_limit is not None and time.perf_counter() - t0 > time_limit:
+                    break
         except KeyboardInterrupt:
             if bar is not None:
                 bar.close()
@@ -328,13 +333,18 @@ class Run:
         if ckpts is not None:
             extra["checkpoints"] = ckpts.steps()
         self.carry = carry
-        summary = self.write_logs(rec, extra)
+        done = int(np.asarray(L.episode)[: self.n].min())
+        if done < E and not (np.asarray(L.bad_episode) >= 0).any():
+            extra.update(stopped_by_time_limit=True, episodes_completed=done)
+        summary = self.write_logs(rec, extra, episodes=max(done, 1) if done < E else None)
         if self.resolved["task"]["name"] == "nav":
             self.nav_figure(L.params)
         bad = np.asarray(L.bad_episode)
         if (bad >= 0).any():
             s = int(np.argmax(bad >= 0))
+            row = self.learner_table()[s]
             raise NonFiniteError(
-                f"learner {s} (seed index {s}) produced a non-finite update in episode {int(bad[s]) + 1}; "
+                f"learner {s} (setting {row['setting']}, seed index {row['seed_index']}) produced a non-finite "
+                f"update in episode {int(bad[s]) + 1}; "
                 f"run stopped, logs up to then are in {self.dir}")
         return summary
