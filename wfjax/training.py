@@ -81,6 +81,22 @@ class LearnerState:
 
 
 @chex.dataclass
+class Following:
+    """The part of a learner's state that the following phase changes (the loop carry of the
+    action-synchronous schedule: parameters and traces stay out of the inner loop)."""
+
+    env: Any
+    x: jax.Array
+    exe: Execution
+    R: jax.Array
+    waiting: jax.Array
+    ep_over: jax.Array
+    ep_return: jax.Array
+    ep_steps: jax.Array
+    env_steps: jax.Array
+
+
+@chex.dataclass
 class Records:
     """Fixed-size per-episode logs of one learner (written only when an episode ends)."""
 
@@ -145,17 +161,17 @@ class Trainer:
         return L, Records(returns=jnp.zeros(E, f32), lengths=jnp.zeros(E, i32), outcomes=jnp.zeros(E, jnp.int8))
 
     # -- following phase: one control step ------------------------------------------------------
-    def follow(self, L: LearnerState) -> LearnerState:
+    def follow(self, f: Following, active) -> Following:
         """One control step of the running action (learners that wait or are finished stand still)."""
         env = self.env
-        q_des = self.aset.command(L.exe, env.cp(L.x))
-        env_state, r, done, x1 = env.step(L.env, q_des)
-        exe = L.exe.replace(j=L.exe.j + 1)
-        ep_over = L.ep_over | done
+        q_des = self.aset.command(f.exe, env.cp(f.x))
+        env_state, r, done, x1 = env.step(f.env, q_des)
+        exe = f.exe.replace(j=f.exe.j + 1)
+        ep_over = f.ep_over | done
         act_end = (exe.j >= exe.n) | (ep_over & (not self.loop.finish_action)) | env_state.invalid
-        new = L.replace(env=env_state, x=x1, exe=exe, R=L.R + r, waiting=act_end, ep_over=ep_over,
-                        ep_return=L.ep_return + r, ep_steps=L.ep_steps + 1, env_steps=L.env_steps + 1)
-        return _where(self.active(L) & ~L.waiting, new, L)
+        new = Following(env=env_state, x=x1, exe=exe, R=f.R + r, waiting=act_end, ep_over=ep_over,
+                        ep_return=f.ep_return + r, ep_steps=f.ep_steps + 1, env_steps=f.env_steps + 1)
+        return _where(active & ~f.waiting, new, f)
 
     # -- decision phase: update, choose, maybe end the episode -----------------------------------
     def decide(self, L: LearnerState):
@@ -235,14 +251,15 @@ class Trainer:
     def iteration(self, carry):
         """One scan iteration: one action (sync) or one control step (async) of every learner."""
         batch, rec = carry
+        active = jax.vmap(self.active)(batch)
+        f = Following(**{k: getattr(batch, k) for k in Following.__dataclass_fields__})
+        step = jax.vmap(self.follow)
         if self.loop.sync_actions:
-            def pending(b):
-                return jnp.any(self.active(b) & ~b.waiting)
-
-            batch = jax.lax.while_loop(pending, jax.vmap(self.follow), batch)
-            return self._decide_batch(batch, rec)
-        batch = jax.vmap(self.follow)(batch)
-        return self._decide_some(batch, rec)
+            f = jax.lax.while_loop(lambda f: jnp.any(active & ~f.waiting), lambda f: step(f, active), f)
+        else:
+            f = step(f, active)
+        batch = batch.replace(**{k: getattr(f, k) for k in Following.__dataclass_fields__})
+        return self._decide_batch(batch, rec) if self.loop.sync_actions else self._decide_some(batch, rec)
 
     def run_chunk(self, carry, iterations: int):
         """``iterations`` scan iterations of the whole batch (jit with ``iterations`` static)."""
