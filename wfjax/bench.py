@@ -68,13 +68,13 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2) -> dict:
 
 
 def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2) -> dict:
-    """Learner control steps/s of the compiled training chunk at ``batch`` learners (episodes set
-    high so that no learner finishes during the measurement)."""
+    """Learner control steps/s of the compiled training chunk at ``batch`` learners (1000 episodes
+    each, far more than the measured chunks can finish, with small per-episode log buffers)."""
     import jax
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
-        cfg = compose(overrides + [f"seeds={batch}", "episodes=1000000", f"chunk={iterations}",
+        cfg = compose(overrides + [f"seeds={batch}", "episodes=1000", f"chunk={iterations}",
                                    f"out={tmp}", "name=b", "progress=false"])
         run = Run(cfg, Path(tmp) / "b")
         carry = run.init()

@@ -69,8 +69,9 @@ def unknown_key_message(key: str, overrides: list[str]) -> str:
 
 
 def run_dir_for(cfg: dict) -> Path:
-    name = cfg.get("name") or f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}"
-    return Path(cfg.get("out") or "runs") / name
+    name = cfg.get("name")
+    name = f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}" if name is None else str(name)
+    return Path(str(cfg.get("out") or "runs")) / name
 
 
 RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s")  # the only overrides that may change on resume

@@ -39,8 +39,33 @@ def _pick(key: str, *sources: dict, default: Any = None):
     return default
 
 
-def _float(v) -> float:
-    return float(v) if not isinstance(v, str) else float(v.replace(".inf", "inf"))
+def as_float(key: str, v) -> float:
+    """A number (``.inf``/``inf`` allowed); anything else is a one-line ConfigError naming ``key``."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+        raise ConfigError(f"{key} must be a number, got {v!r}")
+    try:
+        return float(v.replace(".inf", "inf")) if isinstance(v, str) else float(v)
+    except ValueError:
+        raise ConfigError(f"{key} must be a number, got {v!r}") from None
+
+
+def as_int(key: str, v) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ConfigError(f"{key} must be an integer, got {v!r}")
+    return int(v)
+
+
+def as_bool(key: str, v) -> bool:
+    if not isinstance(v, bool):
+        raise ConfigError(f"{key} must be true or false, got {v!r}")
+    return v
+
+
+def as_list(key: str, v, length: int | None = None) -> list:
+    if not isinstance(v, (list, tuple)) or (length is not None and len(v) != length):
+        what = "a list" if length is None else f"a list of {length} values"
+        raise ConfigError(f"{key} must be {what}, got {v!r}")
+    return list(v)
 
 
 def make_env(task: dict):
@@ -93,13 +118,13 @@ def build(cfg: dict):
     tl = dict(task.get("learner") or {})
     cl = dict(cfg.get("learner") or {})
 
-    seeds = int(cfg["seeds"])
+    seeds = as_int("seeds", cfg["seeds"])
     if seeds < 1:
         raise ConfigError(f"seeds must be >= 1, got {seeds}")
-    episodes = int(_pick("episodes", cfg, task))
+    episodes = as_int("episodes", _pick("episodes", cfg, task))
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, got {episodes}")
-    chunk = int(_pick("chunk", cfg, task, default=500))
+    chunk = as_int("chunk", _pick("chunk", cfg, task, default=500))
     if chunk < 1:
         raise ConfigError(f"chunk must be >= 1, got {chunk}")
 
@@ -108,20 +133,21 @@ def build(cfg: dict):
     missing = [k for k, v in lvals.items() if v is None]
     if missing:
         raise ConfigError(f"learner values missing for {mname} on {task['name']}: {', '.join(missing)}")
-    lcfg = LearnerConfig(**{k: float(v) for k, v in lvals.items()},
-                         grad_clip=_float(method.get("grad_clip", math.inf)),
-                         trace_max=_float(method.get("trace_max", math.inf)))
+    lvals = {k: as_float(f"learner.{k}", v) for k, v in lvals.items()}
+    lcfg = LearnerConfig(**lvals,
+                         grad_clip=as_float("method.grad_clip", method.get("grad_clip", math.inf)),
+                         trace_max=as_float("method.trace_max", method.get("trace_max", math.inf)))
     try:
         lcfg.validate()
     except ValueError as e:
         raise ConfigError(str(e)) from None
 
     lp = dict(cfg.get("loop") or {})
-    loop = LoopConfig(episodes=episodes, sync_actions=bool(_pick("sync_actions", lp, task, default=True)),
-                      finish_action=bool(lp.get("finish_action", False)),
-                      bootstrap_terminal=bool(lp.get("bootstrap_terminal", False)),
-                      select_before_update=bool(lp.get("select_before_update", False)),
-                      decide_fraction=float(lp.get("decide_fraction", 0.25)))
+    loop = LoopConfig(episodes=episodes, sync_actions=as_bool("loop.sync_actions", _pick("sync_actions", lp, task, default=True)),
+                      finish_action=as_bool("loop.finish_action", lp.get("finish_action", False)),
+                      bootstrap_terminal=as_bool("loop.bootstrap_terminal", lp.get("bootstrap_terminal", False)),
+                      select_before_update=as_bool("loop.select_before_update", lp.get("select_before_update", False)),
+                      decide_fraction=as_float("loop.decide_fraction", lp.get("decide_fraction", 0.25)))
     if not 0 < loop.decide_fraction <= 1:
         raise ConfigError(f"loop.decide_fraction must be in (0, 1], got {loop.decide_fraction}")
 
@@ -138,43 +164,46 @@ def build(cfg: dict):
             raise ConfigError(f"method.norm must be l2 or max, got {norm!r}")
         if floor not in ("eig", "std", "none"):
             raise ConfigError(f"method.dn_floor must be eig, std or none, got {floor!r}")
-        geo.update(norm=norm, dn_floor=floor, abbreviate=bool(method.get("abbreviate", True)))
+        geo.update(norm=norm, dn_floor=floor, abbreviate=as_bool("method.abbreviate", method.get("abbreviate", True)))
         resolved_method.update(norm=norm, dn_floor=floor, abbreviate=geo["abbreviate"])
     if mname == "dcob":
-        intervals = tuple(float(g) for g in _pick("intervals", method, per))
+        intervals = tuple(as_float("method.intervals", g) for g in as_list("method.intervals", _pick("intervals", method, per)))
         if not intervals or min(intervals) <= 0:
             raise ConfigError(f"method.intervals must be a non-empty list of positive factors, got {list(intervals)}")
         aset = DCOB(**geo, intervals=intervals)
         resolved_method.update(intervals=list(intervals))
     elif mname == "wfdcob":
-        ranges = tuple((float(a), float(b)) for a, b in _pick("interval_ranges", method, per))
+        ranges = tuple(tuple(as_float("method.interval_ranges", x) for x in as_list("method.interval_ranges", r, 2))
+                       for r in as_list("method.interval_ranges", _pick("interval_ranges", method, per)))
+        if not ranges:
+            raise ConfigError("method.interval_ranges must not be empty")
         for a, b in ranges:
             if not 0 < a <= b:
                 raise ConfigError(f"method.interval_ranges: each range needs 0 < start <= end, got ({a}, {b})")
         unit = method.get("interval_unit_from", "centre")
         if unit not in ("centre", "target"):
             raise ConfigError(f"method.interval_unit_from must be centre or target, got {unit!r}")
-        Fn = float(method.get("Fn", 1.0))
+        Fn = as_float("method.Fn", method.get("Fn", 1.0))
         if Fn <= 0:
             raise ConfigError(f"method.Fn must be > 0, got {Fn}")
-        aset = WFDCOB(**geo, interval_ranges=ranges, Fn=Fn, C=float(method["C"]), eps=float(method["eps"]),
+        aset = WFDCOB(**geo, interval_ranges=ranges, Fn=Fn, C=as_float("method.C", method["C"]), eps=as_float("method.eps", method["eps"]),
                       interval_unit_from=unit)
         resolved_method.update(interval_ranges=[list(r) for r in ranges], Fn=Fn, C=aset.C, eps=aset.eps,
                                interval_unit_from=unit)
     else:
-        wires = int(_pick("wires", method, per))
+        wires = as_int("method.wires", _pick("wires", method, per))
         if wires < 1:
             raise ConfigError(f"method.wires must be >= 1, got {wires}")
-        half = float(_pick("u_range", method, per))
+        half = as_float("method.u_range", _pick("u_range", method, per))
         if half <= 0:
             raise ConfigError(f"method.u_range must be > 0, got {half}")
-        T_wf = float(method.get("T_wf", 0.1))
+        T_wf = as_float("method.T_wf", method.get("T_wf", 0.1))
         if T_wf <= 0:
             raise ConfigError(f"method.T_wf must be > 0, got {T_wf}")
         q = env.q_dim
         aset = WireFitting(**{k: v for k, v in geo.items()}, wires=wires, u_low=(-half,) * q, u_high=(half,) * q,
-                           T_wf=T_wf, C=float(method["C"]), eps=float(method["eps"]),
-                           normalized=bool(method.get("normalized", True)))
+                           T_wf=T_wf, C=as_float("method.C", method["C"]), eps=as_float("method.eps", method["eps"]),
+                           normalized=as_bool("method.normalized", method.get("normalized", True)))
         resolved_method.update(wires=wires, u_range=half, T_wf=T_wf, C=aset.C, eps=aset.eps,
                                normalized=aset.normalized)
     resolved_method.update(grad_clip=lcfg.grad_clip, trace_max=lcfg.trace_max)
@@ -184,7 +213,7 @@ def build(cfg: dict):
             continue
         if k not in lkeys:
             raise ConfigError(f"sweep.{k} is not sweepable; choose from {', '.join(lkeys)}")
-        vals = [float(x) for x in (v if isinstance(v, (list, tuple)) else [v])]
+        vals = [as_float(f"sweep.{k}", x) for x in (v if isinstance(v, (list, tuple)) else [v])]
         if not vals:
             raise ConfigError(f"sweep.{k} is an empty list")
         for x in vals:
@@ -194,13 +223,13 @@ def build(cfg: dict):
                 raise ConfigError(f"sweep.{k}: {e}") from None
         sweep[k] = vals
     devices = cfg.get("devices")
-    if devices is not None and int(devices) < 1:
+    if devices is not None and as_int("devices", devices) < 1:
         raise ConfigError(f"devices must be >= 1 or null, got {devices}")
     resolved = {
         "method": resolved_method, "task": {"name": task["name"], "env": dict(task.get("env") or {})},
-        "bf": bf_info, "seeds": seeds, "seed": int(cfg.get("seed", 0)), "episodes": episodes, "chunk": chunk,
+        "bf": bf_info, "seeds": seeds, "seed": as_int("seed", cfg.get("seed", 0)), "episodes": episodes, "chunk": chunk,
         "learner": {k: float(v) for k, v in lvals.items()}, "sweep": sweep,
-        "devices": None if devices is None else int(devices), "pad": bool(cfg.get("pad", True)),
+        "devices": None if devices is None else int(devices), "pad": as_bool("pad", cfg.get("pad", True)),
         "loop": {k: getattr(loop, k) for k in ("sync_actions", "finish_action", "bootstrap_terminal",
                                                "select_before_update", "decide_fraction")},
     }

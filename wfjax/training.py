@@ -211,39 +211,50 @@ class Trainer:
         new = _where(due, new, L)
         return new, due & L.ep_over & (bad_episode < 0)
 
-    def _end_episode(self, L: LearnerState, rec: Records, ending):
-        """Write the finished episode's logs and start the next one (where ``ending``)."""
+    def _end_episode(self, L: LearnerState, ending):
+        """Start the next episode where ``ending``; returns it and the finished episode's log entry
+        (slot, return, length, outcome) with slot = E (dropped) where not ending."""
         ep = L.episode
-        slot = jnp.where(ending, ep, self.loop.episodes)  # out of range: dropped
+        slot = jnp.where(ending, ep, self.loop.episodes)
         outcome = jnp.where(L.env.invalid, OUTCOME_INVALID, L.env.outcome).astype(jnp.int8)
-        rec = Records(returns=rec.returns.at[slot].set(L.ep_return, mode="drop"),
-                      lengths=rec.lengths.at[slot].set(L.ep_steps, mode="drop"),
-                      outcomes=rec.outcomes.at[slot].set(outcome, mode="drop"))
         key, k_ep = jax.random.split(L.key)
         new = self._start_episode(L.replace(key=key), k_ep, ep + 1)
-        return _where(ending, new, L), rec
+        return _where(ending, new, L), (slot, L.ep_return, L.ep_steps, outcome)
 
-    def _decide_batch(self, batch, rec):
+    @staticmethod
+    def _record(rec: Records, rows, entry) -> Records:
+        """Write log entries of learners ``rows`` (out-of-range slots are dropped)."""
+        slot, ret, length, outcome = entry
+        return Records(returns=rec.returns.at[rows, slot].set(ret, mode="drop"),
+                       lengths=rec.lengths.at[rows, slot].set(length, mode="drop"),
+                       outcomes=rec.outcomes.at[rows, slot].set(outcome, mode="drop"))
+
+    def _decide_batch(self, batch, rec, rows=None):
+        """Decisions of every learner of ``batch``; ``rows`` maps them to rows of ``rec``."""
         batch, ending = jax.vmap(self.decide)(batch)
-        return jax.lax.cond(jnp.any(ending), jax.vmap(self._end_episode), lambda b, r, e: (b, r),
-                            batch, rec, ending)
+        rows = jnp.arange(ending.shape[0]) if rows is None else rows
+
+        def end(b, r):
+            b, entry = jax.vmap(self._end_episode)(b, ending)
+            return b, self._record(r, rows, entry)
+
+        return jax.lax.cond(jnp.any(ending), end, lambda b, r: (b, r), batch, rec)
 
     def _decide_some(self, batch, rec):
         """Decision phase for at most M learners (those waiting first), gathered and scattered back.
 
         A waiting learner that gets no slot waits one more control step (its env is not stepped), so
         each learner's own history does not depend on M or on the other learners; the dense update
-        then costs M/B of a full-batch one. Skipped entirely when no learner waits."""
+        then costs M/B of a full-batch one (the episode logs are written in place, never gathered).
+        Skipped entirely when no learner waits."""
         B = batch.waiting.shape[0]
         M = min(B, max(4, math.ceil(self.loop.decide_fraction * B)))
         waiting = jax.vmap(self.active)(batch) & batch.waiting
 
         def some(batch, rec):
             idx = jnp.argsort(~waiting, stable=True)[:M]
-            take = lambda t: jax.tree.map(lambda a: a[idx], t)  # noqa: E731
-            sub, sub_rec = self._decide_batch(take(batch), take(rec))
-            put = lambda t, s: jax.tree.map(lambda a, b: a.at[idx].set(b), t, s)  # noqa: E731
-            return put(batch, sub), put(rec, sub_rec)
+            sub, rec = self._decide_batch(jax.tree.map(lambda a: a[idx], batch), rec, idx)
+            return jax.tree.map(lambda a, b: a.at[idx].set(b), batch, sub), rec
 
         return jax.lax.cond(jnp.any(waiting), some, lambda b, r: (b, r), batch, rec)
 

@@ -1,0 +1,183 @@
+"""The command line (``scripts/train.py``, wfjax.cli): hydra composition and precedence, one-line
+errors that name the problem and the allowed values and stop before anything is compiled (no run
+folder), and one successful run."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from wfjax.cli import compose, run_dir_for, train_main
+from wfjax.run import Run
+
+REPO = Path(__file__).resolve().parents[1]
+TRAIN = REPO / "scripts" / "train.py"
+
+BAD_DAT = textwrap.dedent("""\
+    TGaussianUnit 0
+      mu
+        dim1 2
+        val 0 0.1
+        val 1 oops
+      end
+      invSigma
+        rows 2
+        cols 2
+        row 0 100 0
+        row 1 0 100
+      end
+    end
+""")
+
+
+def shared_root(factory) -> Path:
+    root = factory.getbasetemp()
+    return root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
+
+
+def cli(args, out: Path, env_extra=None, timeout=120):
+    env = dict(os.environ, JAX_PLATFORMS="cpu", **(env_extra or {}))
+    return subprocess.run([sys.executable, str(TRAIN), *args, f"out={out}", "progress=false"], capture_output=True,
+                          text=True, env=env, cwd=REPO, timeout=timeout)
+
+
+# Each case: the overrides and the words the error must contain (the problem and the allowed values).
+ERRORS = {
+    "unknown_method": (["method=foo"], ["unknown method 'foo'", "dcob", "wfdcob", "wf"]),
+    "unknown_task": (["task=walk"], ["unknown task 'walk'", "nav", "crawl", "jump"]),
+    "unknown_top_key": (["sedes=3"], ["unknown option 'sedes'", "top level", "seeds", "episodes"]),
+    "unknown_method_key": (["method=dcob", "method.wires=3"], ["unknown option 'method.wires'", "dcob",
+                                                                 "intervals", "trace_max"]),
+    "seeds_zero": (["seeds=0"], ["seeds", ">= 1", "got 0"]),
+    "wires_zero": (["method=wf", "method.wires=0"], ["method.wires", ">= 1", "got 0"]),
+    "interval_range_reversed": (["method.interval_ranges=[[0.5,0.1]]"], ["interval_ranges", "start <= end", "0.5"]),
+    "gamma_one": (["learner.gamma=1.0"], ["gamma", "[0, 1)", "1.0"]),
+    "malformed_dat": (["bf={dat}"], ["{dat}:5:", "expected a number", "oops"]),
+    "not_key_value": (["seeds=2", "wfdcob"], ["key=value", "'wfdcob'"]),
+}
+
+
+@pytest.mark.parametrize("case", list(ERRORS))
+def test_cli_error_is_one_line_before_compiling(tmp_path, case):
+    dat = tmp_path / "bad.dat"
+    dat.write_text(BAD_DAT)
+    args, words = ERRORS[case]
+    args = [a.format(dat=dat) for a in args] + ["name=x"]
+    out = tmp_path / "runs"
+    p = cli(args, out)
+    assert p.returncode == 2, (p.returncode, p.stderr[-3000:])
+    lines = [line for line in p.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, p.stderr
+    assert lines[0].startswith("error: "), lines[0]
+    for w in words:
+        assert w.format(dat=dat) in lines[0], (w, lines[0])
+    assert not out.exists(), "a run folder was created before the error"
+    assert p.stdout == ""
+
+
+@pytest.mark.parametrize("args, words", [
+    (["episodes=0"], ["episodes", ">= 1"]),
+    (["chunk=0"], ["chunk", ">= 1"]),
+    (["loop.decide_fraction=0"], ["decide_fraction", "(0, 1]"]),
+    (["method.norm=l3"], ["method.norm", "l2 or max", "l3"]),
+    (["method.dn_floor=foo"], ["method.dn_floor", "eig", "std"]),
+    (["method.interval_unit_from=wire"], ["interval_unit_from", "centre or target"]),
+    (["method=dcob", "method.intervals=[0.3,-1]"], ["method.intervals", "positive"]),
+    (["learner.lam=1.5"], ["lambda", "[0, 1]"]),
+    (["learner.tau0=0"], ["tau0", "> 0"]),
+    (["devices=0"], ["devices", ">= 1"]),
+    (["bf=/nonexistent/bf.dat"], ["/nonexistent/bf.dat", "not found"]),
+    (["checkpoint.keep=0"], ["checkpoint.keep", "positive"]),
+    (["=3"], ["key=value"]),
+])
+def test_more_config_errors_in_process(tmp_path, capsys, args, words):
+    assert train_main(args + [f"out={tmp_path / 'runs'}", "name=x", "progress=false"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and len(err.splitlines()) == 1, err
+    for w in words:
+        assert w in err, (w, err)
+    assert not (tmp_path / "runs").exists()
+
+
+def test_numeric_run_name(tmp_path, capsys):
+    # seeds=0 makes the run stop with its config error right after the run folder is named
+    assert train_main(["name=2024", "seeds=0", f"out={tmp_path}", "progress=false"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "seeds" in err
+    assert run_dir_for(compose(["name=1"])) == Path("runs") / "1"
+
+
+# -- composition and precedence (no compilation) -------------------------------------------------
+def resolved(args):
+    return Run(compose(args), Path("unused")).resolved
+
+
+def test_defaults_and_precedence():
+    r = resolved([])
+    assert r["method"]["name"] == "wfdcob" and r["task"]["name"] == "nav"
+    assert r["seeds"] == 25 and r["episodes"] == 1000 and r["chunk"] == 500
+    assert r["learner"]["tau0"] == 0.03 and r["learner"]["alpha0"] == 0.7 and r["learner"]["gamma"] == 0.9
+    assert r["method"]["interval_ranges"] == [[0.1, 0.5]]
+    assert r["loop"]["sync_actions"] is True and r["loop"]["finish_action"] is False
+    # the method file / command line beats the task's per-method default, which beats the task default
+    assert resolved(["learner.tau0=0.05"])["learner"]["tau0"] == 0.05
+    wf = resolved(["method=wf"])
+    assert wf["method"]["wires"] == 20 and wf["learner"]["tau0"] == 0.1
+    assert resolved(["method=wf", "method.wires=40"])["method"]["wires"] == 40
+    assert resolved(["method=dcob"])["method"]["intervals"] == [0.3]
+    assert resolved(["learner.alpha0=0.5"])["learner"]["alpha0"] == 0.5
+    assert resolved(["loop.sync_actions=false"])["loop"]["sync_actions"] is False
+
+
+def test_run_dir_naming():
+    cfg = compose(["out=/tmp/somewhere", "name=abc"])
+    assert run_dir_for(cfg) == Path("/tmp/somewhere/abc")
+    auto = run_dir_for(compose(["method=dcob"]))
+    assert auto.parent == Path("runs") and auto.name.startswith("nav-dcob-")
+
+
+# -- a successful run through the script -----------------------------------------------------------
+def test_cli_trains_and_writes_the_run_folder(tmp_path, tmp_path_factory):
+    cache = shared_root(tmp_path_factory) / "wfjax-xla-cache"  # shared with tests/test_training.py
+    env = {"JAX_COMPILATION_CACHE_DIR": str(cache), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+           "JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES": "0"}
+    p = cli(["seeds=2", "episodes=20", "chunk=50", "name=ok"], tmp_path, env, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    run = tmp_path / "ok"
+    assert f"run folder: {run}" in p.stdout and "final mean return" in p.stdout
+    assert not [line for line in p.stderr.splitlines() if line.startswith("error")], p.stderr
+    for f in ("config.yaml", "bf.dat", "learners.csv", "returns.csv", "lengths.csv", "outcomes.csv", "summary.json",
+              "curve.png", "map.png"):
+        assert (run / f).is_file(), f
+    assert (run / "checkpoints").is_dir()  # checkpoints are on by default: the final one
+    assert len((run / "returns.csv").read_text().splitlines()) == 21
+
+
+# -- type and shape validation ---------------------------------------------------------
+@pytest.mark.parametrize("args", [["method=dcob", "method.intervals=0.3"], ["learner.tau0=[1,2]"]],
+                         ids=["scalar_for_list", "list_for_scalar"])
+def test_wrong_shape_is_a_one_line_error(tmp_path, capsys, args):
+    assert train_main(args + [f"out={tmp_path}", "name=x", "progress=false"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("args, key", [(["seeds=abc"], "seeds"), (["learner.gamma=abc"], "gamma"),
+                                       (["method.interval_ranges=[[0.1]]"], "interval_ranges")])
+def test_conversion_error_names_the_option(tmp_path, capsys, args, key):
+    assert train_main(args + [f"out={tmp_path}", "name=x", "progress=false"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and key in err, err
+
+
+@pytest.mark.parametrize("args", [["loop.sync_actions=maybe"], ["pad=maybe"], ["seeds=2.5"]])
+def test_invalid_types_are_rejected(args):
+    from wfjax.config import ConfigError
+
+    with pytest.raises(ConfigError):
+        Run(compose(args), Path("unused"))

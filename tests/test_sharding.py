@@ -1,0 +1,157 @@
+"""The learner axis over devices (wfjax.sharding, Run padding): the padding arithmetic of
+``learner_mesh``, a run sharded over two (forced host) CPU devices and padded is identical to the
+unsharded run, and the one-line errors for uneven batches without padding and for too many devices.
+
+Multi-device checks run in subprocesses, since XLA_FLAGS must be set before jax is imported."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+from wfjax import sharding
+
+REPO = Path(__file__).resolve().parents[1]
+TWO_DEVICES = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+
+
+def shared_root(factory) -> Path:
+    root = factory.getbasetemp()
+    return root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
+
+
+def shared_once(factory, name: str, build) -> Path:
+    import fcntl
+
+    root = shared_root(factory)
+    path = root / name
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (path / "done").exists():
+            shutil.rmtree(path, ignore_errors=True)
+            path.mkdir(parents=True)
+            build(path)
+            (path / "done").write_text("ok")
+    return path
+
+
+def two_device_env() -> dict:
+    env = dict(os.environ)
+    env.pop("XLA_FLAGS", None)
+    env.update(TWO_DEVICES)
+    return env
+
+
+SCRIPT = textwrap.dedent("""
+    import json, sys
+    from pathlib import Path
+    import jax
+    import numpy as np
+    from wfjax import sharding
+    from wfjax.cli import compose
+    from wfjax.run import Run
+
+    out = Path(sys.argv[1])
+    res = {"devices": len(jax.devices()), "mesh": []}
+    for n in range(1, 8):
+        for d in (None, 1, 2):
+            for pad in (True, False):
+                try:
+                    mesh, padded = sharding.learner_mesh(n, d, pad)
+                    res["mesh"].append([n, d, pad, padded, int(mesh.devices.size), list(mesh.axis_names), None])
+                except sharding.ShardingError as e:
+                    res["mesh"].append([n, d, pad, None, None, None, str(e)])
+    for name, extra in (("sharded", []), ("single", ["devices=1"])):
+        args = ["seeds=3", "episodes=20", "chunk=50", "progress=false", f"out={out}", f"name={name}"]
+        run = Run(compose(args + extra), out / name)
+        run.train(progress=False)
+        L, rec = run.carry
+        res[name] = {"n": run.n, "n_padded": run.n_padded, "mesh_devices": int(run.mesh.devices.size),
+                     "carry_devices": len(rec.returns.sharding.device_set),
+                     "leaf_devices": sorted({len(x.sharding.device_set) for x in jax.tree.leaves(run.carry)})}
+        np.savez(out / name / "carry.npz", returns=np.asarray(rec.returns), lengths=np.asarray(rec.lengths),
+                 outcomes=np.asarray(rec.outcomes), episode=np.asarray(L.episode), env_steps=np.asarray(L.env_steps))
+    (out / "result.json").write_text(json.dumps(res))
+""")
+
+
+@pytest.fixture(scope="module")
+def two_device_runs(tmp_path_factory):
+    def build(path):
+        p = subprocess.run([sys.executable, "-c", SCRIPT, str(path)], capture_output=True, text=True,
+                           env=two_device_env(), cwd=REPO, timeout=400)
+        assert p.returncode == 0, p.stderr[-4000:]
+
+    path = shared_once(tmp_path_factory, "wfjax-sharding-runs", build)
+    res = json.loads((path / "result.json").read_text())
+    return path, res, {k: dict(np.load(path / k / "carry.npz")) for k in ("sharded", "single")}
+
+
+def test_learner_mesh_padding_arithmetic(two_device_runs):
+    _, res, _ = two_device_runs
+    assert res["devices"] == 2
+    for n, d, pad, padded, mesh_size, axes, err in res["mesh"]:
+        dd = 2 if d is None else d
+        expected = -(-n // dd) * dd
+        if pad or expected == n:
+            assert err is None, (n, d, pad, err)
+            assert padded == expected and padded % dd == 0 and padded - n < dd, (n, d, pad, padded)
+            assert mesh_size == dd and axes == ["learners"]
+        else:
+            assert padded is None and f"{n} learners" in err and f"{dd} devices" in err and "pad=true" in err, err
+            assert "\n" not in err
+
+
+def test_learner_mesh_on_this_process():
+    visible = len(jax.devices())
+    mesh, padded = sharding.learner_mesh(5)
+    assert mesh.devices.size == visible and padded == -(-5 // visible) * visible
+    mesh, padded = sharding.learner_mesh(5, 1, pad=False)
+    assert padded == 5 and mesh.devices.size == 1
+    with pytest.raises(sharding.ShardingError, match=rf"devices={visible + 1}.*only {visible}.*"
+                                                     rf"xla_force_host_platform_device_count={visible + 1}"):
+        sharding.learner_mesh(5, visible + 1)
+
+
+def test_sharded_padded_run_equals_unsharded(two_device_runs):
+    path, res, runs = two_device_runs
+    sh, single = res["sharded"], res["single"]
+    assert sh["n"] == 3 and sh["n_padded"] == 4 and sh["mesh_devices"] == 2
+    assert sh["carry_devices"] == 2 and sh["leaf_devices"] == [2], sh  # really split over both devices
+    assert single["n_padded"] == 3 and single["mesh_devices"] == 1 and single["carry_devices"] == 1
+    a, b = runs["sharded"], runs["single"]
+    for k in ("returns", "lengths", "outcomes", "episode", "env_steps"):
+        np.testing.assert_array_equal(a[k][:3], b[k], err_msg=k)
+    # the padding learner started finished: it never stepped nor logged an episode
+    assert a["episode"][3] == 20 and a["env_steps"][3] == 0 and not a["lengths"][3].any()
+    # the run folder holds the real learners only
+    for name in ("sharded", "single"):
+        header = (path / name / "returns.csv").read_text().splitlines()[0]
+        assert header == "episode,learner0,learner1,learner2", header
+        assert json.loads((path / name / "summary.json").read_text())["learners"] == 3
+    assert (path / "sharded" / "returns.csv").read_text() == (path / "single" / "returns.csv").read_text()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["seeds=3", "pad=false"], ["3 learners", "2 devices", "pad=true"]),
+    (["seeds=3", "devices=4"], ["devices=4", "only 2", "xla_force_host_platform_device_count=4"]),
+])
+def test_sharding_errors_are_one_line(tmp_path, args, words):
+    out = tmp_path / "runs"
+    p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), *args, f"out={out}", "name=x",
+                        "progress=false"], capture_output=True, text=True, env=two_device_env(), cwd=REPO, timeout=120)
+    assert p.returncode == 2, (p.returncode, p.stderr[-3000:])
+    lines = [line for line in p.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    assert not out.exists()

@@ -1,0 +1,273 @@
+"""The compiled training loop on the maze (wfjax.training / wfjax.run): learning reaches the goal
+(paper §V-C), determinism, the two schedules (``loop.sync_actions``) agree exactly, a learner does not
+depend on the rest of its batch, the per-episode bookkeeping and the run folder, the reference
+semantics options, and non-finite updates.
+
+Every training run is built once per test session (shared by the pytest-xdist workers through a file
+lock) and equal configs share one compiled chunk through JAX's persistent compilation cache."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+import yaml
+
+from wfjax import ngnet
+from wfjax.cli import compose
+from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
+from wfjax.run import NonFiniteError, Run
+
+REPO = Path(__file__).resolve().parents[1]
+SMALL = ["seeds=2", "episodes=20", "chunk=50"]  # the reference run of most checks
+OPTIONS = ("bootstrap_terminal", "finish_action", "select_before_update")
+
+
+# -- shared runs --------------------------------------------------------------------------------------
+def shared_root(factory) -> Path:
+    """The temporary root common to every xdist worker of this session."""
+    root = factory.getbasetemp()
+    return root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
+
+
+@pytest.fixture(scope="module", autouse=True)
+def xla_cache(tmp_path_factory):
+    """One persistent compilation cache for the session (all workers, all of these test files)."""
+    from jax.experimental.compilation_cache import compilation_cache as cc
+
+    path = shared_root(tmp_path_factory) / "wfjax-xla-cache"
+    new = {"jax_compilation_cache_dir": str(path), "jax_persistent_cache_min_compile_time_secs": 0,
+           "jax_persistent_cache_min_entry_size_bytes": 0}
+    old = {n: getattr(jax.config, n) for n in new}
+    for n, v in new.items():
+        jax.config.update(n, v)
+    cc.reset_cache()  # the cache binds its folder once: re-bind it to this one
+    yield path
+    for n, v in old.items():
+        jax.config.update(n, v)
+    cc.reset_cache()
+
+
+def shared_once(factory, name: str, build) -> Path:
+    """``build(path)`` once per session, whichever worker comes first (a file lock); returns path."""
+    import fcntl
+
+    root = shared_root(factory)
+    path = root / name
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (path / "done").exists():
+            shutil.rmtree(path, ignore_errors=True)
+            path.mkdir(parents=True)
+            build(path)
+            (path / "done").write_text("ok")
+    return path
+
+
+def count_contention(run: Run):
+    """Wrap the per-step decision phase so that it counts the control steps at which more learners
+    wait than there are decision slots (the bound of ``_decide_some`` is then really exercised)."""
+    tr, counts = run.trainer, []
+    B = run.n_padded
+    M = min(B, max(4, math.ceil(tr.loop.decide_fraction * B)))
+    orig = tr._decide_some
+
+    def counted(batch, rec):
+        w = (jax.vmap(tr.active)(batch) & batch.waiting).sum()
+        jax.lax.cond(w > M, lambda: jax.debug.callback(lambda n: counts.append(int(n)), w), lambda: None)
+        return orig(batch, rec)
+
+    tr._decide_some = counted
+    return lambda: {"slots": M, "batch": B, "contended_steps": len(counts), "max_waiting": max(counts, default=0)}
+
+
+RUNS = {
+    "learn-dcob": (["method=dcob", "seeds=5", "episodes=120", "chunk=100"], None),
+    "learn-wfdcob": (["method=wfdcob", "seeds=5", "episodes=120", "chunk=100"], None),
+    "small": (SMALL, None),
+    "small-again": (SMALL, None),
+    "s8-sync": (["seeds=8", "episodes=20", "chunk=50", "loop.sync_actions=true"], None),
+    "s8-async": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false", "loop.decide_fraction=0.25"],
+                 count_contention),
+    "nan": (SMALL + ["+task.env.step_cost=nan"], None),
+    **{f"opt-{o}": (SMALL + [f"loop.{o}=true"], None) for o in OPTIONS},
+}
+
+
+class Result:
+    def __init__(self, path: Path):
+        self.dir = path / "run"
+        rec = np.load(self.dir / "records.npz")
+        self.returns, self.lengths, self.outcomes = rec["returns"], rec["lengths"], rec["outcomes"]
+        self.env_steps = rec["env_steps"]
+        self.extra = json.loads((path / "extra.json").read_text())
+        self.summary = json.loads((self.dir / "summary.json").read_text())
+
+
+def build(path: Path, args, patch) -> None:
+    cfg = compose(list(args) + ["progress=false", f"out={path}", "name=run"])
+    run = Run(cfg, path / "run")
+    after = patch(run) if patch else (lambda: {})
+    error = None
+    try:
+        run.train(progress=False)
+    except NonFiniteError as e:
+        error = str(e)
+    L, rec = run.carry
+    n = run.n
+    np.savez(path / "run" / "records.npz", returns=np.asarray(rec.returns)[:n], lengths=np.asarray(rec.lengths)[:n],
+             outcomes=np.asarray(rec.outcomes)[:n], env_steps=np.asarray(L.env_steps)[:n])
+    (path / "extra.json").write_text(json.dumps({"error": error, "n_padded": run.n_padded, **after()}))
+
+
+@pytest.fixture(scope="session")
+def trained(tmp_path_factory):
+    def get(name: str) -> Result:
+        args, patch = RUNS[name]
+        return Result(shared_once(tmp_path_factory, f"wfjax-training-{name}", lambda p: build(p, args, patch)))
+
+    return get
+
+
+def same(a: Result, b: Result, learners=slice(None)) -> bool:
+    return all(np.array_equal(getattr(a, k)[learners], getattr(b, k)) for k in ("returns", "lengths", "outcomes"))
+
+
+# -- 1. learning works (§V-C) ----------------------------------------------------------------------------
+@pytest.mark.parametrize("method", ["dcob", "wfdcob"])
+def test_every_seed_learns_to_reach_the_goal(trained, method):
+    r = trained(f"learn-{method}")
+    assert r.returns.shape == (5, 120)
+    last = slice(-10, None)
+    assert (r.outcomes[:, last] == OUTCOME_SUCCESS).all(), r.outcomes[:, last]
+    final = r.returns[:, last].mean(axis=1)
+    # the shortest path costs about 0.02-0.03 of the +1 goal reward (paper Fig. 3: about 0.97)
+    assert ((final > 0.95) & (final < 1.0)).all(), final
+    # and it was learnt: the first episodes mostly leave the map or wander
+    assert (r.returns[:, :10].mean(axis=1) < final - 0.5).all(), r.returns[:, :10].mean(axis=1)
+    assert (r.outcomes[:, :10] != OUTCOME_SUCCESS).mean() > 0.5
+    assert r.summary["fraction_learners_ever_success"] == 1.0
+    assert r.summary["final_mean_return"] == pytest.approx(r.returns[:, -12:].mean(), abs=1e-5)
+
+
+# -- 2. determinism ----------------------------------------------------------------------------------
+def test_same_config_and_seed_is_deterministic(trained):
+    a, b = trained("small"), trained("small-again")
+    assert same(a, b)
+    assert np.array_equal(a.env_steps, b.env_steps)
+    assert (a.dir / "returns.csv").read_text() == (b.dir / "returns.csv").read_text()
+    # the two learners differ from each other (different keys), so equality is not trivial
+    assert not np.array_equal(a.returns[0], a.returns[1])
+
+
+# -- 3. the two schedules agree -------------------------------------------------------------------------
+def test_per_step_schedule_with_bounded_slots_matches_sync(trained):
+    s, a = trained("s8-sync"), trained("s8-async")
+    # the bound on decision slots was really hit: learners had to wait for a slot
+    assert a.extra["batch"] == 8 and a.extra["slots"] == 4
+    assert a.extra["contended_steps"] > 0 and a.extra["max_waiting"] > 4, a.extra
+    for k in ("returns", "lengths", "outcomes"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(s, k), err_msg=k)
+    np.testing.assert_array_equal(a.env_steps, s.env_steps)
+    assert yaml.safe_load((a.dir / "config.yaml").read_text())["loop"]["sync_actions"] is False
+
+
+# -- 4. a learner does not depend on its batch -------------------------------------------------------
+def test_learner_history_does_not_depend_on_batch_size(trained):
+    two, eight = trained("small"), trained("s8-sync")
+    assert eight.returns.shape == (8, 20) and two.returns.shape == (2, 20)
+    assert same(eight, two, slice(0, 2))
+    np.testing.assert_array_equal(eight.env_steps[:2], two.env_steps)
+
+
+# -- 5. episode bookkeeping and the run folder -------------------------------------------------------
+def read_table(path: Path, dtype=float):
+    lines = path.read_text().strip().splitlines()
+    header = lines[0].split(",")
+    data = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    return header, data[:, 0], data[:, 1:].astype(dtype)
+
+
+def test_episode_tables_and_summary(trained):
+    r = trained("learn-wfdcob")
+    E, S = 120, 5
+    tables = {}
+    for name, dtype in (("returns", float), ("lengths", int), ("outcomes", int)):
+        header, episodes, values = read_table(r.dir / f"{name}.csv", dtype)
+        assert header == ["episode"] + [f"learner{s}" for s in range(S)], name
+        np.testing.assert_array_equal(episodes, np.arange(1, E + 1))
+        assert values.shape == (E, S), name
+        tables[name] = values
+    np.testing.assert_allclose(tables["returns"], r.returns.T, rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(tables["lengths"], r.lengths.T)
+    np.testing.assert_array_equal(tables["outcomes"], r.outcomes.T)
+
+    max_steps = 10000  # 100 s time limit / 0.01 s control step
+    assert (r.lengths >= 1).all() and (r.lengths <= max_steps).all()
+    assert np.isin(r.outcomes, [OUTCOME_TIMEOUT, OUTCOME_SUCCESS, OUTCOME_FAILURE]).all()
+    assert (r.lengths[r.outcomes == OUTCOME_TIMEOUT] == max_steps).all()
+    # every control step belongs to exactly one logged episode
+    np.testing.assert_array_equal(r.lengths.sum(axis=1), r.env_steps)
+    s = r.summary
+    assert s["env_steps"] == int(r.lengths.sum())
+    assert s["episodes"] == E and s["learners"] == S
+    for key in ("final_mean_return", "fraction_learners_ever_success", "compile_s", "env_steps_per_s"):
+        assert isinstance(s[key], (int, float)) and math.isfinite(s[key]), key
+    assert s["compile_s"] >= 0 and s["env_steps_per_s"] > 0
+    tail = s["final_window"]
+    assert s["final_mean_return"] == pytest.approx(r.returns[:, -tail:].mean(), abs=1e-5)
+    assert s["fraction_learners_ever_success"] == pytest.approx((r.outcomes == OUTCOME_SUCCESS).any(axis=1).mean())
+    for fig in ("curve.png", "map.png"):
+        data = (r.dir / fig).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000, fig
+    cfg = yaml.safe_load((r.dir / "config.yaml").read_text())
+    assert cfg["seeds"] == S and cfg["episodes"] == E and cfg["method"]["name"] == "wfdcob"
+    assert ngnet.load_dat(r.dir / "bf.dat").mu.shape == (64, 2)
+    assert len((r.dir / "learners.csv").read_text().strip().splitlines()) == S + 1
+
+
+# -- 6. reference semantics options ------------------------------------------------------------------
+@pytest.mark.parametrize("option", OPTIONS)
+def test_semantics_option_runs_and_changes_results(trained, option):
+    base, opt = trained("small"), trained(f"opt-{option}")
+    assert opt.extra["error"] is None
+    assert np.isfinite(opt.returns).all() and (opt.lengths >= 1).all()
+    assert not np.array_equal(opt.returns, base.returns)
+    assert yaml.safe_load((opt.dir / "config.yaml").read_text())["loop"][option] is True
+    np.testing.assert_array_equal(opt.lengths.sum(axis=1), opt.env_steps)
+
+
+# -- 7. non-finite updates ---------------------------------------------------------------------------
+def test_nonfinite_update_raises_naming_learner_and_episode(trained):
+    r = trained("nan")
+    msg = r.extra["error"]
+    assert msg is not None, "Run.train did not raise NonFiniteError"
+    m = re.search(r"learner (\d+)\b.*non-finite.*episode (\d+)", msg)
+    assert m, msg
+    assert m.group(1) == "0" and m.group(2) == "1", msg  # every update is NaN: learner 0, first episode
+    assert str(r.dir) in msg
+    assert (r.dir / "returns.csv").exists() and (r.dir / "summary.json").exists()
+    assert r.summary["learners"] == 2
+    assert "\n" not in msg
+
+
+def test_nonfinite_update_cli_exit_code(tmp_path, xla_cache):
+    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(xla_cache),
+               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+    p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), *SMALL, "+task.env.step_cost=nan",
+                        "progress=false", f"out={tmp_path}", "name=nanrun"], capture_output=True, text=True, env=env,
+                       cwd=REPO, timeout=300)
+    assert p.returncode == 3, (p.returncode, p.stderr[-6000:])
+    errors = [line for line in p.stderr.splitlines() if line.strip()]
+    assert len(errors) == 1 and errors[0].startswith("error: "), p.stderr
+    assert "non-finite" in errors[0] and "learner 0" in errors[0] and "episode 1" in errors[0], errors[0]
+    assert (tmp_path / "nanrun" / "returns.csv").exists() and (tmp_path / "nanrun" / "summary.json").exists()
