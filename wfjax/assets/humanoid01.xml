@@ -115,18 +115,19 @@
     </body>
   </worldbody>
   <contact>
-    <!-- self-collision between non-adjacent links that can meet in sagittal (crawling) motion:
-         shanks / ankle spheres / feet against the torso, and left against right leg. -->
+    <!-- Self-collision between non-adjacent links that can meet in crawling (sagittal) motion:
+         shanks and ankle spheres against the torso, left against right leg (thigh, shank, ankle),
+         forearms against the same-side thigh and shank. Arms move in the planes y = ±82 mm and
+         cannot reach torso/head/legs unless the held roll joints are back-driven. Box-box pairs
+         (feet vs torso, foot vs foot) are left out: they cost ~40% of the MJX step on the CPU
+         (results/humanoid_env.md). Reference (§1.6): all non-jointed pairs collide. -->
     <pair geom1="g10" geom2="g0"/>
     <pair geom1="g15" geom2="g0"/>
     <pair geom1="g11" geom2="g0"/>
     <pair geom1="g16" geom2="g0"/>
-    <pair geom1="g12" geom2="g0"/>
-    <pair geom1="g17" geom2="g0"/>
     <pair geom1="g9" geom2="g14"/>
     <pair geom1="g10" geom2="g15"/>
     <pair geom1="g11" geom2="g16"/>
-    <pair geom1="g12" geom2="g17"/>
     <pair geom1="g4" geom2="g9"/>
     <pair geom1="g4" geom2="g10"/>
     <pair geom1="g7" geom2="g14"/>

@@ -74,7 +74,7 @@ class Humanoid:
       physics_dt: MuJoCo step [s]; must divide 5 ms (study: results/humanoid_physics_step/).
       iterations, ls_iterations: Newton solver iteration counts.
       self_collision: keep the MJCF's self-collision pair list.
-      armature: rotor inertia added to every hinge [kg·m²] (0 = reference).
+      armature: rotor inertia added to every hinge [kg·m²] (reference: 0; default 1e-4, see the study).
     The object is hashable by identity and holds the mjx Model; close over it (do not pass it to jit).
     """
 
@@ -90,7 +90,7 @@ class Humanoid:
         iterations: int = 4,
         ls_iterations: int = 6,
         self_collision: bool = True,
-        armature: float = 0.0,
+        armature: float = 1e-4,
     ):
         if task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {task!r}")

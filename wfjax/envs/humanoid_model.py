@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 from mujoco.mjx._src import forward as _mjx_forward  # private: clamp-aware implicit step (below)
+from mujoco.mjx._src import support as _mjx_support
 
 N_LINKS = 18  # L0..L17 (ref. §1.2); body id = link index + 1 (body 0 is the world)
 N_JOINTS = 17  # J0..J16 (ref. §1.3); actuator k drives joint Jk
@@ -72,7 +73,9 @@ class PhysicsConfig:
     iterations: int = 4  # Newton solver iterations
     ls_iterations: int = 6
     self_collision: bool = True  # keep the <contact><pair> list of the MJCF
-    armature: float = 0.0  # extra rotor inertia on every hinge [kg·m²]
+    # rotor inertia added to every hinge [kg·m²]: lets a 1 ms step reproduce a 0.1 ms one with the
+    # damping-dominated paper gains, while changing the 0.1 ms behaviour by < 0.01 rad (study).
+    armature: float = 1e-4
 
     @property
     def n_sub(self) -> int:
@@ -124,14 +127,15 @@ def physics_step(m: mjx.Model, d: mjx.Data) -> mjx.Data:
         m.actuator_gainprm[:, 0] * d.ctrl
         + m.actuator_biasprm[:, 0]
         + m.actuator_biasprm[:, 1] * d.actuator_length
-        + m.actuator_biasprm[:, 2] * d.actuator_velocity
+        + m.actuator_biasprm[:, 2] * d._impl.actuator_velocity
     )
     lo, hi = m.actuator_forcerange[:, 0], m.actuator_forcerange[:, 1]
     unclamped = (raw > lo) & (raw < hi)
     kv = -m.actuator_biasprm[:, 2] * unclamped  # ≥ 0
     moment = d._impl.actuator_moment  # (nu, nv)
     damp = moment.T @ (kv[:, None] * moment) + jnp.diag(m.dof_damping)
-    qm = d._impl.M + h * damp
+    qm = _mjx_support.full_m(m, d) if _mjx_support.is_sparse(m) else d._impl.M
+    qm = qm + h * damp
     qfrc = d.qfrc_smooth + d.qfrc_constraint
     c = jax.scipy.linalg.cho_factor(qm)
     qacc = jax.scipy.linalg.cho_solve(c, qfrc)

@@ -1,0 +1,335 @@
+"""Tests of the 5-DoF humanoid environment (issue 3; ``shared/spec/reference_humanoid.md``).
+
+Fast by design: one jitted ``step`` per task (module fixtures), C MuJoCo for pure-kinematics checks,
+the LPF tested as a pure function. No timing asserts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from wfjax.envs import humanoid_model as hm
+from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_INVALID, OUTCOME_RUNNING, OUTCOME_TIMEOUT
+from wfjax.envs.humanoid import Humanoid, HumanoidState
+
+DT = 0.001
+
+
+def _commit(tree):
+    """Hand-built states are left uncommitted, like ``reset``'s (``jax.device_put`` to a device would
+    commit them and give the jitted step a second cache entry, i.e. a second compilation)."""
+    return tree
+
+
+@pytest.fixture(scope="module")
+def crawl():
+    env = Humanoid(task="crawl", physics_dt=DT)
+    return env, jax.jit(env.step)
+
+
+@pytest.fixture(scope="module")
+def jump():
+    env = Humanoid(task="jump", physics_dt=DT)
+    return env, jax.jit(env.step)
+
+
+def _with_flags(env, state, links, steps=1):
+    """State whose filtered contact flags of ``links`` are on (LPF output 1), others off."""
+    s2 = np.zeros(hm.N_LINKS, np.float32)
+    s2[list(links)] = 1.0
+    return _commit(
+        state.replace(
+            lpf_s1=jnp.zeros(hm.N_LINKS, jnp.float32),
+            lpf_s2=jnp.asarray(s2),
+            steps=jnp.asarray(steps, jnp.int32),
+        )
+    )
+
+
+def _airborne(env, state, vx=0.0, vy=0.0, dz=0.05):
+    """Robot lifted by dz and given a torso velocity: no floor contact during one control step."""
+    d = state.data
+    qpos = d.qpos.at[2].add(dz)
+    qvel = jnp.zeros_like(d.qvel).at[0].set(vx).at[1].set(vy)
+    return _commit(state.replace(data=d.replace(qpos=qpos, qvel=qvel)))
+
+
+# ---------------------------------------------------------------- model
+
+
+def test_model_loads_in_mujoco_and_mjx():
+    m = hm.load_mj_model(hm.PhysicsConfig(dt=DT))
+    assert (m.nbody, m.njnt, m.nu, m.nq, m.nv) == (19, 18, 17, 24, 23)
+    mm = mjx.put_model(m)
+    d = mjx.make_data(mm)
+    assert d.qpos.shape == (24,)
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+def test_total_mass_and_standing_geometry():
+    m = hm.load_mj_model(hm.PhysicsConfig(dt=DT))
+    assert math.isclose(float(m.body_mass.sum()), 1.2, rel_tol=1e-6)
+    assert math.isclose(float(m.body_mass[1]), 0.356253, rel_tol=1e-4)
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    # world z of every link COM at init (ref. §1.2), in mm
+    z_ref = [242.095, 308.37, 273.17, 243.42, 177.535, 273.17, 243.42, 177.535, 185.905, 135.525,
+             77.79, 33.33, 14.26, 185.905, 135.525, 77.79, 33.33, 14.26]
+    np.testing.assert_allclose(d.xipos[1:, 2] * 1000, z_ref, atol=1e-3)
+
+
+def test_sign_convention_positive_shoulder_swings_arm_forward_and_up():
+    """+J1 target: the left forearm moves to +x and up (ref. §1.4), knees flex with negative angles."""
+    m = hm.load_mj_model(hm.PhysicsConfig(dt=DT))
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    x0 = d.xipos[m.body("L4").id].copy()
+    a = hm.coupling_matrix()
+    d.ctrl[:] = a @ np.array([1.0, 0, 0, 0, 0], np.float32)
+    for _ in range(300):
+        mujoco.mj_step(m, d)
+    x1 = d.xipos[m.body("L4").id]
+    assert d.qpos[m.jnt_qposadr[m.joint("J1").id]] > 0.5
+    assert x1[0] > x0[0] + 0.03 and x1[2] > x0[2] + 0.01
+    # both sides follow the shared command (coupling)
+    assert abs(d.qpos[m.jnt_qposadr[m.joint("J4").id]] - d.qpos[m.jnt_qposadr[m.joint("J1").id]]) < 0.05
+    lo, hi = m.jnt_range[m.joint("J9").id]
+    assert lo == pytest.approx(-0.78 * math.pi) and hi == pytest.approx(math.pi / 18)
+
+
+def test_coupling_matrix():
+    a = hm.coupling_matrix()
+    assert a.shape == (17, 5) and set(np.unique(a)) == {0.0, 1.0}
+    for k, (jl, jr) in enumerate([(1, 4), (3, 6), (8, 13), (9, 14), (10, 15)]):
+        assert a[jl, k] == 1 and a[jr, k] == 1 and a[:, k].sum() == 2
+    held = [0, 2, 5, 7, 11, 12, 16]
+    assert np.all(a[held] == 0)
+
+
+def test_interface_attributes(crawl):
+    env, _ = crawl
+    assert (env.obs_dim, env.q_dim, env.control_dt) == (21, 5, 0.005)
+    assert env.max_steps == 4000 and Humanoid(task="jump", physics_dt=0.005).max_steps == 1000
+    x = jnp.arange(21.0)
+    np.testing.assert_array_equal(env.cp(x), x[5:10])
+    np.testing.assert_array_equal(env.cd(x), x[16:21])
+    np.testing.assert_array_equal(env.cp_matrix @ x, env.cp(x))
+    assert env.cp_matrix.shape == (5, 21)
+    with pytest.raises(ValueError):
+        Humanoid(physics_dt=0.003)
+
+
+# ---------------------------------------------------------------- dynamics
+
+
+def test_standing_with_zero_targets_stays_upright_3s(crawl):
+    env, step = crawl
+    s = env.reset(jax.random.PRNGKey(0))
+    x0 = env.observe(s)
+    for _ in range(600):
+        s, r, done, x = step(s, jnp.zeros(5, jnp.float32))
+    assert step._cache_size() == 1  # compiled once (reset and step states share one signature)
+    assert not bool(done)
+    assert abs(float(x[0]) - float(x0[0])) < 2e-3  # torso height
+    assert float(x[1]) > 0.999  # quaternion w: upright
+    assert np.all(np.abs(np.asarray(x[5:10])) < 0.02)
+    c = np.asarray(s.contact)
+    assert c[12] and c[17] and not c[:12].any() and not c[13:17].any()  # only the feet touch
+
+
+def _script(t):
+    return np.array(
+        [1.5 * np.sin(3 * t), np.sin(4 * t), 0.3 * np.sin(2 * t), -0.6 + 0.3 * np.sin(3 * t),
+         0.3 * np.sin(5 * t)], np.float32)
+
+
+def test_mjx_matches_c_mujoco_over_half_a_second(crawl):
+    env, step = crawl
+    m = env.mj_model
+    s = env.reset(jax.random.PRNGKey(0))
+    for _ in range(40):  # settle 0.2 s in MJX (the feet start exactly at dist = 0, a borderline contact)
+        s, _, _, _ = step(s, jnp.zeros(5, jnp.float32))
+    d = mujoco.MjData(m)  # copy the settled MJX state into C MuJoCo (float64)
+    d.qpos[:] = np.asarray(s.data.qpos)
+    d.qvel[:] = np.asarray(s.data.qvel)
+    d.qacc_warmstart[:] = np.asarray(s.data.qacc_warmstart)
+    a = hm.coupling_matrix()
+    worst = swing = 0.0
+    j1 = m.jnt_qposadr[m.joint("J1").id]
+    for k in range(100):  # 0.5 s
+        u = _script(k * env.control_dt)
+        d.ctrl[:] = a @ u
+        for _ in range(env.n_sub):
+            mujoco.mj_step(m, d)
+        s, _, _, _ = step(s, jnp.asarray(u))
+        worst = max(worst, float(np.max(np.abs(np.asarray(s.data.qpos) - d.qpos))))
+        swing = max(swing, abs(float(d.qpos[j1])))
+    assert worst < 1e-2, worst  # rad / m (measured ≈1e-3)
+    assert swing > 0.5  # the scripted motion really moved the arms (measured 0.87 rad)
+
+
+# ---------------------------------------------------------------- contact LPF
+
+
+def _run_lpf(raw, h):
+    a = hm.lpf_coeff(h)
+    s1 = s2 = jnp.zeros(())
+    out = []
+    for x in raw:
+        s1, s2 = hm.lpf_update(s1, s2, jnp.float32(x), a)
+        out.append(float(s2))
+    return np.array(out)
+
+
+def test_lpf_short_touch_ignored_and_release_delay():
+    h = DT
+    n2ms = int(round(0.002 / h))
+    y = _run_lpf([1.0] * n2ms + [0.0] * 100, h)
+    assert np.all(y <= hm.LPF_THRESHOLD)  # a 2 ms touch is never seen
+    n_on = int(round(1.0 / h))
+    y = _run_lpf([1.0] * n_on + [0.0] * int(0.1 / h), h)
+    assert y[n_on - 1] > 0.99
+    off = y[n_on:]
+    release = (np.argmax(off <= hm.LPF_THRESHOLD) + 1) * h
+    assert 0.033 <= release <= 0.043, release  # ≈38 ms (ref. §1.7)
+
+
+def test_lpf_reference_step_constants():
+    assert hm.lpf_coeff(0.0002) == pytest.approx(0.012488, abs=1e-6)
+    u1, u2 = hm.lpf_warm_unit(0.0002)
+    assert u2 == pytest.approx(1.0, abs=1e-3)
+
+
+def test_warm_start_feet_in_contact_from_the_first_step(crawl):
+    env, step = crawl
+    s, _, _, _ = step(env.reset(jax.random.PRNGKey(0)), jnp.zeros(5, jnp.float32))
+    c = np.asarray(s.contact)
+    assert c[12] and c[17] and c.sum() == 2
+
+
+# ---------------------------------------------------------------- crawl rewards / termination
+
+
+def test_crawl_velocity_reward_per_second(crawl):
+    env, step = crawl
+    s0 = _with_flags(env, env.reset(jax.random.PRNGKey(0)), [])
+    _, r, _, _ = step(_airborne(env, s0, vx=1.0), jnp.zeros(5, jnp.float32))
+    assert float(r) == pytest.approx(50.0 * 1.0 * 0.005, rel=0.05)
+    _, r, _, _ = step(_airborne(env, s0, vy=1.0), jnp.zeros(5, jnp.float32))
+    assert float(r) == pytest.approx(-500.0 * 1.0 * 0.005, rel=0.05)
+
+
+def test_crawl_fall_penalty_once_per_action_and_rearm(crawl):
+    env, step = crawl
+    u = jnp.zeros(5, jnp.float32)
+    s = _with_flags(env, env.reset(jax.random.PRNGKey(0)), [0, 12, 17])
+    s, r1, done, _ = step(s, u)
+    assert float(r1) == pytest.approx(-4.0, abs=0.05) and not bool(done)
+    s, r2, _, _ = step(s, u)
+    assert abs(float(r2)) < 0.05  # still touching, same action: no second penalty
+    s = env.start_action(s)
+    s, r3, _, _ = step(s, u)
+    assert float(r3) == pytest.approx(-4.0, abs=0.05)
+    assert float(s.reward_sum) == pytest.approx(-8.0, abs=0.1)
+
+
+def test_crawl_reward_floor_ends_in_failure_and_done_is_sticky(crawl):
+    env, step = crawl
+    u = jnp.zeros(5, jnp.float32)
+    s = _with_flags(env, env.reset(jax.random.PRNGKey(0)), [1, 12, 17])  # head touches
+    s = _commit(s.replace(reward_sum=jnp.float32(-37.0)))
+    s, r, done, _ = step(s, u)
+    assert bool(done) and bool(s.terminal) and int(s.outcome) == OUTCOME_FAILURE
+    # stepping on after done (trainer keeps the action running): no new penalty, flags unchanged
+    s = env.start_action(s)  # does not re-arm after the end
+    s, r, done, _ = step(s, u)
+    assert bool(done) and int(s.outcome) == OUTCOME_FAILURE and abs(float(r)) < 0.05
+
+
+def test_crawl_timeout_is_not_terminal(crawl):
+    env, step = crawl
+    s = env.reset(jax.random.PRNGKey(0))
+    s = _commit(s.replace(steps=jnp.int32(env.max_steps - 1)))
+    s, _, done, _ = step(s, jnp.zeros(5, jnp.float32))
+    assert bool(done) and not bool(s.terminal) and int(s.outcome) == OUTCOME_TIMEOUT
+    s, _, done, _ = step(s, jnp.zeros(5, jnp.float32))
+    assert bool(done) and int(s.outcome) == OUTCOME_TIMEOUT
+
+
+# ---------------------------------------------------------------- jump rewards / termination
+
+
+def test_jump_height_reward_only_when_airborne(jump):
+    env, step = jump
+    s0 = _with_flags(env, env.reset(jax.random.PRNGKey(0)), [])
+    s_air = _airborne(env, s0, dz=0.05)
+    z = float(s_air.data.qpos[2])
+    s, r, done, _ = step(s_air, jnp.zeros(5, jnp.float32))
+    assert float(r) == pytest.approx(50.0 * z * 0.005, rel=0.05) and not bool(done)
+    # feet on the floor: no height reward, no penalty
+    s = _with_flags(env, env.reset(jax.random.PRNGKey(0)), [12, 17])
+    s, r, done, _ = step(s, jnp.zeros(5, jnp.float32))
+    assert abs(float(r)) < 1e-6 and not bool(done)
+
+
+@pytest.mark.parametrize("links,penalty", [([0], -2.0), ([1, 12], -2.0), ([4], -1.0), ([11, 12], -1.0)])
+def test_jump_falls_end_the_episode_once(jump, links, penalty):
+    env, step = jump
+    u = jnp.zeros(5, jnp.float32)
+    s = _with_flags(env, env.reset(jax.random.PRNGKey(0)), links)
+    s, r, done, _ = step(s, u)
+    assert float(r) == pytest.approx(penalty, abs=1e-3)
+    assert bool(done) and bool(s.terminal) and int(s.outcome) == OUTCOME_FAILURE
+    s = env.start_action(s)
+    s, r, done, _ = step(s, u)
+    assert float(r) > -1e-3 and bool(done)  # not emitted twice in the episode
+
+
+def test_jump_timeout(jump):
+    env, step = jump
+    s = _commit(env.reset(jax.random.PRNGKey(0)).replace(steps=jnp.int32(env.max_steps - 1)))
+    s, _, done, _ = step(s, jnp.zeros(5, jnp.float32))
+    assert bool(done) and not bool(s.terminal) and int(s.outcome) == OUTCOME_TIMEOUT
+
+
+# ---------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize("cmd", [np.zeros(4, np.float32), np.zeros((1, 5), np.float32), np.zeros(5, np.int32)])
+def test_bad_command_fails_at_trace_time(crawl, cmd):
+    env, _ = crawl
+    s = env.reset(jax.random.PRNGKey(0))
+    with pytest.raises(ValueError, match=r"\(5,\).*float"):
+        jax.eval_shape(env.step, s, jnp.asarray(cmd))
+
+
+def test_nan_command_ends_episode_invalid_with_finite_outputs(crawl):
+    env, step = crawl
+    s = env.reset(jax.random.PRNGKey(0))
+    s, r, done, x = step(s, jnp.full(5, jnp.nan, jnp.float32))
+    assert bool(s.invalid) and bool(done) and int(s.outcome) == OUTCOME_INVALID
+    assert np.isfinite(float(r)) and np.all(np.isfinite(np.asarray(x)))
+    s, r, done, x = step(s, jnp.zeros(5, jnp.float32))  # stays invalid, stays finite
+    assert bool(s.invalid) and bool(done) and np.all(np.isfinite(np.asarray(x))) and float(r) == 0.0
+
+
+def test_vmap_batch_isolates_invalid_learner(crawl):
+    env, _ = crawl
+    keys = jax.random.split(jax.random.PRNGKey(0), 3)
+    states = jax.vmap(env.reset)(keys)
+    cmds = jnp.zeros((3, 5), jnp.float32).at[1].set(jnp.nan)
+    bstep = jax.jit(jax.vmap(env.step))
+    states, r, done, x = bstep(states, cmds)
+    np.testing.assert_array_equal(np.asarray(states.invalid), [False, True, False])
+    np.testing.assert_array_equal(np.asarray(states.outcome), [OUTCOME_RUNNING, OUTCOME_INVALID, OUTCOME_RUNNING])
+    assert np.all(np.isfinite(np.asarray(x))) and np.all(np.isfinite(np.asarray(r)))
+    assert x.dtype == jnp.float32 and x.shape == (3, 21)
+    assert isinstance(states, HumanoidState)
+
