@@ -192,7 +192,7 @@ class Trainer:
             L.params, L.trace, grad, L.q_sel, L.v_sel, L.R, v_next, alpha, cfg)
         new_params = aset.project(new_params)
         update = due & ~L.env.invalid
-        finite = jnp.isfinite(td) & jnp.isfinite(optax.global_norm(grad))
+        finite = jnp.isfinite(td) & jnp.isfinite(optax.tree.norm(grad))
         params = _where(update & finite, new_params, L.params)
         trace = _where(update & finite, new_trace, L.trace)
         bad_episode = jnp.where(update & ~finite & (L.bad_episode < 0), L.episode, L.bad_episode)

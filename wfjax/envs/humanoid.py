@@ -74,6 +74,7 @@ class Humanoid:
       physics_dt: MuJoCo step [s]; must divide 5 ms (study: results/humanoid_physics_step/).
       iterations, ls_iterations: Newton solver iteration counts.
       self_collision: keep the MJCF's self-collision pair list.
+      max_time: episode time limit [s] (default: 20 s crawl, 5 s jump).
       armature: rotor inertia added to every hinge [kg·m²] (reference: 0; default 1e-4, see the study).
     The object is hashable by identity and holds the mjx Model; close over it (do not pass it to jit).
     """
@@ -91,6 +92,7 @@ class Humanoid:
         ls_iterations: int = 6,
         self_collision: bool = True,
         armature: float = 1e-4,
+        max_time: float | None = None,
     ):
         if task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {task!r}")
@@ -106,7 +108,10 @@ class Humanoid:
         )
         self.n_sub = self.config.n_sub
         self.dt = self.config.dt
-        max_time = CRAWL_MAX_TIME if task == "crawl" else JUMP_MAX_TIME
+        if max_time is None:
+            max_time = CRAWL_MAX_TIME if task == "crawl" else JUMP_MAX_TIME
+        if max_time <= 0:
+            raise ValueError(f"max_time must be > 0 seconds, got {max_time}")
         self.max_steps = int(round(max_time / self.control_dt))
 
         self.mj_model = hm.load_mj_model(self.config)
