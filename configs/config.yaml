@@ -36,6 +36,7 @@ sweep:             # lists expand into a grid x seeds trained as one batch, e.g.
   tau_min: null
 
 devices: null      # shard the learner axis over this many local devices (null: all); see README
+cpu_devices: null  # split the CPU into this many XLA devices (scripts/train.py; results equal up to float32 rounding)
 pad: true          # pad the batch to a multiple of the device count (false: reject uneven batches)
 
 checkpoint:        # orbax checkpoints of the whole carry in <run dir>/checkpoints (at chunk boundaries)

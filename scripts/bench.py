@@ -12,7 +12,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from wfjax.bench import NAV_METHODS, bench_runs, bench_throughput
+from wfjax.devices import configure_from_argv
+
+configure_from_argv(sys.argv[1:])  # cpu_devices=N (an override) must reach XLA before JAX starts
+
+from wfjax.bench import NAV_METHODS, bench_runs, bench_throughput  # noqa: E402
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -23,7 +27,7 @@ if __name__ == "__main__":
     ap.add_argument("--iterations", type=int, default=200, help="scan iterations per timed chunk")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("overrides", nargs="*")
-    a = ap.parse_args()
+    a = ap.parse_intermixed_args()
     if a.suite == "throughput":
         bench_throughput(a.task, a.methods.split(","), [int(b) for b in a.batches.split(",")], a.iterations, a.out)
         sys.exit(0)

@@ -230,6 +230,7 @@ def build(cfg: dict):
         "bf": bf_info, "seeds": seeds, "seed": as_int("seed", cfg.get("seed", 0)), "episodes": episodes, "chunk": chunk,
         "learner": {k: float(v) for k, v in lvals.items()}, "sweep": sweep,
         "devices": None if devices is None else int(devices), "pad": as_bool("pad", cfg.get("pad", True)),
+        "cpu_devices": cfg.get("cpu_devices"),
         "loop": {k: getattr(loop, k) for k in ("sync_actions", "finish_action", "bootstrap_terminal",
                                                "select_before_update", "decide_fraction")},
     }
