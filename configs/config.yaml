@@ -5,7 +5,7 @@ defaults:
   - task: nav
   - _self_
 
-seeds: 25          # learners trained together (vmapped) in one compiled loop
+seeds: null        # learners trained together (vmapped) in one compiled loop (null: task default, nav 25, humanoid 10)
 seed: 0            # master seed; learner s uses fold_in(PRNGKey(seed), s)
 episodes: null     # episodes per learner (null: task default)
 chunk: null        # scan iterations per compiled chunk (null: task default); progress updates per chunk

@@ -20,6 +20,9 @@ import pytest
 from wfjax import checkpoint as ck
 from wfjax.cli import compose, train_main
 from wfjax.run import Run
+from _shared import shared_once, xla_cache  # noqa: F401,E402
+
+pytestmark = pytest.mark.usefixtures("xla_cache")
 
 ARGS = ["seeds=3", "episodes=30", "chunk=50", "progress=false"]
 CKPT = {"every_episodes": 10, "every_chunks": 0, "keep": 3}
@@ -33,39 +36,6 @@ class Stop(Exception):
 def make_run(tmp: Path, name: str, extra=()) -> Run:
     cfg = compose(ARGS + list(extra) + [f"out={tmp}", f"name={name}"])
     return Run(cfg, tmp / name)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def compilation_cache(tmp_path_factory):
-    """Runs A, B and B's resume compile the same chunk: share it through JAX's compilation cache."""
-    names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
-             "jax_persistent_cache_min_entry_size_bytes")
-    old = {n: getattr(jax.config, n) for n in names}
-    jax.config.update(names[0], str(tmp_path_factory.mktemp("jax-cache")))
-    jax.config.update(names[1], 0)
-    jax.config.update(names[2], 0)
-    yield
-    for n, v in old.items():
-        jax.config.update(n, v)
-
-
-def shared_once(tmp_path_factory, name: str, build) -> Path:
-    """``build(path)`` once per test session, shared by the pytest-xdist workers (a file lock in
-    their common temporary root); returns the path."""
-    import fcntl
-
-    root = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        root = root.parent
-    path = root / name
-    with open(root / f"{name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (path / "done").exists():
-            shutil.rmtree(path, ignore_errors=True)
-            path.mkdir(parents=True)
-            build(path)
-            (path / "done").write_text("ok")
-    return path
 
 
 def build_runs(tmp: Path) -> None:

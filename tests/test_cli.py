@@ -14,6 +14,7 @@ import pytest
 
 from wfjax.cli import compose, run_dir_for, train_main
 from wfjax.run import Run
+from _shared import shared_root  # noqa: F401,E402
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN = REPO / "scripts" / "train.py"
@@ -33,11 +34,6 @@ BAD_DAT = textwrap.dedent("""\
       end
     end
 """)
-
-
-def shared_root(factory) -> Path:
-    root = factory.getbasetemp()
-    return root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
 
 
 def cli(args, out: Path, env_extra=None, timeout=120):

@@ -16,42 +16,12 @@ from wfjax import evaluate as ev  # noqa: E402
 from wfjax.cli import compose  # noqa: E402
 from wfjax.evaluation import make_rollout  # noqa: E402
 from wfjax.run import Run  # noqa: E402
+from _shared import shared_once, xla_cache  # noqa: F401,E402
+
+pytestmark = pytest.mark.usefixtures("xla_cache")
 
 
 EPISODES, MAX_STEPS = "episodes=2", "max_steps=2000"  # one roll-out program for every evaluation
-
-
-def shared_once(tmp_path_factory, name: str, build):
-    """``build(path)`` once per test session, shared by the pytest-xdist workers (file lock)."""
-    import fcntl
-    import shutil
-
-    root = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        root = root.parent
-    path = root / name
-    with open(root / f"{name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (path / "done").exists():
-            shutil.rmtree(path, ignore_errors=True)
-            path.mkdir(parents=True)
-            build(path)
-            (path / "done").write_text("ok")
-    return path
-
-
-@pytest.fixture(scope="module", autouse=True)
-def compilation_cache(tmp_path_factory):
-    """Evaluations of the same shapes compile once (JAX's compilation cache)."""
-    names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
-             "jax_persistent_cache_min_entry_size_bytes")
-    old = {n: getattr(jax.config, n) for n in names}
-    jax.config.update(names[0], str(tmp_path_factory.mktemp("jax-cache")))
-    jax.config.update(names[1], 0)
-    jax.config.update(names[2], 0)
-    yield
-    for n, v in old.items():
-        jax.config.update(n, v)
 
 
 def _train(tmp):
@@ -92,16 +62,14 @@ def test_evaluate_named_step(nav_run):
     assert again["policies"] == res["policies"]  # deterministic
 
 
-def test_recording_rollout_matches_make_rollout(nav_run):
+def test_rollout_records_match_observations(nav_run):
     params = jax.tree.map(lambda a: np.asarray(a)[0], nav_run.restore()[0][0].params)
     key = jax.random.PRNGKey(3)
-    for tau in (0.05,):
-        a = jax.jit(make_rollout(nav_run.env, nav_run.aset, 300, tau))(params, key)
-        b = jax.jit(ev.make_recording_rollout(nav_run.env, nav_run.aset, 300, tau,
-                                              record=lambda s: s.pos))(params, key)
-        for x, y in zip(a, b[:4]):
-            assert np.array_equal(np.asarray(x), np.asarray(y))
-        assert np.allclose(np.asarray(b[4]), np.asarray(b[3]))  # nav: observation == position
+    a = jax.jit(make_rollout(nav_run.env, nav_run.aset, 300, 0.05))(params, key)
+    b = jax.jit(make_rollout(nav_run.env, nav_run.aset, 300, 0.05, record=lambda s: s.pos))(params, key)
+    for x, y in zip(a[:4], b[:4]):  # recording does not change the roll-out
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+    assert np.allclose(np.asarray(b[4]), np.asarray(b[3]))  # nav: observation == position
 
 
 @pytest.mark.parametrize("argv, msg", [

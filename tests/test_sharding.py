@@ -19,29 +19,10 @@ import numpy as np
 import pytest
 
 from wfjax import sharding
+from _shared import shared_once, shared_root  # noqa: F401,E402
 
 REPO = Path(__file__).resolve().parents[1]
 TWO_DEVICES = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
-
-
-def shared_root(factory) -> Path:
-    root = factory.getbasetemp()
-    return root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
-
-
-def shared_once(factory, name: str, build) -> Path:
-    import fcntl
-
-    root = shared_root(factory)
-    path = root / name
-    with open(root / f"{name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (path / "done").exists():
-            shutil.rmtree(path, ignore_errors=True)
-            path.mkdir(parents=True)
-            build(path)
-            (path / "done").write_text("ok")
-    return path
 
 
 def two_device_env() -> dict:

@@ -20,47 +20,12 @@ from wfjax import sweep
 from wfjax.cli import compose, train_main
 from wfjax.config import ConfigError
 from wfjax.run import Run
+from _shared import shared_once, shared_root, xla_cache  # noqa: F401,E402
+
+pytestmark = pytest.mark.usefixtures("xla_cache")
 
 SMALL = ["seeds=2", "episodes=20", "chunk=50"]  # same compiled chunk as tests/test_training.py's reference run
 VALUES = (0.03, 0.1)
-
-
-def shared_root(factory) -> Path:
-    root = factory.getbasetemp()
-    return root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
-
-
-@pytest.fixture(scope="module", autouse=True)
-def xla_cache(tmp_path_factory):
-    """One persistent compilation cache for the session (all workers, all of these test files)."""
-    from jax.experimental.compilation_cache import compilation_cache as cc
-
-    path = shared_root(tmp_path_factory) / "wfjax-xla-cache"
-    new = {"jax_compilation_cache_dir": str(path), "jax_persistent_cache_min_compile_time_secs": 0,
-           "jax_persistent_cache_min_entry_size_bytes": 0}
-    old = {n: getattr(jax.config, n) for n in new}
-    for n, v in new.items():
-        jax.config.update(n, v)
-    cc.reset_cache()
-    yield path
-    for n, v in old.items():
-        jax.config.update(n, v)
-    cc.reset_cache()
-
-
-def shared_once(factory, name: str, build) -> Path:
-    import fcntl
-
-    root = shared_root(factory)
-    path = root / name
-    with open(root / f"{name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (path / "done").exists():
-            shutil.rmtree(path, ignore_errors=True)
-            path.mkdir(parents=True)
-            build(path)
-            (path / "done").write_text("ok")
-    return path
 
 
 def build(path: Path, args) -> None:

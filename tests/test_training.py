@@ -26,6 +26,9 @@ from wfjax import ngnet
 from wfjax.cli import compose
 from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
 from wfjax.run import NonFiniteError, Run
+from _shared import shared_once, shared_root, xla_cache  # noqa: F401,E402
+
+pytestmark = pytest.mark.usefixtures("xla_cache")
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = ["seeds=2", "episodes=20", "chunk=50"]  # the reference run of most checks
@@ -33,46 +36,6 @@ OPTIONS = ("bootstrap_terminal", "finish_action", "select_before_update")
 
 
 # -- shared runs --------------------------------------------------------------------------------------
-def shared_root(factory) -> Path:
-    """The temporary root common to every xdist worker of this session."""
-    root = factory.getbasetemp()
-    return root.parent if os.environ.get("PYTEST_XDIST_WORKER") else root
-
-
-@pytest.fixture(scope="module", autouse=True)
-def xla_cache(tmp_path_factory):
-    """One persistent compilation cache for the session (all workers, all of these test files)."""
-    from jax.experimental.compilation_cache import compilation_cache as cc
-
-    path = shared_root(tmp_path_factory) / "wfjax-xla-cache"
-    new = {"jax_compilation_cache_dir": str(path), "jax_persistent_cache_min_compile_time_secs": 0,
-           "jax_persistent_cache_min_entry_size_bytes": 0}
-    old = {n: getattr(jax.config, n) for n in new}
-    for n, v in new.items():
-        jax.config.update(n, v)
-    cc.reset_cache()  # the cache binds its folder once: re-bind it to this one
-    yield path
-    for n, v in old.items():
-        jax.config.update(n, v)
-    cc.reset_cache()
-
-
-def shared_once(factory, name: str, build) -> Path:
-    """``build(path)`` once per session, whichever worker comes first (a file lock); returns path."""
-    import fcntl
-
-    root = shared_root(factory)
-    path = root / name
-    with open(root / f"{name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (path / "done").exists():
-            shutil.rmtree(path, ignore_errors=True)
-            path.mkdir(parents=True)
-            build(path)
-            (path / "done").write_text("ok")
-    return path
-
-
 def count_contention(run: Run):
     """Wrap the per-step decision phase so that it counts the control steps at which more learners
     wait than there are decision slots (the bound of ``_decide_some`` is then really exercised)."""

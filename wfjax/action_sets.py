@@ -139,8 +139,21 @@ class DCOB(ActionSetBase):
         return self._trajectory(q_now, qf, jnp.asarray(self.centres_dq)[k], T, phi)
 
 
+class _WireFittingValues:
+    """Values, controls and gradients of a wire-fitting action set (eqs. 2-8); needs C and eps."""
+
+    def choice_values(self, params, phi):
+        return wirefit.wire_values(params, phi)
+
+    def control(self, params, i):
+        return params.U[i]
+
+    def q_and_grad(self, params, phi, i, u):
+        return wirefit.value_and_grad(params, phi, u, self.C, self.eps)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
-class WFDCOB(ActionSetBase):
+class WFDCOB(_WireFittingValues, ActionSetBase):
     """WF-DCOB (§III-C): |K|·|I_R| wires, wire i = k·|I_R| + r tied to BF k and interval range r,
     U_i = (g_i, q_i^trg), executed through the DCOB trajectory with C_p(μ_k) → q_i^trg,
     C_d(μ_k) → 0 and T_f = g_i·δC_p(x_n, μ_k)."""
@@ -170,15 +183,6 @@ class WFDCOB(ActionSetBase):
         U = jnp.concatenate([r.mean(axis=1, keepdims=True), jnp.asarray(self.centres_q)[self._bf]], axis=1)
         return wirefit.Wires(jnp.zeros((self.n_choices, self.net.size), jnp.float32), U)
 
-    def choice_values(self, params, phi):
-        return wirefit.wire_values(params, phi)
-
-    def control(self, params, i):
-        return params.U[i]
-
-    def q_and_grad(self, params, phi, i, u):
-        return wirefit.value_and_grad(params, phi, u, self.C, self.eps)
-
     def project(self, params):
         """Constraints of §III-C: eq. (13) (target within F_n·d_n^Q(k_i) of C_p(μ_{k_i})) and
         g_i ∈ [g_i^s, g_i^e]."""
@@ -200,7 +204,7 @@ class WFDCOB(ActionSetBase):
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
-class WireFitting(ActionSetBase):
+class WireFitting(_WireFittingValues, ActionSetBase):
     """Plain wire-fitting (§V-B, §VI-B): U_i drawn uniformly over the control box [u_low, u_high];
     the selected u is applied for T_WF seconds as q^d = C_p(x(t)) + u (eqs. 33-34).
 
@@ -237,15 +241,6 @@ class WireFitting(ActionSetBase):
         lo, hi = self._box()
         U = jax.random.uniform(key, (self.wires, lo.shape[0]), minval=lo, maxval=hi)
         return wirefit.Wires(jnp.zeros((self.wires, self.net.size), jnp.float32), U)
-
-    def choice_values(self, params, phi):
-        return wirefit.wire_values(params, phi)
-
-    def control(self, params, i):
-        return params.U[i]
-
-    def q_and_grad(self, params, phi, i, u):
-        return wirefit.value_and_grad(params, phi, u, self.C, self.eps)
 
     def project(self, params):
         """Keep every U_i inside the control-input box."""

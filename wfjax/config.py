@@ -118,7 +118,7 @@ def build(cfg: dict):
     tl = dict(task.get("learner") or {})
     cl = dict(cfg.get("learner") or {})
 
-    seeds = as_int("seeds", cfg["seeds"])
+    seeds = as_int("seeds", _pick("seeds", cfg, task, default=25))
     if seeds < 1:
         raise ConfigError(f"seeds must be >= 1, got {seeds}")
     episodes = as_int("episodes", _pick("episodes", cfg, task))

@@ -17,7 +17,6 @@ import json
 import sys
 from pathlib import Path
 
-import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -84,57 +83,6 @@ def parse_args(argv: list[str]) -> dict:
 
 
 # -- roll-outs -------------------------------------------------------------------------------------
-@chex.dataclass
-class _Roll:
-    env: object
-    x: jax.Array
-    exe: object
-    done: jax.Array
-    ret: jax.Array
-    steps: jax.Array
-    key: jax.Array
-
-
-def make_recording_rollout(env, aset, max_steps: int, tau=None, record=None):
-    """The roll-out of :func:`wfjax.evaluation.make_rollout` (same policy, same random stream) that
-    also returns ``record(env_state)`` after every control step (e.g. the MuJoCo ``qpos`` for
-    rendering): ``rollout(params, key) -> (return, steps, outcome, observations, records)``.
-    ``tau`` may be a traced value (per learner)."""
-    from .learner import boltzmann
-
-    record = record or (lambda s: jnp.zeros(()))
-
-    def choose(params, x, key):
-        phi = aset.features(x)
-        q = aset.choice_values(params, phi)
-        i = jnp.argmax(q).astype(jnp.int32) if tau is None else boltzmann(key, q, tau)
-        return aset.begin(params, i, env.cp(x), phi)
-
-    def step(params, s):
-        key, k = jax.random.split(s.key)
-        q_des = aset.command(s.exe, env.cp(s.x))
-        es, r, done, x1 = env.step(s.env, q_des)
-        exe = s.exe.replace(j=s.exe.j + 1)
-        exe = jax.tree.map(lambda a, b: jnp.where(exe.j >= exe.n, a, b), choose(params, x1, k), exe)
-        es = jax.tree.map(lambda a, b: jnp.where(exe.j == 0, a, b), env.start_action(es), es)
-        new = _Roll(env=es, x=x1, exe=exe, done=s.done | done, ret=s.ret + r, steps=s.steps + 1, key=key)
-        new = jax.tree.map(lambda a, b: jnp.where(s.done, b, a), new, s)
-        return new, (new.x, record(new.env))
-
-    def rollout(params, key):
-        k_env, k_sel, key = jax.random.split(key, 3)
-        es = env.reset(k_env)
-        x = env.observe(es)
-        s = _Roll(env=env.start_action(es), x=x, exe=choose(params, x, k_sel), done=jnp.bool_(False),
-                  ret=jnp.float32(0.0), steps=jnp.int32(0), key=key)
-        rec0 = record(s.env)
-        s, (xs, recs) = jax.lax.scan(lambda c, _: step(params, c), s, None, length=max_steps)
-        return (s.ret, s.steps, s.env.outcome, jnp.concatenate([x[None], xs], axis=0),
-                jax.tree.map(lambda a, b: jnp.concatenate([a[None], b], axis=0), rec0, recs))
-
-    return rollout
-
-
 def eval_keys(seed: int, n: int, episodes: int) -> jax.Array:
     """Key of (learner s, episode e) = fold_in(fold_in(PRNGKey(seed + 104729), s), e)."""
     base = jax.random.PRNGKey(seed + 104729)
@@ -153,14 +101,9 @@ def policy_rollouts(run, params, keys, taus=None, max_steps: int | None = None, 
     steps = int(max_steps or run.env.max_steps)
 
     def learner(p, ks, tau):
-        t = None if taus is None else tau
-        if record is not None:
-            roll = make_recording_rollout(run.env, run.aset, steps, t, record)
-            out = jax.vmap(lambda k: roll(p, k))(ks)
-            return out if paths else (*out[:3], out[4])
-        roll = make_rollout(run.env, run.aset, steps, t)
-        out = jax.vmap(lambda k: roll(p, k))(ks)
-        return out if paths else out[:3]
+        roll = make_rollout(run.env, run.aset, steps, None if taus is None else tau, record)
+        ret, n, outcome, xs, recs = jax.vmap(lambda k: roll(p, k))(ks)
+        return (ret, n, outcome) + ((xs,) if paths else ()) + ((recs,) if record is not None else ())
 
     t = jnp.zeros(keys.shape[0], jnp.float32) if taus is None else jnp.asarray(taus, jnp.float32)
     return jax.tree.map(np.asarray, jax.jit(jax.vmap(learner))(params, keys, t))

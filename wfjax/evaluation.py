@@ -22,12 +22,15 @@ class Rollout:
     key: jax.Array
 
 
-def make_rollout(env, aset, max_steps: int, tau: float | None = None):
-    """Return ``rollout(params, key) -> (return, steps, outcome, observations (max_steps, obs_dim))``.
+def make_rollout(env, aset, max_steps: int, tau=None, record=None):
+    """Return ``rollout(params, key) -> (return, steps, outcome, observations, records)``.
 
-    ``tau=None`` is the greedy policy; otherwise Boltzmann at temperature ``tau``. After the episode
-    ends the state is frozen (observations repeat the final one).
+    ``tau=None`` is the greedy policy; otherwise Boltzmann at temperature ``tau`` (may be traced,
+    e.g. per learner). ``observations`` is (max_steps + 1, obs_dim); ``records`` stacks
+    ``record(env_state)`` after reset and after every control step (e.g. MuJoCo ``qpos`` for
+    rendering; zeros without ``record``). After the episode ends the state is frozen.
     """
+    record = record or (lambda s: jnp.zeros(()))
 
     def choose(params, x, key):
         phi = aset.features(x)
@@ -44,7 +47,7 @@ def make_rollout(env, aset, max_steps: int, tau: float | None = None):
         es = jax.tree.map(lambda a, b: jnp.where(exe.j == 0, a, b), env.start_action(es), es)
         new = Rollout(env=es, x=x1, exe=exe, done=s.done | done, ret=s.ret + r, steps=s.steps + 1, key=key)
         new = jax.tree.map(lambda a, b: jnp.where(s.done, b, a), new, s)
-        return new, new.x
+        return new, (new.x, record(new.env))
 
     def rollout(params, key):
         k_env, k_sel, key = jax.random.split(key, 3)
@@ -52,7 +55,9 @@ def make_rollout(env, aset, max_steps: int, tau: float | None = None):
         x = env.observe(es)
         s = Rollout(env=env.start_action(es), x=x, exe=choose(params, x, k_sel), done=jnp.bool_(False),
                     ret=jnp.float32(0.0), steps=jnp.int32(0), key=key)
-        s, xs = jax.lax.scan(lambda c, _: step(params, c), s, None, length=max_steps)
-        return s.ret, s.steps, s.env.outcome, jnp.concatenate([x[None], xs], axis=0)
+        rec0 = record(s.env)
+        s, (xs, recs) = jax.lax.scan(lambda c, _: step(params, c), s, None, length=max_steps)
+        return (s.ret, s.steps, s.env.outcome, jnp.concatenate([x[None], xs], axis=0),
+                jax.tree.map(lambda a, b: jnp.concatenate([a[None], b], axis=0), rec0, recs))
 
     return rollout

@@ -2,7 +2,7 @@
 ``imageio`` with ffmpeg is installed) and a PNG strip of key frames.
 
 The episode is rolled out in MJX (the same policy and random stream as the evaluation, see
-:func:`wfjax.evaluate.make_recording_rollout`) recording ``qpos`` after every control step; the
+:func:`wfjax.evaluation.make_rollout`) recording ``qpos`` after every control step; the
 frames are then drawn by C MuJoCo (``mujoco.Renderer``) from those positions (``mj_forward`` per
 frame, a camera tracking the torso).
 
@@ -134,9 +134,9 @@ def greedy_qpos(run, params, max_steps: int, key) -> tuple[np.ndarray, int, floa
     rolled out in MJX."""
     import jax
 
-    from .evaluate import make_recording_rollout
+    from .evaluation import make_rollout
 
-    roll = make_recording_rollout(run.env, run.aset, int(max_steps), None, record=lambda s: s.data.qpos)
+    roll = make_rollout(run.env, run.aset, int(max_steps), None, record=lambda s: s.data.qpos)
     ret, steps, outcome, _, qpos = jax.tree.map(np.asarray, jax.jit(roll)(params, key))
     n = int(steps)
     return qpos[: n + 1], n, float(ret), int(outcome)

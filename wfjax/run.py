@@ -142,7 +142,7 @@ class Run:
         steps = max_steps or self.env.max_steps
         roll = jax.jit(jax.vmap(make_rollout(self.env, self.aset, steps, tau)))
         keys = learner_keys(self.resolved["seed"] + 7919, self.n) if key is None else key
-        return jax.tree.map(np.asarray, roll(params, keys))
+        return jax.tree.map(np.asarray, roll(params, keys))[:4]
 
     def nav_figure(self, params, max_steps: int = 2000):
         params = jax.tree.map(lambda a: np.asarray(a)[: self.n], params)

@@ -1,5 +1,6 @@
 # 2-D navigation maze (§V). Per-method values are the paper's (§V, §V-B).
 name: nav
+seeds: 25
 episodes: 1000
 chunk: 500
 sync_actions: true
