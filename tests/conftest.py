@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import pytest
+from _shared import xla_cache  # noqa: F401  (fixture for the training test modules)
 
 
 @pytest.fixture

@@ -20,7 +20,7 @@ import pytest
 from wfjax import checkpoint as ck
 from wfjax.cli import compose, train_main
 from wfjax.run import Run
-from _shared import shared_once, xla_cache  # noqa: F401,E402
+from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
 

@@ -14,7 +14,7 @@ import pytest
 
 from wfjax.cli import compose, run_dir_for, train_main
 from wfjax.run import Run
-from _shared import shared_root  # noqa: F401,E402
+from _shared import shared_root  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 TRAIN = REPO / "scripts" / "train.py"

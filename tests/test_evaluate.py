@@ -16,7 +16,7 @@ from wfjax import evaluate as ev  # noqa: E402
 from wfjax.cli import compose  # noqa: E402
 from wfjax.evaluation import make_rollout  # noqa: E402
 from wfjax.run import Run  # noqa: E402
-from _shared import shared_once, xla_cache  # noqa: F401,E402
+from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
 

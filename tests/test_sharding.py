@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -19,7 +18,7 @@ import numpy as np
 import pytest
 
 from wfjax import sharding
-from _shared import shared_once, shared_root  # noqa: F401,E402
+from _shared import shared_once  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 TWO_DEVICES = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}

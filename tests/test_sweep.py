@@ -7,11 +7,8 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import shutil
 from pathlib import Path
 
-import jax
 import numpy as np
 import pytest
 import yaml
@@ -20,7 +17,7 @@ from wfjax import sweep
 from wfjax.cli import compose, train_main
 from wfjax.config import ConfigError
 from wfjax.run import Run
-from _shared import shared_once, shared_root, xla_cache  # noqa: F401,E402
+from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
 

@@ -12,7 +12,6 @@ import json
 import math
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -26,7 +25,7 @@ from wfjax import ngnet
 from wfjax.cli import compose
 from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
 from wfjax.run import NonFiniteError, Run
-from _shared import shared_once, shared_root, xla_cache  # noqa: F401,E402
+from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
 

@@ -43,7 +43,6 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2) -> dict:
     """Control steps/s of the bare env under jit(vmap(scan)) with a hold-position command (every
     learner commands its current C_p(x)): the physics cost the trainer is compared with."""
     import jax
-    import jax.numpy as jnp
 
     def roll(state):
         def step(s, _):
