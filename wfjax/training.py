@@ -146,13 +146,14 @@ class Trainer:
         k_param, k_ep, key = jax.random.split(key, 3)
         params = self.aset.init_params(k_param)
         env0 = self.env.reset(k_ep)
-        zero_exe = self.aset.begin(params, jnp.int32(0), self.env.cp(self.env.observe(env0)),
-                                   self.aset.features(self.env.observe(env0)))
+        x0 = self.env.observe(env0)
+        phi0 = self.aset.features(x0)
         f32, i32 = jnp.float32, jnp.int32
+        # placeholders of the right structure; _start_episode fills the first episode's values
         L = LearnerState(
             params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key, env=env0,
-            x=self.env.observe(env0), phi=self.aset.features(self.env.observe(env0)), choice=i32(0),
-            u=self.aset.control(params, i32(0)), q_sel=f32(0), v_sel=f32(0), exe=zero_exe, R=f32(0),
+            x=x0, phi=phi0, choice=i32(0), u=self.aset.control(params, i32(0)), q_sel=f32(0), v_sel=f32(0),
+            exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0), R=f32(0),
             waiting=jnp.bool_(False), ep_over=jnp.bool_(False), episode=i32(0), ep_return=f32(0),
             ep_steps=i32(0), bad_episode=i32(-1), env_steps=i32(0))
         E = self.loop.episodes
