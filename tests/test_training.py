@@ -40,7 +40,7 @@ def count_contention(run: Run):
     wait than there are decision slots (the bound of ``_decide_some`` is then really exercised)."""
     tr, counts = run.trainer, []
     B = run.n_padded
-    M = min(B, max(4, math.ceil(tr.loop.decide_fraction * B)))
+    M = tr.decide_slots(B) * tr.loop.decide_passes  # decisions per control step at most
     orig = tr._decide_some
 
     def counted(batch, rec):
@@ -60,6 +60,11 @@ RUNS = {
     "s8-sync": (["seeds=8", "episodes=20", "chunk=50", "loop.sync_actions=true"], None),
     "s8-async": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false", "loop.decide_fraction=0.25"],
                  count_contention),
+    # one slot, passes until no learner waits (the CPU setting) / two slots, at most two passes
+    "s8-async-1slot": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false",
+                        "loop.decide_fraction=0.125", "loop.decide_passes=0"], None),
+    "s8-async-2x2": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false",
+                      "loop.decide_fraction=0.25", "loop.decide_passes=2"], count_contention),
     "nan": (SMALL + ["+task.env.step_cost=nan"], None),
     **{f"opt-{o}": (SMALL + [f"loop.{o}=true"], None) for o in OPTIONS},
 }
@@ -132,11 +137,12 @@ def test_same_config_and_seed_is_deterministic(trained):
 
 
 # -- 3. the two schedules agree -------------------------------------------------------------------------
-def test_per_step_schedule_with_bounded_slots_matches_sync(trained):
-    s, a = trained("s8-sync"), trained("s8-async")
-    # the bound on decision slots was really hit: learners had to wait for a slot
-    assert a.extra["batch"] == 8 and a.extra["slots"] == 4
-    assert a.extra["contended_steps"] > 0 and a.extra["max_waiting"] > 4, a.extra
+@pytest.mark.parametrize("name", ["s8-async", "s8-async-1slot", "s8-async-2x2"])
+def test_per_step_schedule_with_bounded_slots_matches_sync(trained, name):
+    s, a = trained("s8-sync"), trained(name)
+    if "slots" in a.extra:  # the bound on decisions per step was really hit: learners had to wait
+        assert a.extra["batch"] == 8 and a.extra["slots"] == (2 if name == "s8-async" else 4)
+        assert a.extra["contended_steps"] > 0 and a.extra["max_waiting"] > a.extra["slots"], a.extra
     for k in ("returns", "lengths", "outcomes"):
         np.testing.assert_array_equal(getattr(a, k), getattr(s, k), err_msg=k)
     np.testing.assert_array_equal(a.env_steps, s.env_steps)

@@ -6,6 +6,9 @@ which one they drive:
 
 * ``init_params(key)``            -> parameter pytree θ
 * ``choice_values(θ, φ)``         -> q_i(x) for every choice i (DCOB action or wire); V(x) = max
+* ``value_factors(θ, q, i, u)``   -> Q(x, u) from the choice values q = q_i(x), and ∇_θ Q in factored
+  form (∂Q/∂q_i, the gradient of the other parameters): ∇ of the value weights is (∂Q/∂q) ⊗ φ(x)
+* ``grad_tree(dq, φ, rest)``       -> the factored gradient as a pytree like θ
 * ``q_and_grad(θ, φ, i, u)``      -> Q(x, u) and ∇_θ Q(x, u) (DCOB uses the index i)
 * ``control(θ, i)``               -> the action vector u of choice i (DCOB: (g_ℓ, C_p(μ_k)))
 * ``project(θ)``                  -> θ with the constraints applied (after every update)
@@ -84,6 +87,12 @@ class ActionSetBase:
     def features(self, x):
         return features(self.net, x)
 
+    def q_and_grad(self, params, phi, i, u):
+        """Q(x, u) and the full gradient ∇_θ Q(x, u) (for tests and tools; the training loop uses
+        the factored form)."""
+        Q, dq, rest = self.value_factors(params, self.choice_values(params, phi), i, u)
+        return Q, self.grad_tree(dq, phi, rest)
+
     # -- execution ---------------------------------------------------------------------------
     def _trajectory(self, q_now, qf, dqf, T, phi) -> Execution:
         """Generating + abbreviating steps of §III-B for a cubic from q_now to (qf, dqf, 0)."""
@@ -123,10 +132,12 @@ class DCOB(ActionSetBase):
         g = jnp.asarray(self.intervals, jnp.float32)[l]
         return jnp.concatenate([g[None], jnp.asarray(self.centres_q)[k]])
 
-    def q_and_grad(self, theta, phi, i, u):
-        """Q(x,a) = θ_a·φ(x); ∇ is φ(x) in row a (= i), zero elsewhere."""
-        grad = jnp.zeros_like(theta).at[i].set(phi)
-        return theta[i] @ phi, grad
+    def value_factors(self, theta, q, i, u):
+        """Q(x,a) = θ_a·φ(x) = q_a; ∇_θ Q is φ(x) in row a (= i): ∂Q/∂q is one-hot."""
+        return q[i], jax.nn.one_hot(i, q.shape[0], dtype=q.dtype), None
+
+    def grad_tree(self, dq, phi, rest):
+        return dq[:, None] * phi[None, :]
 
     def project(self, theta):
         return theta
@@ -148,8 +159,11 @@ class _WireFittingValues:
     def control(self, params, i):
         return params.U[i]
 
-    def q_and_grad(self, params, phi, i, u):
-        return wirefit.value_and_grad(params, phi, u, self.C, self.eps)
+    def value_factors(self, params, q, i, u):
+        return wirefit.value_and_factors(q, params.U, u, self.C, self.eps)
+
+    def grad_tree(self, dq, phi, g_U):
+        return wirefit.Wires(dq[:, None] * phi[None, :], g_U)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

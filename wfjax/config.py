@@ -147,9 +147,12 @@ def build(cfg: dict):
                       finish_action=as_bool("loop.finish_action", lp.get("finish_action", False)),
                       bootstrap_terminal=as_bool("loop.bootstrap_terminal", lp.get("bootstrap_terminal", False)),
                       select_before_update=as_bool("loop.select_before_update", lp.get("select_before_update", False)),
-                      decide_fraction=as_float("loop.decide_fraction", lp.get("decide_fraction", 0.25)))
+                      decide_fraction=as_float("loop.decide_fraction", lp.get("decide_fraction", 0.25)),
+                      decide_passes=as_int("loop.decide_passes", lp.get("decide_passes", 1)))
     if not 0 < loop.decide_fraction <= 1:
         raise ConfigError(f"loop.decide_fraction must be in (0, 1], got {loop.decide_fraction}")
+    if loop.decide_passes < 0:
+        raise ConfigError(f"loop.decide_passes must be >= 0 (0: until no learner waits), got {loop.decide_passes}")
 
     env = make_env(task)
     net, bf_info = make_basis(task, cfg.get("bf"))
@@ -232,6 +235,6 @@ def build(cfg: dict):
         "devices": None if devices is None else int(devices), "pad": as_bool("pad", cfg.get("pad", True)),
         "cpu_devices": cfg.get("cpu_devices"),
         "loop": {k: getattr(loop, k) for k in ("sync_actions", "finish_action", "bootstrap_terminal",
-                                               "select_before_update", "decide_fraction")},
+                                               "select_before_update", "decide_fraction", "decide_passes")},
     }
     return env, aset, lcfg, loop, resolved

@@ -105,19 +105,33 @@ def clip_grad(grad, max_norm: float):
     return clipped
 
 
-def q_lambda_update(params, trace, grad, q_sa, v_s, reward, v_next, alpha, cfg: LearnerConfig):
+def clip_scale(norm, max_norm: float):
+    """Eq. (17) as a factor: 1 when ||∇_θ Q|| < C_maxgrad, else C_maxgrad/||∇_θ Q|| (the rule of
+    ``optax.clip_by_global_norm``, for a gradient whose norm is known without building it)."""
+    if math.isinf(max_norm):
+        return jnp.float32(1.0)
+    return jnp.where(norm < max_norm, 1.0, max_norm / norm)
+
+
+def q_lambda_update(params, trace, grad, q_sa, v_s, reward, v_next, alpha, cfg: LearnerConfig, apply=True):
     """One Peng's Q(λ) step (eq. 1b-1e). Returns (params, trace, e'_n).
 
     ``cfg`` supplies gamma, lam (scalars, possibly traced) and the static trace_max.
     ``grad`` = ∇_θ Q(x_n, u_n) (already clipped), ``q_sa`` = Q(x_n, u_n), ``v_s`` = V(x_n),
     ``v_next`` = V(x_{n+1}) (0 at a terminal state). With ``trace_max`` finite the trace is a
-    replacing trace (elementwise upper clip).
+    replacing trace (elementwise upper clip). Where ``apply`` is false, params and trace come back
+    unchanged (the mask acts on the scalars and on ``grad``, which may then be non-finite, so the
+    update stays one elementwise pass over θ and the trace).
     """
     target = reward + cfg.gamma * v_next
     e = target - v_s
     e_prime = target - q_sa
-    params = jax.tree.map(lambda p, t, g: p + alpha * (e * t + e_prime * g), params, trace, grad)
-    trace = jax.tree.map(lambda t, g: cfg.gamma * cfg.lam * (t + g), trace, grad)
-    if not math.isinf(cfg.trace_max):
+    a = jnp.where(apply, alpha, 0.0)
+    e_a, ep_a = jnp.where(apply, e, 0.0), jnp.where(apply, e_prime, 0.0)
+    decay = jnp.where(apply, cfg.gamma * cfg.lam, 1.0)
+    grad = jax.tree.map(lambda g: jnp.where(apply, g, 0.0), grad)
+    params = jax.tree.map(lambda p, t, g: p + a * (e_a * t + ep_a * g), params, trace, grad)
+    trace = jax.tree.map(lambda t, g: decay * (t + g), trace, grad)
+    if not math.isinf(cfg.trace_max):  # a no-op where not applied: the trace never exceeds trace_max
         trace = jax.tree.map(lambda t: jnp.minimum(t, cfg.trace_max), trace)
     return params, trace, e_prime

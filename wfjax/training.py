@@ -37,11 +37,10 @@ from typing import Any
 import chex
 import jax
 import jax.numpy as jnp
-import optax
 
 from .action_sets import Execution
-from .envs.base import OUTCOME_INVALID
-from .learner import Hyper, LearnerConfig, boltzmann, clip_grad, decayed, hyper, q_lambda_update
+from .envs.base import OUTCOME_INVALID, EpisodeFlags
+from .learner import Hyper, LearnerConfig, boltzmann, clip_scale, decayed, hyper, q_lambda_update
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,7 +50,8 @@ class LoopConfig:
     finish_action: bool = False
     bootstrap_terminal: bool = False
     select_before_update: bool = False
-    decide_fraction: float = 0.25  # async: decisions per control step, as a fraction of the batch
+    decide_fraction: float = 0.25  # per-step schedule: decision slots per pass, as a fraction of the batch
+    decide_passes: int = 1  # per-step schedule: passes of decision slots per control step (0: all due)
 
 
 @chex.dataclass
@@ -67,6 +67,7 @@ class LearnerState:
     phi: jax.Array  # φ(x_n) at the start of the running action
     choice: jax.Array  # index of the running action / wire
     u: jax.Array  # its action vector
+    q_vals: jax.Array  # q_i(x_n) of every choice under the current θ (θ changes only at decisions)
     q_sel: jax.Array  # Q(x_n, u_n)
     v_sel: jax.Array  # V(x_n)
     exe: Execution
@@ -105,6 +106,17 @@ class Records:
     outcomes: jax.Array  # (E,) OUTCOME_* code
 
 
+def _flags(env_state) -> EpisodeFlags:
+    """The episode flags of a (batch of) task state(s)."""
+    return EpisodeFlags(terminal=env_state.terminal, outcome=env_state.outcome, invalid=env_state.invalid)
+
+
+def _episode_keys(key):
+    """(the learner's next key, the new episode's env key, its first choice's key)."""
+    key, k_ep = jax.random.split(key)
+    return (key, *jax.random.split(k_ep))
+
+
 def _where(c, a, b):
     """Pytree select: a where c else b (c is a scalar per learner)."""
     return jax.tree.map(lambda x, y: jnp.where(c, x, y), a, b)
@@ -121,49 +133,51 @@ class Trainer:
 
     # -- action selection ----------------------------------------------------------------------
     def _choose(self, h: Hyper, params, x, phi, q, key, episode):
-        """Boltzmann choice from the wire values q at x: (choice, u, Q(x,u), V(x), execution)."""
+        """Boltzmann choice from the choice values q at x: (choice, u, Q(x,u), V(x), execution)."""
         i = boltzmann(key, q, decayed(h.tau0, h.tau_decay, h.tau_min, episode))
         u = self.aset.control(params, i)
-        q_sa = self.aset.q_and_grad(params, phi, i, u)[0]
+        q_sa = self.aset.value_factors(params, q, i, u)[0]
         return i, u, q_sa, jnp.max(q), self.aset.begin(params, i, self.env.cp(x), phi)
 
-    def _start_episode(self, L: LearnerState, key, episode) -> LearnerState:
-        k_env, k_sel = jax.random.split(key)
-        env_state = self.env.reset(k_env)
-        x = self.env.observe(env_state)
+    def _first_action(self, L: LearnerState, x, key, episode) -> LearnerState:
+        """Learner-side start of an episode at observation x: zero trace, counters, first choice.
+        (The env side, reset and ``start_action``, is the caller's.)"""
         phi = self.aset.features(x)
         q = self.aset.choice_values(L.params, phi)
-        i, u, q_sa, v, exe = self._choose(L.hyper, L.params, x, phi, q, k_sel, episode)
+        i, u, q_sa, v, exe = self._choose(L.hyper, L.params, x, phi, q, key, episode)
         return L.replace(
-            trace=jax.tree.map(jnp.zeros_like, L.trace), env=self.env.start_action(env_state), x=x, phi=phi,
-            choice=i, u=u, q_sel=q_sa, v_sel=v, exe=exe, R=jnp.float32(0.0), waiting=jnp.bool_(False),
-            ep_over=jnp.bool_(False), episode=jnp.int32(episode), ep_return=jnp.float32(0.0), ep_steps=jnp.int32(0))
+            trace=jax.tree.map(jnp.zeros_like, L.trace), x=x, phi=phi, choice=i, u=u, q_vals=q, q_sel=q_sa,
+            v_sel=v, exe=exe, R=jnp.float32(0.0), waiting=jnp.bool_(False), ep_over=jnp.bool_(False),
+            episode=jnp.int32(episode), ep_return=jnp.float32(0.0), ep_steps=jnp.int32(0))
 
     def init_learner(self, key, h: Hyper | None = None, padding=False) -> tuple[LearnerState, Records]:
         """A fresh learner with hyper-parameters ``h`` (default: the LearnerConfig's). A
         ``padding`` learner starts finished: it only fills a device shard."""
         h = hyper(self.lcfg) if h is None else h
         k_param, k_ep, key = jax.random.split(key, 3)
+        k_env, k_sel = jax.random.split(k_ep)  # as _episode_keys' last two
         params = self.aset.init_params(k_param)
-        env0 = self.env.reset(k_ep)
+        env0 = self.env.start_action(self.env.reset(k_env))
         x0 = self.env.observe(env0)
         phi0 = self.aset.features(x0)
         f32, i32 = jnp.float32, jnp.int32
-        # placeholders of the right structure; _start_episode fills the first episode's values
+        # placeholders of the right structure; _first_action fills the first episode's values
         L = LearnerState(
             params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key, env=env0,
-            x=x0, phi=phi0, choice=i32(0), u=self.aset.control(params, i32(0)), q_sel=f32(0), v_sel=f32(0),
+            x=x0, phi=phi0, choice=i32(0), u=self.aset.control(params, i32(0)),
+            q_vals=jnp.zeros(self.aset.n_choices, f32), q_sel=f32(0), v_sel=f32(0),
             exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0), R=f32(0),
             waiting=jnp.bool_(False), ep_over=jnp.bool_(False), episode=i32(0), ep_return=f32(0),
             ep_steps=i32(0), bad_episode=i32(-1), env_steps=i32(0))
         E = self.loop.episodes
-        L = self._start_episode(L, k_ep, 0)
+        L = self._first_action(L, x0, k_sel, 0)
         L = L.replace(episode=jnp.where(padding, E, L.episode).astype(i32))
         return L, Records(returns=jnp.zeros(E, f32), lengths=jnp.zeros(E, i32), outcomes=jnp.zeros(E, jnp.int8))
 
     # -- following phase: one control step ------------------------------------------------------
-    def follow(self, f: Following, active) -> Following:
-        """One control step of the running action (learners that wait or are finished stand still)."""
+    def follow(self, f: Following, active, masked: bool = True) -> Following:
+        """One control step of the running action (learners that wait or are finished stand still;
+        ``masked=False`` leaves that to the caller)."""
         env = self.env
         q_des = self.aset.command(f.exe, env.cp(f.x))
         env_state, r, done, x1 = env.step(f.env, q_des)
@@ -172,11 +186,16 @@ class Trainer:
         act_end = (exe.j >= exe.n) | (ep_over & (not self.loop.finish_action)) | env_state.invalid
         new = Following(env=env_state, x=x1, exe=exe, R=f.R + r, waiting=act_end, ep_over=ep_over,
                         ep_return=f.ep_return + r, ep_steps=f.ep_steps + 1, env_steps=f.env_steps + 1)
-        return _where(active & ~f.waiting, new, f)
+        return _where(active & ~f.waiting, new, f) if masked else new
 
     # -- decision phase: update, choose, maybe end the episode -----------------------------------
-    def decide(self, L: LearnerState):
-        """Peng's Q(λ) update and the next choice, for learners whose action has ended."""
+    def decide(self, L: LearnerState, flags: EpisodeFlags):
+        """Peng's Q(λ) update and the next choice, for learners whose action has ended (``L`` without
+        its env state, which the decision never needs beyond ``flags``). Returns the learner, whether
+        its next action starts (``start_action`` due) and whether its episode ends.
+
+        ∇_θ Q(x_n, u_n) is taken from the stored q_i(x_n) in factored form, its norm (eq. 17) from
+        the factors, and the masks act on scalars: θ and the trace see one elementwise pass."""
         aset, lcfg, loop = self.aset, self.lcfg, self.loop
         due = self.active(L) & L.waiting
 
@@ -184,42 +203,47 @@ class Trainer:
         q_old = aset.choice_values(L.params, phi1)
         v_next = jnp.max(q_old)
         if not loop.bootstrap_terminal:
-            v_next = jnp.where(L.ep_over & L.env.terminal, 0.0, v_next)
-        grad = clip_grad(aset.q_and_grad(L.params, L.phi, L.choice, L.u)[1], lcfg.grad_clip)
+            v_next = jnp.where(L.ep_over & flags.terminal, 0.0, v_next)
+        _, dq, rest = aset.value_factors(L.params, L.q_vals, L.choice, L.u)
+        norm = jnp.sqrt(jnp.sum(dq * dq) * jnp.sum(L.phi * L.phi)
+                        + sum(jnp.sum(r * r) for r in jax.tree.leaves(rest)))
+        s = clip_scale(norm, lcfg.grad_clip)
+        grad = aset.grad_tree(dq * s, L.phi, jax.tree.map(lambda r: r * s, rest))
         h = L.hyper
         alpha = decayed(h.alpha0, h.alpha_decay, h.alpha_min, L.episode)
         cfg = dataclasses.replace(lcfg, gamma=h.gamma, lam=h.lam)
-        new_params, new_trace, td = q_lambda_update(
-            L.params, L.trace, grad, L.q_sel, L.v_sel, L.R, v_next, alpha, cfg)
-        new_params = aset.project(new_params)
-        update = due & ~L.env.invalid
-        finite = jnp.isfinite(td) & jnp.isfinite(optax.tree.norm(grad))
-        params = _where(update & finite, new_params, L.params)
-        trace = _where(update & finite, new_trace, L.trace)
-        bad_episode = jnp.where(update & ~finite & (L.bad_episode < 0), L.episode, L.bad_episode)
+        target = L.R + h.gamma * v_next
+        finite = jnp.isfinite(target - L.q_sel) & jnp.isfinite(target - L.v_sel) & jnp.isfinite(norm)
+        update = due & ~flags.invalid & finite
+        params, trace, _ = q_lambda_update(L.params, L.trace, grad, L.q_sel, L.v_sel, L.R, v_next, alpha, cfg,
+                                           apply=update)
+        # the constraints, where updated (project passes the value weights through untouched)
+        params = jax.tree.map(lambda a, b: a if a is b else jnp.where(update, a, b), aset.project(params), params)
+        bad = due & ~flags.invalid & ~finite & (L.bad_episode < 0)
+        bad_episode = jnp.where(bad, L.episode, L.bad_episode)
 
         key, k_sel = jax.random.split(L.key)
-        sel_params = L.params if loop.select_before_update else params
-        q_sel_vals = q_old if loop.select_before_update else aset.choice_values(params, phi1)
+        q_new = aset.choice_values(params, phi1)
+        sel_params, q_sel_vals = (L.params, q_old) if loop.select_before_update else (params, q_new)
         i, u, q_sa, v, exe = self._choose(h, sel_params, L.x, phi1, q_sel_vals, k_sel, L.episode)
         cont = due & ~L.ep_over
         new = L.replace(
-            params=params, trace=trace, key=key, bad_episode=bad_episode,
-            env=_where(cont, self.env.start_action(L.env), L.env), phi=_where(cont, phi1, L.phi),
-            choice=jnp.where(cont, i, L.choice), u=_where(cont, u, L.u), q_sel=jnp.where(cont, q_sa, L.q_sel),
-            v_sel=jnp.where(cont, v, L.v_sel), exe=_where(cont, exe, L.exe), R=jnp.where(due, 0.0, L.R),
-            waiting=L.waiting & ~cont)
-        new = _where(due, new, L)
-        return new, due & L.ep_over & (bad_episode < 0)
+            params=params, trace=trace, key=jnp.where(due, key, L.key), bad_episode=bad_episode,
+            phi=_where(cont, phi1, L.phi),
+            choice=jnp.where(cont, i, L.choice), u=_where(cont, u, L.u), q_vals=_where(cont, q_new, L.q_vals),
+            q_sel=jnp.where(cont, q_sa, L.q_sel), v_sel=jnp.where(cont, v, L.v_sel), exe=_where(cont, exe, L.exe),
+            R=jnp.where(due, 0.0, L.R), waiting=L.waiting & ~cont)
+        return new, cont, due & L.ep_over & (bad_episode < 0)
 
-    def _end_episode(self, L: LearnerState, ending):
-        """Start the next episode where ``ending``; returns it and the finished episode's log entry
-        (slot, return, length, outcome) with slot = E (dropped) where not ending."""
+    def _end_episode(self, L: LearnerState, flags: EpisodeFlags, ending):
+        """Start the next episode where ``ending`` (learner side; ``L`` without env state). Returns
+        it, the env key of the new episode and the finished episode's log entry (slot, return,
+        length, outcome) with slot = E (dropped) where not ending."""
         ep = L.episode
         slot = jnp.where(ending, ep, self.loop.episodes)
-        outcome = jnp.where(L.env.invalid, OUTCOME_INVALID, L.env.outcome).astype(jnp.int8)
-        key, k_ep = jax.random.split(L.key)
-        new = self._start_episode(L.replace(key=key), k_ep, ep + 1)
+        outcome = jnp.where(flags.invalid, OUTCOME_INVALID, flags.outcome).astype(jnp.int8)
+        key, k_env, k_sel = _episode_keys(L.key)
+        new = self._first_action(L.replace(key=key), self.env.observe(self.env.reset(k_env)), k_sel, ep + 1)
         return _where(ending, new, L), (slot, L.ep_return, L.ep_steps, outcome)
 
     @staticmethod
@@ -230,34 +254,69 @@ class Trainer:
                        lengths=rec.lengths.at[rows, slot].set(length, mode="drop"),
                        outcomes=rec.outcomes.at[rows, slot].set(outcome, mode="drop"))
 
-    def _decide_batch(self, batch, rec, rows=None):
-        """Decisions of every learner of ``batch``; ``rows`` maps them to rows of ``rec``."""
-        batch, ending = jax.vmap(self.decide)(batch)
-        rows = jnp.arange(ending.shape[0]) if rows is None else rows
+    def _decide_rows(self, brain: LearnerState, flags: EpisodeFlags, rec: Records, rows):
+        """Decisions (and episode ends) of the learners ``brain`` (rows ``rows`` of the batch).
+        Returns them, the start-action and episode-end masks, the new episodes' env keys and rec."""
+        brain, cont, ending = jax.vmap(self.decide)(brain, flags)
+        k_env = jax.vmap(lambda k: _episode_keys(k)[1])(brain.key)  # the env key _end_episode uses
 
         def end(b, r):
-            b, entry = jax.vmap(self._end_episode)(b, ending)
+            b, entry = jax.vmap(self._end_episode)(b, flags, ending)
             return b, self._record(r, rows, entry)
 
-        return jax.lax.cond(jnp.any(ending), end, lambda b, r: (b, r), batch, rec)
+        brain, rec = jax.lax.cond(jnp.any(ending), end, lambda b, r: (b, r), brain, rec)
+        return brain, cont, ending, k_env, rec
 
-    def _decide_some(self, batch, rec):
-        """Decision phase for at most M learners (those waiting first), gathered and scattered back.
+    def _env_after(self, env, cont, ending, k_env):
+        """The env side of the decisions: ``start_action`` for the next action, reset (+ start) for a
+        new episode (both elementwise over the batch: no env state is gathered)."""
+        where = jax.vmap(_where)
+        env = where(cont, jax.vmap(self.env.start_action)(env), env)
+        fresh = lambda e: where(ending, jax.vmap(lambda k: self.env.start_action(self.env.reset(k)))(k_env), e)
+        return jax.lax.cond(jnp.any(ending), fresh, lambda e: e, env)
+
+    def _decide_batch(self, batch: LearnerState, rec: Records):
+        """Decisions of every learner of the batch (action-synchronous schedule)."""
+        flags = _flags(batch.env)
+        brain, cont, ending, k_env, rec = self._decide_rows(batch.replace(env=None), flags, rec,
+                                                            jnp.arange(flags.invalid.shape[0]))
+        return brain.replace(env=self._env_after(batch.env, cont, ending, k_env)), rec
+
+    def decide_slots(self, B: int) -> int:
+        """Decision slots per pass of the per-step schedule: ceil(decide_fraction·B)."""
+        return max(1, min(B, math.ceil(self.loop.decide_fraction * B)))
+
+    def _decide_some(self, batch: LearnerState, rec: Records):
+        """Per-step schedule: the waiting learners decide, G = ``decide_slots`` at a time (waiting
+        ones first), their learner state gathered and scattered back (never the env state), for at
+        most ``loop.decide_passes`` passes (0: until none waits).
 
         A waiting learner that gets no slot waits one more control step (its env is not stepped), so
-        each learner's own history does not depend on M or on the other learners; the dense update
-        then costs M/B of a full-batch one (the episode logs are written in place, never gathered).
-        Skipped entirely when no learner waits."""
+        each learner's own history does not depend on G, on the passes or on the other learners.
+        Nothing runs when no learner waits."""
         B = batch.waiting.shape[0]
-        M = min(B, max(4, math.ceil(self.loop.decide_fraction * B)))
+        G, P = self.decide_slots(B), self.loop.decide_passes
+
+        def pending(c):
+            return jnp.any(c[2]) & ((c[3] < P) if P > 0 else True)
+
+        def one_pass(c):
+            batch, rec, waiting, n = c
+            idx = jnp.argsort(~waiting, stable=True)[:G] if G > 1 else jnp.argmax(waiting)[None]
+            take = lambda a: a[idx] if G > 1 else jax.lax.dynamic_slice_in_dim(a, idx[0], 1)
+            put = lambda a, v: a.at[idx].set(v) if G > 1 else jax.lax.dynamic_update_slice_in_dim(a, v, idx[0], 0)
+            brain = jax.tree.map(take, batch.replace(env=None))
+            flags = jax.tree.map(take, _flags(batch.env))
+            brain, cont, ending, k_env, rec = self._decide_rows(brain, flags, rec, idx)
+            scatter = lambda v, fill: jnp.full((B,) + v.shape[1:], fill, v.dtype).at[idx].set(v)
+            env = self._env_after(batch.env, scatter(cont, False), scatter(ending, False),
+                                  jnp.zeros((B,) + k_env.shape[1:], k_env.dtype).at[idx].set(k_env))
+            batch = jax.tree.map(put, batch.replace(env=None), brain).replace(env=env)
+            return batch, rec, waiting.at[idx].set(False), n + 1
+
         waiting = jax.vmap(self.active)(batch) & batch.waiting
-
-        def some(batch, rec):
-            idx = jnp.argsort(~waiting, stable=True)[:M]
-            sub, rec = self._decide_batch(jax.tree.map(lambda a: a[idx], batch), rec, idx)
-            return jax.tree.map(lambda a, b: a.at[idx].set(b), batch, sub), rec
-
-        return jax.lax.cond(jnp.any(waiting), some, lambda b, r: (b, r), batch, rec)
+        batch, rec, _, _ = jax.lax.while_loop(pending, one_pass, (batch, rec, waiting, jnp.int32(0)))
+        return batch, rec
 
     # -- schedules -------------------------------------------------------------------------------
     def iteration(self, carry):
@@ -268,8 +327,10 @@ class Trainer:
         step = jax.vmap(self.follow)
         if self.loop.sync_actions:
             f = jax.lax.while_loop(lambda f: jnp.any(active & ~f.waiting), lambda f: step(f, active), f)
-        else:
-            f = step(f, active)
+        else:  # the stand-still select only at control steps where some learner does not move
+            moving = active & ~f.waiting
+            new = jax.vmap(lambda f, a: self.follow(f, a, masked=False))(f, active)
+            f = jax.lax.cond(jnp.all(moving), lambda n, f: n, lambda n, f: jax.vmap(_where)(moving, n, f), new, f)
         batch = batch.replace(**{k: getattr(f, k) for k in Following.__dataclass_fields__})
         return self._decide_batch(batch, rec) if self.loop.sync_actions else self._decide_some(batch, rec)
 

@@ -41,25 +41,28 @@ def value(params: Wires, phi, u, C: float = 1e-3, eps: float = 1e-4):
     return jnp.sum(w * q) / jnp.sum(w)
 
 
-def value_and_grad(params: Wires, phi, u, C: float = 1e-3, eps: float = 1e-4):
-    """Q(x, u) and its analytic gradient with respect to (θ_i, U_i) of eq. (8).
-
-    With S = Σ w_i, m = argmax_i q_i:
+def value_and_factors(q, U, u, C: float = 1e-3, eps: float = 1e-4):
+    """Q(x, u) and the factors of its gradient (eq. 8) from the wire values q = q_i(x):
+    (Q, ∂Q/∂q, ∂Q/∂U). With S = Σ w_i, m = argmax_i q_i:
       ∂Q/∂q_j = w_j/S + C w_j² (q_j − Q)/S − [j = m] C Σ_i w_i² (q_i − Q)/S
-      ∂Q/∂θ_j = (∂Q/∂q_j) φ(x)
       ∂Q/∂U_j = 2 w_j² (q_j − Q)(u − U_j)/S
     (the max term is differentiated as the selected unit, which is what jax.grad gives).
+    ∂Q/∂θ_j = (∂Q/∂q_j) φ(x) is rank one, so the training loop never has to build it.
     """
-    q = wire_values(params, phi)
-    w = _weights(q, params.U, u, C, eps)
+    w = _weights(q, U, u, C, eps)
     S = jnp.sum(w)
     Q = jnp.sum(w * q) / S
     b = w * w * (q - Q) / S
     m = jnp.argmax(q)
     dq = w / S + C * b - C * jnp.sum(b) * (jnp.arange(q.shape[0]) == m)
-    g_theta = dq[:, None] * phi[None, :]
-    g_U = 2.0 * b[:, None] * (u[None, :] - params.U)
-    return Q, Wires(g_theta, g_U)
+    return Q, dq, 2.0 * b[:, None] * (u[None, :] - U)
+
+
+def value_and_grad(params: Wires, phi, u, C: float = 1e-3, eps: float = 1e-4):
+    """Q(x, u) and its analytic gradient with respect to (θ_i, U_i) of eq. (8) (see
+    :func:`value_and_factors`)."""
+    Q, dq, g_U = value_and_factors(wire_values(params, phi), params.U, u, C, eps)
+    return Q, Wires(dq[:, None] * phi[None, :], g_U)
 
 
 def greedy(params: Wires, phi):

@@ -23,7 +23,7 @@ the episode is ended and the learner must not learn from it).
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import jax
 
@@ -34,6 +34,14 @@ OUTCOME_FAILURE = 3  # ended in a failure state (maze: left the map; humanoid: f
 OUTCOME_INVALID = 4  # ended because the simulation produced NaN/inf
 
 OUTCOME_NAMES = ("running", "timeout", "success", "failure", "invalid")
+
+
+class EpisodeFlags(NamedTuple):
+    """What the learner reads from a task state at a decision."""
+
+    terminal: jax.Array
+    outcome: jax.Array
+    invalid: jax.Array
 
 
 class Env(Protocol):
