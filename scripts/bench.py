@@ -5,8 +5,9 @@
         25 seeds x 1000 episodes for DCOB, WF-DCOB and WF-10/20/40 on the maze (compile, wall,
         env steps/s); extra key=value overrides apply to every case.
     python scripts/bench.py throughput --task crawl --methods dcob,wfdcob --batches 1,25,256 \
-        [--iterations 200] [--out results/bench/crawl_cpu.json]
-        trainer control steps/s next to the bare env's at each batch size (one chunk, compiled once).
+        [--iterations 200] [--out results/bench/crawl_cpu.json] [key=value ...]
+        trainer control steps/s next to the bare env's at each batch size (one chunk, compiled once);
+        key=value overrides apply to every trainer.
 """
 import argparse
 import sys
@@ -29,7 +30,8 @@ if __name__ == "__main__":
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_intermixed_args()
     if a.suite == "throughput":
-        bench_throughput(a.task, a.methods.split(","), [int(b) for b in a.batches.split(",")], a.iterations, a.out)
+        bench_throughput(a.task, a.methods.split(","), [int(b) for b in a.batches.split(",")], a.iterations, a.out,
+                         a.overrides)
         sys.exit(0)
     unknown = [m for m in a.methods.split(",") if m not in NAV_METHODS]
     if unknown:

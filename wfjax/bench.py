@@ -93,12 +93,14 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
             "seconds": round(best, 4), "env": run.env}
 
 
-def bench_throughput(task: str, methods: list[str], batches: list[int], iterations: int, out: Path | None) -> dict:
-    """Trainer vs raw env throughput per batch size; physics steps/s where the env has substeps."""
+def bench_throughput(task: str, methods: list[str], batches: list[int], iterations: int, out: Path | None,
+                     overrides: list[str] = ()) -> dict:
+    """Trainer vs raw env throughput per batch size; physics steps/s where the env has substeps.
+    ``overrides`` (key=value) apply to every trainer."""
     rows = []
     for b in batches:
         for m in methods:
-            ov = [f"task={task}"] + NAV_METHODS.get(m, [f"method={m}"])
+            ov = [f"task={task}"] + NAV_METHODS.get(m, [f"method={m}"]) + list(overrides)
             t = trainer_rate(ov, b, iterations)
             env = t.pop("env")
             raw = raw_env_rate(env, b, iterations if task != "nav" else iterations * 10)
@@ -112,7 +114,8 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
                    "trainer_compile_s": t["compile_s"]}
             rows.append(row)
             print(json.dumps(row), flush=True)
-    result = {"machine": machine(), "iterations": iterations, "rows": rows, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    result = {"machine": machine(), "iterations": iterations, "overrides": list(overrides), "rows": rows,
+              "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(out, json.dumps(result, indent=1))
