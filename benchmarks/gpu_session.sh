@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # GPU work through the device tool (one call per phase). Carry .whl (mujoco, mujoco-mjx, hydra, ...).
-#   bash benchmarks/gpu_session.sh bench   # env + trainer throughput        -> $OUT/*.json
+#   bash benchmarks/gpu_session.sh bench   # trainer + env throughput        -> $OUT/*.json
 #   bash benchmarks/gpu_session.sh trainer # trainer throughput only         -> $OUT/*.json
 #   bash benchmarks/gpu_session.sh learn S # humanoid learning runs, S seconds each -> $OUT/learn.tgz
 set -uo pipefail
@@ -12,14 +12,14 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$OUT
 python3 -c "import jax, mujoco; print(jax.__version__, mujoco.__version__, jax.devices())" 2>&1 | grep -v warp | tee -a "$OUT/gpu.txt"
 case "$1" in
 bench|trainer)
-  [ "$1" = bench ] && python3 benchmarks/humanoid_env.py --batches 25,1024,4096,16384,65536 --duration 2 --c-threads '' \
-    --out "$OUT/humanoid_env_gpu.json" 2>&1 | grep -v warp | tee "$OUT/bench.log"
   B() { python3 scripts/bench.py throughput "$@" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"; }
   B --task crawl --methods wfdcob,dcob --batches 4096,16384 --iterations 60 --out "$OUT/crawl_trainer_gpu.json"
   B --task jump --methods wfdcob,dcob --batches 4096 --iterations 60 --out "$OUT/jump_trainer_gpu.json"
   B --task crawl --methods wfdcob --batches 4096 --iterations 60 loop.decide_fraction=0.125 \
     --out "$OUT/crawl_trainer_gpu_f0125.json"
   B --task nav --methods dcob,wfdcob --batches 4096,32768 --iterations 200 --out "$OUT/nav_trainer_gpu.json"
+  [ "$1" = bench ] && python3 benchmarks/humanoid_env.py --batches 25,4096,16384,65536 --duration 2 --c-threads '' \
+    --out "$OUT/humanoid_env_gpu.json" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"
   ;;
 learn)
   export XLA_PYTHON_CLIENT_MEM_FRACTION=0.11

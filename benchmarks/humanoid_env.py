@@ -1,7 +1,7 @@
 """Throughput of the humanoid env: physics steps/s under jit(vmap(step)) beside C MuJoCo (issue 3).
 
-MJX: ``jax.jit(jax.vmap(env.step))`` over a batch of learners, each call = one 5 ms control step =
-``n_sub`` physics steps per learner; the command is a fixed crawling-like pose so that contacts are
+MJX: ``jax.jit(jax.vmap(env.step))`` over a batch of learners (on the CPU in consecutive micro-batches
+of 32, see wfjax.batching), each call = one 5 ms control step = ``n_sub`` physics steps per learner; the command is a fixed crawling-like pose so that contacts are
 active. C MuJoCo: ``mujoco.rollout`` of the same model (1 and 2 threads, one trajectory per thread
 chunk), controls held like the env's. Reports physics steps per second (and control steps/s).
 
@@ -27,17 +27,18 @@ import mujoco.rollout  # noqa: F401  (submodule)
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from wfjax.batching import chunk_size, microbatched  # noqa: E402
 from wfjax.envs import humanoid_model as hm  # noqa: E402
 from wfjax.envs.humanoid import Humanoid  # noqa: E402
 
 COMMAND = np.array([1.4, 0.4, 0.8, -1.2, 0.3], np.float32)  # lean-forward crawling pose
 
 
-def bench_mjx(env: Humanoid, batch: int, duration: float) -> dict:
+def bench_mjx(env: Humanoid, batch: int, duration: float, microbatch: int) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
     states = jax.jit(jax.vmap(env.reset))(keys)
     cmd = jnp.broadcast_to(jnp.asarray(COMMAND), (batch, hm.Q_DIM))
-    step = jax.jit(jax.vmap(env.step))
+    step = jax.jit(microbatched(jax.vmap(env.step), microbatch))
     t0 = time.perf_counter()
     states, r, done, x = step(states, cmd)
     jax.block_until_ready(x)
@@ -58,6 +59,7 @@ def bench_mjx(env: Humanoid, batch: int, duration: float) -> dict:
     el = time.perf_counter() - t0
     return {
         "batch": batch,
+        "microbatch": chunk_size(batch, microbatch),
         "compile_s": compile_s,
         "control_calls": n,
         "seconds": el,
@@ -127,9 +129,13 @@ def main(argv=None):
     p.add_argument("--task", default="crawl")
     p.add_argument("--physics-dt", type=float, default=0.001)
     p.add_argument("--c-threads", default="1,2", help="C MuJoCo thread counts ('' to skip)")
+    p.add_argument("--microbatch", default="auto",
+                   help="learners stepped at once (lax.map over chunks); auto: 32 on the CPU (XLA deadlocks "
+                        "above ~48 there), off elsewhere; 0: off")
     p.add_argument("--out", default="results/bench/humanoid_env_cpu.json")
     args = p.parse_args(argv)
     env = Humanoid(task=args.task, physics_dt=args.physics_dt)
+    mb = (env.cpu_microbatch if jax.default_backend() == "cpu" else 0) if args.microbatch == "auto" else int(args.microbatch)
     res = {
         "command": "python " + " ".join([sys.argv[0]] + (argv if argv is not None else sys.argv[1:])),
         "machine": machine(),
@@ -153,7 +159,7 @@ def main(argv=None):
         res["c_mujoco"].append(r)
     out.write_text(json.dumps(res, indent=1))
     for b in [int(x) for x in args.batches.split(",") if x]:
-        r = bench_mjx(env, b, args.duration)
+        r = bench_mjx(env, b, args.duration, mb)
         print("MJX", json.dumps(r), flush=True)
         res["mjx"].append(r)
         out.write_text(json.dumps(res, indent=1))  # partial results survive an interrupted run

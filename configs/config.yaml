@@ -53,3 +53,5 @@ loop:
   select_before_update: false # reference: choose the next action with the pre-update parameters
   decide_fraction: 0.25       # per-step schedule: decision slots per pass, as a fraction of the learners
   decide_passes: 1            # per-step schedule: passes of slots per control step (0: until none waits)
+  microbatch: auto            # learners run in consecutive chunks of at most this many (0: off; auto:
+                              # 32 for the MJX humanoid on the CPU, where XLA deadlocks on larger batches)

@@ -65,6 +65,7 @@ RUNS = {
                         "loop.decide_fraction=0.125", "loop.decide_passes=0"], None),
     "s8-async-2x2": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false",
                       "loop.decide_fraction=0.25", "loop.decide_passes=2"], count_contention),
+    "s8-async-mb": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false", "loop.microbatch=3"], None),
     "nan": (SMALL + ["+task.env.step_cost=nan"], None),
     **{f"opt-{o}": (SMALL + [f"loop.{o}=true"], None) for o in OPTIONS},
 }
@@ -137,7 +138,7 @@ def test_same_config_and_seed_is_deterministic(trained):
 
 
 # -- 3. the two schedules agree -------------------------------------------------------------------------
-@pytest.mark.parametrize("name", ["s8-async", "s8-async-1slot", "s8-async-2x2"])
+@pytest.mark.parametrize("name", ["s8-async", "s8-async-1slot", "s8-async-2x2", "s8-async-mb"])
 def test_per_step_schedule_with_bounded_slots_matches_sync(trained, name):
     s, a = trained("s8-sync"), trained(name)
     if "slots" in a.extra:  # the bound on decisions per step was really hit: learners had to wait

@@ -41,7 +41,8 @@ def bench_runs(cases: dict[str, list[str]], extra: list[str], out: Path | None) 
 
 def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2) -> dict:
     """Control steps/s of the bare env under jit(vmap(scan)) with a hold-position command (every
-    learner commands its current C_p(x)): the physics cost the trainer is compared with."""
+    learner commands its current C_p(x)): the physics cost the trainer is compared with (in the same
+    CPU micro-batches as the trainer's ``loop.microbatch=auto``)."""
     import jax
 
     def roll(state):
@@ -50,8 +51,11 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2) -> dict:
             return s, r
         return jax.lax.scan(step, state, None, length=control_steps)
 
+    from .batching import microbatched
+
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), batch))
-    fn = jax.jit(jax.vmap(roll))
+    cap = getattr(env, "cpu_microbatch", 0) if jax.default_backend() == "cpu" else 0  # as the trainer's auto
+    fn = jax.jit(microbatched(jax.vmap(roll), cap))
     t0 = time.perf_counter()
     states, _ = fn(states)
     jax.block_until_ready(states)

@@ -7,6 +7,7 @@ is compiled, and every error is one line naming the value and what is allowed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -66,6 +67,17 @@ def as_list(key: str, v, length: int | None = None) -> list:
         what = "a list" if length is None else f"a list of {length} values"
         raise ConfigError(f"{key} must be {what}, got {v!r}")
     return list(v)
+
+
+def _microbatch(value, env) -> int:
+    """loop.microbatch: an int (0 = off) or "auto" = the env's ``cpu_microbatch`` on the CPU backend
+    (the MJX humanoid: 32, see wfjax.batching), off elsewhere."""
+    if value in (None, "auto"):
+        return int(getattr(env, "cpu_microbatch", 0)) if jax.default_backend() == "cpu" else 0
+    n = as_int("loop.microbatch", value)
+    if n < 0:
+        raise ConfigError(f"loop.microbatch must be >= 0 (0: off) or auto, got {n}")
+    return n
 
 
 def make_env(task: dict):
@@ -149,12 +161,14 @@ def build(cfg: dict):
                       select_before_update=as_bool("loop.select_before_update", lp.get("select_before_update", False)),
                       decide_fraction=as_float("loop.decide_fraction", lp.get("decide_fraction", 0.25)),
                       decide_passes=as_int("loop.decide_passes", lp.get("decide_passes", 1)))
+    mb = lp.get("microbatch", "auto")
     if not 0 < loop.decide_fraction <= 1:
         raise ConfigError(f"loop.decide_fraction must be in (0, 1], got {loop.decide_fraction}")
     if loop.decide_passes < 0:
         raise ConfigError(f"loop.decide_passes must be >= 0 (0: until no learner waits), got {loop.decide_passes}")
 
     env = make_env(task)
+    loop = dataclasses.replace(loop, microbatch=_microbatch(mb, env))
     net, bf_info = make_basis(task, cfg.get("bf"))
     if net.dim != env.obs_dim:
         raise ConfigError(f"basis functions have dimension {net.dim} but the {task['name']} state has {env.obs_dim}")
@@ -235,6 +249,6 @@ def build(cfg: dict):
         "devices": None if devices is None else int(devices), "pad": as_bool("pad", cfg.get("pad", True)),
         "cpu_devices": cfg.get("cpu_devices"),
         "loop": {k: getattr(loop, k) for k in ("sync_actions", "finish_action", "bootstrap_terminal",
-                                               "select_before_update", "decide_fraction", "decide_passes")},
+                                               "select_before_update", "decide_fraction", "decide_passes", "microbatch")},
     }
     return env, aset, lcfg, loop, resolved

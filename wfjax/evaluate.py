@@ -95,17 +95,21 @@ def policy_rollouts(run, params, keys, taus=None, max_steps: int | None = None, 
     greedy when ``taus`` is None, else Boltzmann at each learner's ``taus[s]``. Returns numpy
     (returns, steps, outcomes) of shape (n, E) and, with ``paths``, the observations (n, E, T+1, obs);
     with ``record`` (a function of the env state) also its values (n, E, T+1, ...)."""
+    from .batching import chunk_size, microbatched
     from .evaluation import make_rollout
 
     steps = int(max_steps or run.env.max_steps)
+    cap = run.trainer.loop.microbatch  # learners x episodes stepped at once stay within it
+    inner = chunk_size(keys.shape[1], cap)
 
     def learner(p, ks, tau):
         roll = make_rollout(run.env, run.aset, steps, None if taus is None else tau, record)
-        ret, n, outcome, xs, recs = jax.vmap(lambda k: roll(p, k))(ks)
+        ret, n, outcome, xs, recs = microbatched(jax.vmap(lambda k: roll(p, k)), cap)(ks)
         return (ret, n, outcome) + ((xs,) if paths else ()) + ((recs,) if record is not None else ())
 
     t = jnp.zeros(keys.shape[0], jnp.float32) if taus is None else jnp.asarray(taus, jnp.float32)
-    return jax.tree.map(np.asarray, jax.jit(jax.vmap(learner))(params, keys, t))
+    outer = microbatched(jax.vmap(learner), max(1, cap // inner) if cap else 0)
+    return jax.tree.map(np.asarray, jax.jit(outer)(params, keys, t))
 
 
 def stats(ret: np.ndarray, steps: np.ndarray, outcome: np.ndarray) -> dict:

@@ -137,10 +137,12 @@ class Run:
 
     def greedy_rollouts(self, params, max_steps: int | None = None, tau: float | None = None, key=None):
         """Greedy (or Boltzmann at ``tau``) episodes of every learner's parameters, vmapped."""
+        from .batching import microbatched
         from .evaluation import make_rollout
 
         steps = max_steps or self.env.max_steps
-        roll = jax.jit(jax.vmap(make_rollout(self.env, self.aset, steps, tau)))
+        roll = make_rollout(self.env, self.aset, steps, tau)
+        roll = jax.jit(microbatched(jax.vmap(roll), self.trainer.loop.microbatch))
         keys = learner_keys(self.resolved["seed"] + 7919, self.n) if key is None else key
         return jax.tree.map(np.asarray, roll(params, keys))[:4]
 

@@ -39,6 +39,7 @@ import jax
 import jax.numpy as jnp
 
 from .action_sets import Execution
+from .batching import microbatched
 from .envs.base import OUTCOME_INVALID, EpisodeFlags
 from .learner import Hyper, LearnerConfig, boltzmann, clip_scale, decayed, hyper, q_lambda_update
 
@@ -52,6 +53,7 @@ class LoopConfig:
     select_before_update: bool = False
     decide_fraction: float = 0.25  # per-step schedule: decision slots per pass, as a fraction of the batch
     decide_passes: int = 1  # per-step schedule: passes of decision slots per control step (0: all due)
+    microbatch: int = 0  # run the learners in consecutive chunks of at most this many (0: one batch)
 
 
 @chex.dataclass
@@ -335,5 +337,9 @@ class Trainer:
         return self._decide_batch(batch, rec) if self.loop.sync_actions else self._decide_some(batch, rec)
 
     def run_chunk(self, carry, iterations: int):
-        """``iterations`` scan iterations of the whole batch (jit with ``iterations`` static)."""
-        return jax.lax.scan(lambda c, _: (self.iteration(c), None), carry, None, length=iterations)[0]
+        """``iterations`` scan iterations of the whole batch (jit with ``iterations`` static), in
+        consecutive micro-batches of learners where ``loop.microbatch`` asks for them (see
+        :mod:`wfjax.batching`; each learner's results do not change)."""
+        def scan(batch, rec):
+            return jax.lax.scan(lambda c, _: (self.iteration(c), None), (batch, rec), None, length=iterations)[0]
+        return microbatched(scan, self.loop.microbatch)(*carry)

@@ -82,6 +82,7 @@ class Humanoid:
     q_dim: int = hm.Q_DIM
     obs_dim: int = hm.OBS_DIM
     control_dt: float = hm.CONTROL_DT
+    cpu_microbatch: int = 32  # on the CPU, step at most this many learners at once (wfjax.batching)
 
     def __init__(
         self,
