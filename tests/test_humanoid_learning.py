@@ -73,6 +73,17 @@ def test_em_recovers_two_separated_gaussians_and_is_reproducible():
     assert np.all(np.diff(ll) > -1e-3)  # EM never decreases the likelihood (float32 tolerance)
 
 
+def test_transitions_never_cross_an_episode_end():
+    # one robot, 8 steps, x_t = t; the episode ends at step 3 (x_3 is its last observation)
+    xs = np.arange(8, dtype=float)[None, :, None].repeat(2, axis=2)
+    dones = np.zeros((1, 8), bool)
+    dones[0, 3] = True
+    xs[0, 6, 1] = np.nan  # a non-finite observation drops the pairs that use it
+    x0, x1 = basis.transitions(xs, dones, horizon=2)
+    assert x0[:, 0].tolist() == [0.0, 1.0, 5.0] and x1[:, 0].tolist() == [2.0, 3.0, 7.0]
+    # (2, 4) and (3, 5) span the end at 3, (4, 6) has the NaN
+
+
 def test_collect_states_is_reproducible_from_its_seed():
     import jax
 

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import trajectory
+from .batching import microbatched
 from .ngnet import NGnet, from_precisions
 
 UNUSED_PRECISION = 1e-6
@@ -75,10 +76,12 @@ def space_filling(n_units: int, low, high, dims, full_dim: int, lloyd_iters: int
     return embed(centres, prec, dims, full_dim)
 
 
-def collect_states(env, key, robots: int = 16, control_steps: int = 4000, every: int = 4,
-                   intervals=(0.075, 0.1, 0.2), low=None, high=None) -> np.ndarray:
-    """States x visited by ``robots`` robots doing random DCOB-style motions for ``control_steps``
-    control steps each (one state kept every ``every`` steps); episodes restart when they end.
+def random_motions(env, key, robots: int = 16, control_steps: int = 4000, intervals=(0.075, 0.1, 0.2),
+                   low=None, high=None):
+    """``robots`` robots doing random DCOB-style motions for ``control_steps`` control steps each;
+    episodes restart when they end. Returns numpy (xs, dones), both (robots, control_steps, ...): the
+    observation after every control step and whether the episode ended at it (the next observation
+    then belongs to a fresh episode).
 
     A motion: a random target q in the box [low, high] of C_p, an interval factor g from
     ``intervals``, the cubic of eqs. (9)-(10) with T_f = g·max|Δq| (eqs. 11-12), followed to its end.
@@ -107,17 +110,35 @@ def collect_states(env, key, robots: int = 16, control_steps: int = 4000, every:
         state = jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, state)
         ended = (t >= T) | done
         motion = jax.tree.map(lambda a, b: jnp.where(ended, a, b), new_motion(state, k_motion), (q0, qf, T, j + 1))
-        return (state, motion), x
+        return (state, motion), (x, done)
 
     def one_robot(k):
         k0, k1, ks = jax.random.split(k, 3)
         state = env.reset(k0)
-        _, xs = jax.lax.scan(step, (state, new_motion(state, k1)), jax.random.split(ks, control_steps))
-        return xs[::every]
+        return jax.lax.scan(step, (state, new_motion(state, k1)), jax.random.split(ks, control_steps))[1]
 
-    xs = jax.jit(jax.vmap(one_robot))(jax.random.split(key, robots))
-    xs = np.asarray(xs, np.float64).reshape(-1, env.obs_dim)
+    cap = getattr(env, "cpu_microbatch", 0) if jax.default_backend() == "cpu" else 0
+    xs, dones = jax.jit(microbatched(jax.vmap(one_robot), cap))(jax.random.split(key, robots))
+    return np.asarray(xs, np.float64), np.asarray(dones)
+
+
+def collect_states(env, key, robots: int = 16, control_steps: int = 4000, every: int = 4,
+                   intervals=(0.075, 0.1, 0.2), low=None, high=None) -> np.ndarray:
+    """States x visited by :func:`random_motions` (one state kept every ``every`` control steps),
+    the non-finite ones dropped: (N, obs_dim)."""
+    xs, _ = random_motions(env, key, robots, control_steps, intervals, low, high)
+    xs = xs[:, ::every].reshape(-1, env.obs_dim)
     return xs[np.all(np.isfinite(xs), axis=1)]
+
+
+def transitions(xs: np.ndarray, dones: np.ndarray, horizon: int):
+    """Pairs (x_t, x_{t+h}) of :func:`random_motions` output that stay inside one episode (and are
+    finite): two (N, obs_dim) arrays."""
+    T = xs.shape[1] - horizon
+    ended = np.stack([dones[:, k:k + T] for k in range(horizon)]).any(0)  # an episode end in [t, t+h)
+    x0, x1 = xs[:, :T][~ended], xs[:, horizon:][~ended]
+    ok = np.all(np.isfinite(x0), axis=1) & np.all(np.isfinite(x1), axis=1)
+    return x0[ok], x1[ok]
 
 
 def fit_em(data: np.ndarray, n_units: int, key, dims, full_dim: int, iters: int = 100,

@@ -17,6 +17,8 @@ JOINT_LOW = (-np.pi / 2, -np.pi / 2, -np.pi / 2, -0.78 * np.pi, -np.pi)
 JOINT_HIGH = (0.99 * np.pi, np.pi / 2, np.pi / 2, np.pi / 18, np.pi)
 JOINT_DIMS = (5, 6, 7, 8, 9)
 STATE_DIM = 21
+# state dimensions an EM set may cover (benchmarks/bf_dimension_study.py compares them)
+EM_DIMS = {"joints": JOINT_DIMS, "pose": tuple(range(10)), "full": tuple(range(STATE_DIM))}
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
 
@@ -30,10 +32,12 @@ def stats(net: ngnet.NGnet) -> dict:
 
 
 def main(a, argv) -> int:
-    out = Path(a.out) if a.out else DATA_DIR / f"humanoid_{a.kind}{a.units}.dat"
+    dims = JOINT_DIMS if a.kind == "grid" else EM_DIMS[a.dims]
+    suffix = "" if dims == JOINT_DIMS else f"_{a.dims}"
+    out = Path(a.out) if a.out else DATA_DIR / f"humanoid_{a.kind}{a.units}{suffix}.dat"
     t0 = time.time()
     record = {"command": "python scripts/make_basis.py " + " ".join(argv[1:]), "kind": a.kind, "seed": a.seed,
-              "dims": list(JOINT_DIMS), "joint_box": [list(JOINT_LOW), list(JOINT_HIGH)]}
+              "dims": list(dims), "joint_box": [list(JOINT_LOW), list(JOINT_HIGH)]}
     if a.kind == "grid":
         net = basis.space_filling(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM)
     else:
@@ -43,7 +47,7 @@ def main(a, argv) -> int:
         key = jax.random.PRNGKey(a.seed)
         k_collect, k_em = jax.random.split(key)
         data = basis.collect_states(env, k_collect, a.robots, a.steps, low=JOINT_LOW, high=JOINT_HIGH)
-        net, log = basis.fit_em(data, a.units, k_em, JOINT_DIMS, STATE_DIM, iters=a.iters)
+        net, log = basis.fit_em(data, a.units, k_em, dims, STATE_DIM, iters=a.iters)
         record.update(task=a.task, robots=a.robots, control_steps=a.steps, states=int(data.shape[0]),
                       em_iterations=a.iters, log_likelihood_first_last=[log["log_likelihood"][0], log["log_likelihood"][-1]],
                       smallest_weight=float(min(log["weights"])))
