@@ -96,3 +96,22 @@ def test_collect_states_is_reproducible_from_its_seed():
                              low=JOINT_LOW, high=JOINT_HIGH)
     assert a.shape == (20, 21) and np.array_equal(a, b)
     assert np.all(np.isfinite(a)) and a[:, 0].min() > 0  # torso height stays above the floor
+
+
+@pytest.mark.parametrize("task", ["crawl", "jump"])
+def test_default_humanoid_basis_is_the_full_state_em_set(task):
+    """The default set (chosen by benchmarks/bf_dimension_study.py): 202 EM units on the full 21-D
+    state, so DCOB has |K||I| = 606 actions, saved with the command and seed that made it."""
+    import json
+
+    from wfjax.basis_cli import DATA_DIR
+    from wfjax.config import build
+
+    _, aset, *_ = build(compose([f"task={task}", "method=dcob"]))
+    assert aset.net.size == 202 and aset.n_choices == 606 and aset.net.dim == STATE_DIM
+    record = json.loads((DATA_DIR / "humanoid_em202_full.json").read_text())
+    assert record["dims"] == list(range(STATE_DIM)) and record["seed"] == 0
+    assert record["command"] == "python scripts/make_basis.py em --units 202 --seed 0 --dims full"
+    # the units really use the non-joint dimensions: their precisions there are far from the 1e-6 filler
+    prec = np.asarray(aset.net.prec, np.float64)
+    assert np.median(np.abs(prec[:, 0, 0])) > 1.0

@@ -145,8 +145,9 @@ def train_main(argv: list[str] | None = None) -> int:
               f"python scripts/train.py resume={run.dir} continues or rewrites the logs", file=sys.stderr)
         return 130
     print(f"run folder: {run.dir}")
+    goal = (f"learners ever reaching the goal {summary['fraction_learners_ever_success']:.2f}, "
+            if run.env.name == "nav" else "")  # the humanoid tasks have no goal state
     print(f"final mean return {summary['final_mean_return']:.4f} (last {summary['final_window']} episodes), "
-          f"learners ever reaching the goal {summary['fraction_learners_ever_success']:.2f}, "
-          f"compile {summary['compile_s']:.1f} s, train {summary['train_wall_s']:.1f} s, "
+          f"{goal}compile {summary['compile_s']:.1f} s, train {summary['train_wall_s']:.1f} s, "
           f"{summary['env_steps_per_s']:.3g} env steps/s")
     return 0

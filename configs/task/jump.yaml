@@ -5,7 +5,7 @@ seeds: 10
 episodes: 300
 chunk: 2000
 sync_actions: false
-bf: {kind: file, path: humanoid_em202.dat}
+bf: {kind: file, path: humanoid_em202_full.dat}  # EM on the full state: benchmarks/bf_dimension_study.py
 env: {}
 learner: {alpha0: 0.3, alpha_decay: 0.002, alpha_min: 0.05, tau0: 5.0, tau_decay: 0.001}
 per_method:
