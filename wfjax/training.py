@@ -16,8 +16,9 @@ Two schedules of the same phases (identical results per learner):
 * ``sync_actions=True``: one scan iteration = one action of every learner; a ``while_loop`` runs the
   following phase until every learner's action has ended (those done wait), then one decision
   phase. Best where the env is cheap and the update dominates (the maze).
-* ``sync_actions=False``: one scan iteration = one control step of every learner, the decision
-  phase masked to the learners whose action just ended. Best where physics dominates (humanoid).
+* ``sync_actions=False``: one scan iteration = one control step of every learner; the learners
+  whose action just ended decide in passes of ``decide_fraction``·B slots (their learner state
+  gathered, never the env state). Best where physics dominates (humanoid).
 
 Semantics (documented choices): one RL step = one action (semi-MDP); γ once per action; terminal
 states (goal, leaving the map, falls) bootstrap with V = 0 by default; time limits bootstrap from
@@ -239,8 +240,8 @@ class Trainer:
 
     def _end_episode(self, L: LearnerState, flags: EpisodeFlags, ending):
         """Start the next episode where ``ending`` (learner side; ``L`` without env state). Returns
-        it, the env key of the new episode and the finished episode's log entry (slot, return,
-        length, outcome) with slot = E (dropped) where not ending."""
+        it and the finished episode's log entry (slot, return, length, outcome) with slot = E
+        (dropped) where not ending."""
         ep = L.episode
         slot = jnp.where(ending, ep, self.loop.episodes)
         outcome = jnp.where(flags.invalid, OUTCOME_INVALID, flags.outcome).astype(jnp.int8)
@@ -310,9 +311,8 @@ class Trainer:
             brain = jax.tree.map(take, batch.replace(env=None))
             flags = jax.tree.map(take, _flags(batch.env))
             brain, cont, ending, k_env, rec = self._decide_rows(brain, flags, rec, idx)
-            scatter = lambda v, fill: jnp.full((B,) + v.shape[1:], fill, v.dtype).at[idx].set(v)
-            env = self._env_after(batch.env, scatter(cont, False), scatter(ending, False),
-                                  jnp.zeros((B,) + k_env.shape[1:], k_env.dtype).at[idx].set(k_env))
+            scatter = lambda v: jnp.zeros((B,) + v.shape[1:], v.dtype).at[idx].set(v)
+            env = self._env_after(batch.env, scatter(cont), scatter(ending), scatter(k_env))
             batch = jax.tree.map(put, batch.replace(env=None), brain).replace(env=env)
             return batch, rec, waiting.at[idx].set(False), n + 1
 

@@ -30,9 +30,12 @@ learner:
 sweep: {}
 devices: null
 pad: true
+cpu_devices: null
 loop:
   sync_actions: true
   finish_action: false
   bootstrap_terminal: false
   select_before_update: false
   decide_fraction: 0.25
+  decide_passes: 1
+  microbatch: 0

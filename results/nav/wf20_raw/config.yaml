@@ -38,3 +38,5 @@ loop:
   bootstrap_terminal: false
   select_before_update: false
   decide_fraction: 0.25
+  decide_passes: 1
+  microbatch: 0
