@@ -9,3 +9,6 @@ common="task=jump seeds=4 episodes=100000 learner.tau0=0.05 time_limit_s=1500 ou
 python scripts/train.py method=dcob name=dcob $common &
 python scripts/train.py method=wfdcob name=wfdcob $common &
 wait
+python scripts/plot.py --out results/jump_full21/fig5b_full21.png --linear-x --zoom-from -1 \
+  --title "jump, CPU, full-state BFs, tau0=0.05, 1500 s per run (mean over 4 seeds)" \
+  results/jump_full21/dcob:DCOB results/jump_full21/wfdcob:WF-DCOB
