@@ -27,7 +27,7 @@ import mujoco.rollout  # noqa: F401  (submodule)
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax.batching import chunk_size, microbatched  # noqa: E402
+from wfjax.batching import auto_cap, chunk_size, microbatched  # noqa: E402
 from wfjax.envs import humanoid_model as hm  # noqa: E402
 from wfjax.envs.humanoid import Humanoid  # noqa: E402
 
@@ -135,7 +135,7 @@ def main(argv=None):
     p.add_argument("--out", default="results/bench/humanoid_env_cpu.json")
     args = p.parse_args(argv)
     env = Humanoid(task=args.task, physics_dt=args.physics_dt)
-    mb = (env.cpu_microbatch if jax.default_backend() == "cpu" else 0) if args.microbatch == "auto" else int(args.microbatch)
+    mb = auto_cap(env) if args.microbatch == "auto" else int(args.microbatch)
     res = {
         "command": "python " + " ".join([sys.argv[0]] + (argv if argv is not None else sys.argv[1:])),
         "machine": machine(),

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import trajectory
-from .batching import microbatched
+from .batching import auto_cap, microbatched
 from .ngnet import NGnet, from_precisions
 
 UNUSED_PRECISION = 1e-6
@@ -117,8 +117,7 @@ def random_motions(env, key, robots: int = 16, control_steps: int = 4000, interv
         state = env.reset(k0)
         return jax.lax.scan(step, (state, new_motion(state, k1)), jax.random.split(ks, control_steps))[1]
 
-    cap = getattr(env, "cpu_microbatch", 0) if jax.default_backend() == "cpu" else 0
-    xs, dones = jax.jit(microbatched(jax.vmap(one_robot), cap))(jax.random.split(key, robots))
+    xs, dones = jax.jit(microbatched(jax.vmap(one_robot), auto_cap(env)))(jax.random.split(key, robots))
     return np.asarray(xs, np.float64), np.asarray(dones)
 
 

@@ -13,6 +13,12 @@ from __future__ import annotations
 import jax
 
 
+def auto_cap(env) -> int:
+    """The micro-batch size ``loop.microbatch=auto`` picks: the env's ``cpu_microbatch`` on the CPU
+    backend (the MJX humanoid: 32), 0 (off) elsewhere and for envs without one."""
+    return int(getattr(env, "cpu_microbatch", 0)) if jax.default_backend() == "cpu" else 0
+
+
 def chunk_size(batch: int, cap: int) -> int:
     """The largest divisor of ``batch`` that is at most ``cap`` (``batch`` itself when cap <= 0)."""
     if cap <= 0 or batch <= cap:

@@ -51,11 +51,10 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2) -> dict:
             return s, r
         return jax.lax.scan(step, state, None, length=control_steps)
 
-    from .batching import microbatched
+    from .batching import auto_cap, microbatched
 
     states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), batch))
-    cap = getattr(env, "cpu_microbatch", 0) if jax.default_backend() == "cpu" else 0  # as the trainer's auto
-    fn = jax.jit(microbatched(jax.vmap(roll), cap))
+    fn = jax.jit(microbatched(jax.vmap(roll), auto_cap(env)))  # as the trainer's loop.microbatch=auto
     t0 = time.perf_counter()
     states, _ = fn(states)
     jax.block_until_ready(states)

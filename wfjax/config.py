@@ -16,6 +16,7 @@ import jax
 import numpy as np
 
 from . import ngnet
+from .batching import auto_cap
 from .action_sets import DCOB, WFDCOB, WireFitting
 from .learner import LearnerConfig
 from .training import LoopConfig
@@ -73,7 +74,7 @@ def _microbatch(value, env) -> int:
     """loop.microbatch: an int (0 = off) or "auto" = the env's ``cpu_microbatch`` on the CPU backend
     (the MJX humanoid: 32, see wfjax.batching), off elsewhere."""
     if value in (None, "auto"):
-        return int(getattr(env, "cpu_microbatch", 0)) if jax.default_backend() == "cpu" else 0
+        return auto_cap(env)
     n = as_int("loop.microbatch", value)
     if n < 0:
         raise ConfigError(f"loop.microbatch must be >= 0 (0: off) or auto, got {n}")

@@ -1,0 +1,69 @@
+"""Cost of one decision of the per-step schedule and the length of the humanoid's actions (the
+numbers behind the CPU trainer-overhead discussion in results/README.md).
+
+Times ``Trainer.decide`` for one learner (jit, 200 calls, includes dispatch) and its main pieces,
+and the number of control steps of every action at the standing start state.
+
+    python benchmarks/decision_cost.py --method wfdcob --out results/bench/decision_cost_cpu.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from wfjax.cli import compose  # noqa: E402
+from wfjax.run import Run, atomic_write, machine  # noqa: E402
+from wfjax.training import _flags  # noqa: E402
+
+
+def ms_per_call(f, *args, n: int = 200) -> float:
+    f = jax.jit(f)
+    jax.block_until_ready(f(*args))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        out = f(*args)
+    jax.block_until_ready(out)
+    return round((time.perf_counter() - t0) / n * 1e3, 4)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", default="jump")
+    ap.add_argument("--method", default="wfdcob")
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        run = Run(compose([f"task={a.task}", f"method={a.method}", "seeds=1", f"out={tmp}", "name=d",
+                           "progress=false"]), Path(tmp) / "d")
+        batch, _ = run.init()
+    tr = run.trainer
+    L = jax.tree.map(lambda v: v[0], batch.replace(env=None)).replace(waiting=jnp.bool_(True))
+    flags = jax.tree.map(lambda v: v[0], _flags(batch.env))
+    rows = {"decide": ms_per_call(tr.decide, L, flags),
+            "first_action": ms_per_call(lambda L: tr._first_action(L, L.x, L.key, 1), L),
+            "features": ms_per_call(tr.aset.features, L.x),
+            "choice_values": ms_per_call(tr.aset.choice_values, L.params, L.phi),
+            "choose": ms_per_call(lambda L: tr._choose(L.hyper, L.params, L.x, L.phi, L.q_vals, L.key, 3), L)}
+    steps = jax.jit(jax.vmap(lambda i: tr.aset.begin(L.params, i, tr.env.cp(L.x), L.phi).n))(
+        jnp.arange(tr.aset.n_choices))
+    steps = np.asarray(steps)
+    res = {"command": "python " + " ".join(sys.argv), "machine": machine(), "ms_per_call": rows,
+           "action_steps_at_start": {"mean": float(steps.mean()), "median": float(np.median(steps)),
+                                     "min": int(steps.min()), "max": int(steps.max())}}
+    print(json.dumps(res, indent=1))
+    if a.out:
+        atomic_write(a.out, json.dumps(res, indent=1))
+
+
+if __name__ == "__main__":
+    main()
