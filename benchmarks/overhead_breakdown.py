@@ -1,6 +1,7 @@
 """Where the trainer's time goes beyond the bare env (per-step schedule): the full trainer, the
-trainer with the decision phase disabled (actions never end: following only), and with every
-learner given a decision slot (``loop.decide_fraction=1``).
+trainer with the decision phase disabled (actions never end: following only), with every learner
+given a decision slot (``loop.decide_fraction=1``), and the bare env holding its pose or doing
+random DCOB-style motions (``wfjax.bench.raw_env_rate``).
 
     python benchmarks/overhead_breakdown.py --task jump --method wfdcob --batch 10 \
         --out results/bench/overhead_breakdown_cpu.json
@@ -42,7 +43,8 @@ def main() -> None:
         rows["following_only"] = {k: v for k, v in trainer_rate(ov, a.batch, a.iterations).items() if k != "env"}
     finally:
         training.Trainer._decide_some = original
-    rows["bare_env"] = raw_env_rate(env, a.batch, a.iterations)
+    rows["bare_env"] = raw_env_rate(env, a.batch, a.iterations, motion="hold")
+    rows["bare_env_random_motions"] = raw_env_rate(env, a.batch, a.iterations, motion="random")
     for k, v in rows.items():
         print(f"{k:18s} {v['control_steps_per_s']:10.1f} control steps/s")
     if a.out:

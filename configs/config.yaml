@@ -51,7 +51,7 @@ loop:
   finish_action: false        # reference: keep running the action after the episode ends
   bootstrap_terminal: false   # reference: bootstrap from V(x') at terminal states too
   select_before_update: false # reference: choose the next action with the pre-update parameters
-  decide_fraction: 0.25       # per-step schedule: decision slots per pass, as a fraction of the learners
-  decide_passes: 1            # per-step schedule: passes of slots per control step (0: until none waits)
+  decide_fraction: 0.125      # per-step schedule: decision slots per pass, as a fraction of the learners
+  decide_passes: 0            # per-step schedule: passes of slots per control step (0: until none waits)
   microbatch: auto            # learners run in consecutive chunks of at most this many (0: off; auto:
                               # 32 for the MJX humanoid on the CPU, where XLA deadlocks on larger batches)

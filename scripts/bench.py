@@ -6,8 +6,9 @@
         env steps/s); extra key=value overrides apply to every case.
     python scripts/bench.py throughput --task crawl --methods dcob,wfdcob --batches 1,25,256 \
         [--iterations 200] [--out results/bench/crawl_cpu.json] [key=value ...]
-        trainer control steps/s next to the bare env's at each batch size (one chunk, compiled once);
-        key=value overrides apply to every trainer.
+        trainer control steps/s next to the bare env's at each batch size (one chunk, compiled once):
+        the env replaying the trainer's own window (--baselines replay: overhead_vs_replay), holding
+        a standing pose (hold) or doing random motions (random); key=value overrides apply to every trainer.
 """
 import argparse
 import sys
@@ -26,12 +27,14 @@ if __name__ == "__main__":
     ap.add_argument("--task", default="nav", choices=["nav", "crawl", "jump"])
     ap.add_argument("--batches", default="1,25,256")
     ap.add_argument("--iterations", type=int, default=200, help="scan iterations per timed chunk")
+    ap.add_argument("--baselines", default="replay,hold",
+                    help="humanoid raw-env baselines: comma list of replay (the trainer's own window), hold, random")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_intermixed_args()
     if a.suite == "throughput":
         bench_throughput(a.task, a.methods.split(","), [int(b) for b in a.batches.split(",")], a.iterations, a.out,
-                         a.overrides)
+                         a.overrides, tuple(a.baselines.split(",")))
         sys.exit(0)
     unknown = [m for m in a.methods.split(",") if m not in NAV_METHODS]
     if unknown:

@@ -58,8 +58,8 @@ RUNS = {
     "small": (SMALL, None),
     "small-again": (SMALL, None),
     "s8-sync": (["seeds=8", "episodes=20", "chunk=50", "loop.sync_actions=true"], None),
-    "s8-async": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false", "loop.decide_fraction=0.25"],
-                 count_contention),
+    "s8-async": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false", "loop.decide_fraction=0.25",
+                  "loop.decide_passes=1"], count_contention),
     # one slot, passes until no learner waits (the CPU setting) / two slots, at most two passes
     "s8-async-1slot": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false",
                         "loop.decide_fraction=0.125", "loop.decide_passes=0"], None),

@@ -76,24 +76,23 @@ def space_filling(n_units: int, low, high, dims, full_dim: int, lloyd_iters: int
     return embed(centres, prec, dims, full_dim)
 
 
-def random_motions(env, key, robots: int = 16, control_steps: int = 4000, intervals=(0.075, 0.1, 0.2),
-                   low=None, high=None):
-    """``robots`` robots doing random DCOB-style motions for ``control_steps`` control steps each;
-    episodes restart when they end. Returns numpy (xs, dones), both (robots, control_steps, ...): the
-    observation after every control step and whether the episode ended at it (the next observation
-    then belongs to a fresh episode).
+def motion_policy(env, intervals=(0.075, 0.1, 0.2), low=None, high=None):
+    """Random DCOB-style motions as a pure policy: ``(start, step)`` with ``start(state, key) ->
+    motion`` and ``step((state, motion), key) -> ((state, motion), (x, done))`` (one control step;
+    the episode restarts when it ends). Used for basis generation and as the benchmarks' raw-env
+    workload (a robot that moves and falls like an exploring learner).
 
-    A motion: a random target q in the box [low, high] of C_p, an interval factor g from
-    ``intervals``, the cubic of eqs. (9)-(10) with T_f = g·max|Δq| (eqs. 11-12), followed to its end.
+    A motion: a random target q in the box [low, high] of C_p (default [-1, 1]), an interval factor
+    g from ``intervals``, the cubic of eqs. (9)-(10) with T_f = g·max|Δq| (eqs. 11-12), followed to
+    its end.
     """
     q_dim = env.q_dim
-    low = -np.ones(q_dim) if low is None else np.asarray(low)
-    high = np.ones(q_dim) if high is None else np.asarray(high)
-    lo, hi = jnp.asarray(low, jnp.float32), jnp.asarray(high, jnp.float32)
+    lo = jnp.asarray(-np.ones(q_dim) if low is None else low, jnp.float32)
+    hi = jnp.asarray(np.ones(q_dim) if high is None else high, jnp.float32)
     g_set = jnp.asarray(intervals, jnp.float32)
     dt = env.control_dt
 
-    def new_motion(state, k):
+    def start(state, k):
         k1, k2 = jax.random.split(k)
         q0 = env.cp(env.observe(state))
         qf = jax.random.uniform(k1, (q_dim,), minval=lo, maxval=hi)
@@ -109,13 +108,24 @@ def random_motions(env, key, robots: int = 16, control_steps: int = 4000, interv
         fresh = env.reset(k_reset)
         state = jax.tree.map(lambda a, b: jnp.where(done, a, b), fresh, state)
         ended = (t >= T) | done
-        motion = jax.tree.map(lambda a, b: jnp.where(ended, a, b), new_motion(state, k_motion), (q0, qf, T, j + 1))
+        motion = jax.tree.map(lambda a, b: jnp.where(ended, a, b), start(state, k_motion), (q0, qf, T, j + 1))
         return (state, motion), (x, done)
+
+    return start, step
+
+
+def random_motions(env, key, robots: int = 16, control_steps: int = 4000, intervals=(0.075, 0.1, 0.2),
+                   low=None, high=None):
+    """``robots`` robots doing random DCOB-style motions (:func:`motion_policy`) for
+    ``control_steps`` control steps each. Returns numpy (xs, dones), both (robots, control_steps,
+    ...): the observation after every control step and whether the episode ended at it (the next
+    observation then belongs to a fresh episode)."""
+    start, step = motion_policy(env, intervals, low, high)
 
     def one_robot(k):
         k0, k1, ks = jax.random.split(k, 3)
         state = env.reset(k0)
-        return jax.lax.scan(step, (state, new_motion(state, k1)), jax.random.split(ks, control_steps))[1]
+        return jax.lax.scan(step, (state, start(state, k1)), jax.random.split(ks, control_steps))[1]
 
     xs, dones = jax.jit(microbatched(jax.vmap(one_robot), auto_cap(env)))(jax.random.split(key, robots))
     return np.asarray(xs, np.float64), np.asarray(dones)

@@ -39,22 +39,39 @@ def bench_runs(cases: dict[str, list[str]], extra: list[str], out: Path | None) 
     return result
 
 
-def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2) -> dict:
-    """Control steps/s of the bare env under jit(vmap(scan)) with a hold-position command (every
-    learner commands its current C_p(x)): the physics cost the trainer is compared with (in the same
-    CPU micro-batches as the trainer's ``loop.microbatch=auto``)."""
+def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2, motion: str = "hold") -> dict:
+    """Control steps/s of the bare env under jit(vmap(scan)), in the same CPU micro-batches as the
+    trainer's ``loop.microbatch=auto``. ``motion``: "hold" (every learner commands its current
+    C_p(x): a standing robot) or "random" (random DCOB-style motions over the joint box with
+    resets, :func:`wfjax.basis.motion_policy`: a robot that moves and falls like an exploring
+    learner; MJX's solver work, and so its cost, depends on the motion)."""
     import jax
 
-    def roll(state):
-        def step(s, _):
-            s, r, d, x = env.step(s, env.cp(env.observe(s)))
-            return s, r
-        return jax.lax.scan(step, state, None, length=control_steps)
-
+    from .basis import motion_policy
     from .batching import auto_cap, microbatched
 
-    states = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), batch))
-    fn = jax.jit(microbatched(jax.vmap(roll), auto_cap(env)))  # as the trainer's loop.microbatch=auto
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    states = jax.vmap(env.reset)(keys)
+    if motion == "hold":
+        def roll(state):
+            def step(s, _):
+                s, r, d, x = env.step(s, env.cp(env.observe(s)))
+                return s, r
+            return jax.lax.scan(step, state, None, length=control_steps)
+    elif motion == "random":
+        from .basis_cli import JOINT_HIGH, JOINT_LOW
+        box = {"low": JOINT_LOW, "high": JOINT_HIGH} if env.q_dim == len(JOINT_LOW) else {}
+        start, mstep = motion_policy(env, **box)
+        states = (states, jax.vmap(start)(states, keys), jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys))
+
+        def roll(carry):
+            state, m, key = carry
+            key, k = jax.random.split(key)
+            (state, m), (x, d) = jax.lax.scan(mstep, (state, m), jax.random.split(k, control_steps))
+            return (state, m, key), d
+    else:
+        raise ValueError(f"motion must be 'hold' or 'random', got {motion!r}")
+    fn = jax.jit(microbatched(jax.vmap(roll), auto_cap(env)))
     t0 = time.perf_counter()
     states, _ = fn(states)
     jax.block_until_ready(states)
@@ -66,13 +83,78 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2) -> dict:
         jax.block_until_ready(r)
         best = min(best, time.perf_counter() - t0)
     rate = batch * control_steps / best
-    return {"control_steps_per_s": round(rate, 1), "compile_and_first_s": round(compile_s, 2), "seconds": round(best, 4)}
+    return {"control_steps_per_s": round(rate, 1), "compile_and_first_s": round(compile_s, 2), "seconds": round(best, 4),
+            "motion": motion}
 
 
-def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2) -> dict:
-    """Learner control steps/s of the compiled training chunk at ``batch`` learners (1000 episodes
-    each, far more than the measured chunks can finish, with small per-episode log buffers)."""
+def record_window(trainer, carry, iterations: int):
+    """The env-side trace of the next ``iterations`` scan iterations of ``trainer`` from ``carry``
+    (per-step schedule; ``carry`` is not consumed): per learner and control step the commanded
+    q^d, whether the learner's env stepped, and whether a new episode began (its env was reset).
+    Arrays are (B, iterations, ...)."""
     import jax
+    import jax.numpy as jnp
+
+    from .batching import microbatched
+
+    env = trainer.env
+
+    def fn(batch, rec):
+        def body(c, _):
+            b = c[0]
+            q = jax.vmap(lambda e, x: trainer.aset.command(e, env.cp(x)))(b.exe, b.x)
+            moved = jax.vmap(trainer.active)(b) & ~b.waiting
+            c = trainer.iteration(c)
+            return c, (q, moved, c[0].episode != b.episode)
+        ys = jax.lax.scan(body, (batch, rec), None, length=iterations)[1]
+        return jax.tree.map(lambda y: jnp.swapaxes(y, 0, 1), ys)
+
+    return jax.jit(microbatched(fn, trainer.loop.microbatch))(*carry)
+
+
+def replay(env, env_state, window):
+    """The bare env replaying a recorded window (:func:`record_window`) from ``env_state`` (one
+    learner; vmap it): the same commands, stand-stills and resets, hence the same physical states
+    and MJX solver work as the trainer's window, without any learning. Assumes a deterministic
+    reset (the humanoid's standing start)."""
+    import jax
+    import jax.numpy as jnp
+
+    fresh = env.start_action(env.reset(jax.random.PRNGKey(0)))
+
+    def step(s, inp):
+        q, moved, reset = inp
+        s = jax.tree.map(lambda a, b: jnp.where(moved, a, b), env.step(s, q)[0], s)
+        return jax.tree.map(lambda a, b: jnp.where(reset, a, b), fresh, s), None
+
+    return jax.lax.scan(step, env_state, window)[0]
+
+
+def replay_rate(env, env_state, window, microbatch: int, repeats: int = 2) -> dict:
+    """Seconds of :func:`replay` over the batch (best of ``repeats`` after a compiling run)."""
+    import jax
+
+    from .batching import microbatched
+
+    fn = jax.jit(microbatched(jax.vmap(lambda s, w: replay(env, s, w)), microbatch))
+    jax.block_until_ready(fn(env_state, window))
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(env_state, window))
+        best = min(best, time.perf_counter() - t0)
+    return {"seconds": round(best, 4), "control_steps": int(window[1].sum())}
+
+
+def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2, replay: bool = False) -> dict:
+    """Learner control steps/s of the compiled training chunk at ``batch`` learners (1000 episodes
+    each, far more than the measured chunks can finish, with small per-episode log buffers).
+
+    With ``replay``, one more chunk is recorded (:func:`record_window`), timed, and replayed on the
+    bare env (:func:`replay_rate`): ``overhead_vs_replay`` compares the time per control step of
+    trainer and physics on the same trajectory (identical up to float rounding of the recording)."""
+    import jax
+    import jax.numpy as jnp
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -92,29 +174,56 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
             dt = time.perf_counter() - t0
             if dt < best:
                 best, steps = dt, int(np.asarray(carry[0].env_steps).sum()) - s0
-    return {"control_steps_per_s": round(steps / best, 1), "compile_s": round(compile_s, 2),
-            "seconds": round(best, 4), "env": run.env}
+        out = {"control_steps_per_s": round(steps / best, 1), "compile_s": round(compile_s, 2),
+               "seconds": round(best, 4), "env": run.env}
+        if replay:
+            if run.trainer.loop.sync_actions:
+                raise ValueError("replay needs the per-step schedule (loop.sync_actions=false)")
+            window = jax.block_until_ready(record_window(run.trainer, carry, iterations))
+            env0 = jax.tree.map(jnp.copy, carry[0].env)
+            s0 = int(np.asarray(carry[0].env_steps).sum())
+            t0 = time.perf_counter()
+            carry = jax.block_until_ready(compiled(carry))
+            dt = time.perf_counter() - t0
+            steps = int(np.asarray(carry[0].env_steps).sum()) - s0
+            rep = replay_rate(run.env, env0, window, run.trainer.loop.microbatch)
+            # per control step: the recording (same code, compiled apart) may round differently
+            out |= {"window_seconds": round(dt, 4), "window_control_steps": steps, "replay_seconds": rep["seconds"],
+                    "replay_control_steps": rep["control_steps"],
+                    "overhead_vs_replay": round((dt / steps) / (rep["seconds"] / rep["control_steps"]) - 1, 4)}
+    return out
 
 
 def bench_throughput(task: str, methods: list[str], batches: list[int], iterations: int, out: Path | None,
-                     overrides: list[str] = ()) -> dict:
+                     overrides: list[str] = (), baselines: tuple[str, ...] = ("replay", "hold")) -> dict:
     """Trainer vs raw env throughput per batch size; physics steps/s where the env has substeps.
-    ``overrides`` (key=value) apply to every trainer."""
+    ``overrides`` (key=value) apply to every trainer. ``baselines`` (physics envs): "replay" (the
+    bare env replaying the trainer's own window: the overhead that counts), "hold" (a standing
+    robot), "random" (random DCOB-style motions); the maze is compared with its "hold" rollout."""
+    unknown = set(baselines) - {"replay", "hold", "random"}
+    if unknown:
+        raise ValueError(f"unknown baselines {sorted(unknown)}; choose from replay, hold, random")
     rows = []
     for b in batches:
+        raw = {}  # the env does not depend on the method: one raw measurement per batch and motion
         for m in methods:
             ov = [f"task={task}"] + NAV_METHODS.get(m, [f"method={m}"]) + list(overrides)
-            t = trainer_rate(ov, b, iterations)
+            physics = task != "nav"
+            t = trainer_rate(ov, b, iterations, replay=physics and "replay" in baselines)
             env = t.pop("env")
-            raw = raw_env_rate(env, b, iterations if task != "nav" else iterations * 10)
             n_sub = int(getattr(env, "n_sub", 1))
-            row = {"task": task, "method": m, "batch": b, "n_substeps": n_sub,
-                   "trainer_control_steps_per_s": t["control_steps_per_s"],
-                   "raw_env_control_steps_per_s": raw["control_steps_per_s"],
-                   "trainer_physics_steps_per_s": round(t["control_steps_per_s"] * n_sub, 1),
-                   "raw_physics_steps_per_s": round(raw["control_steps_per_s"] * n_sub, 1),
-                   "overhead_vs_raw": round(raw["control_steps_per_s"] / t["control_steps_per_s"] - 1, 4),
-                   "trainer_compile_s": t["compile_s"]}
+            steps = iterations if physics else iterations * 10
+            for motion in [x for x in ("hold", "random") if x in baselines or not physics]:
+                if motion not in raw and (physics or motion == "hold"):
+                    raw[motion] = raw_env_rate(env, b, steps, motion=motion)["control_steps_per_s"]
+            tr = t["control_steps_per_s"]
+            row = {"task": task, "method": m, "batch": b, "n_substeps": n_sub, "trainer_control_steps_per_s": tr,
+                   "trainer_physics_steps_per_s": round(tr * n_sub, 1), "trainer_compile_s": t["compile_s"]}
+            for motion, rate in raw.items():
+                row |= {f"raw_{motion}_control_steps_per_s": rate, f"raw_{motion}_physics_steps_per_s": rate * n_sub,
+                        f"overhead_vs_{motion}": round(rate / tr - 1, 4)}
+            row |= {k: t[k] for k in ("overhead_vs_replay", "window_seconds", "window_control_steps",
+                                      "replay_seconds", "replay_control_steps") if k in t}
             rows.append(row)
             print(json.dumps(row), flush=True)
     result = {"machine": machine(), "iterations": iterations, "overrides": list(overrides), "rows": rows,

@@ -160,8 +160,8 @@ def build(cfg: dict):
                       finish_action=as_bool("loop.finish_action", lp.get("finish_action", False)),
                       bootstrap_terminal=as_bool("loop.bootstrap_terminal", lp.get("bootstrap_terminal", False)),
                       select_before_update=as_bool("loop.select_before_update", lp.get("select_before_update", False)),
-                      decide_fraction=as_float("loop.decide_fraction", lp.get("decide_fraction", 0.25)),
-                      decide_passes=as_int("loop.decide_passes", lp.get("decide_passes", 1)))
+                      decide_fraction=as_float("loop.decide_fraction", lp.get("decide_fraction", 0.125)),
+                      decide_passes=as_int("loop.decide_passes", lp.get("decide_passes", 0)))
     mb = lp.get("microbatch", "auto")
     if not 0 < loop.decide_fraction <= 1:
         raise ConfigError(f"loop.decide_fraction must be in (0, 1], got {loop.decide_fraction}")

@@ -52,8 +52,8 @@ class LoopConfig:
     finish_action: bool = False
     bootstrap_terminal: bool = False
     select_before_update: bool = False
-    decide_fraction: float = 0.25  # per-step schedule: decision slots per pass, as a fraction of the batch
-    decide_passes: int = 1  # per-step schedule: passes of decision slots per control step (0: all due)
+    decide_fraction: float = 0.125  # per-step schedule: decision slots per pass, as a fraction of the batch
+    decide_passes: int = 0  # per-step schedule: passes of decision slots per control step (0: all due)
     microbatch: int = 0  # run the learners in consecutive chunks of at most this many (0: one batch)
 
 
@@ -192,20 +192,17 @@ class Trainer:
         return _where(active & ~f.waiting, new, f) if masked else new
 
     # -- decision phase: update, choose, maybe end the episode -----------------------------------
-    def decide(self, L: LearnerState, flags: EpisodeFlags):
-        """Peng's Q(λ) update and the next choice, for learners whose action has ended (``L`` without
-        its env state, which the decision never needs beyond ``flags``). Returns the learner, whether
-        its next action starts (``start_action`` due) and whether its episode ends.
+    def _update(self, L: LearnerState, flags: EpisodeFlags, due):
+        """Peng's Q(λ) update (eq. 1) with the clip of eq. (17) and the constraints, where ``due``.
+        Returns (θ, trace, bad_episode, φ(x'), q_i(x') under the old θ).
 
         ∇_θ Q(x_n, u_n) is taken from the stored q_i(x_n) in factored form, its norm (eq. 17) from
         the factors, and the masks act on scalars: θ and the trace see one elementwise pass."""
-        aset, lcfg, loop = self.aset, self.lcfg, self.loop
-        due = self.active(L) & L.waiting
-
+        aset, lcfg = self.aset, self.lcfg
         phi1 = aset.features(L.x)
         q_old = aset.choice_values(L.params, phi1)
         v_next = jnp.max(q_old)
-        if not loop.bootstrap_terminal:
+        if not self.loop.bootstrap_terminal:
             v_next = jnp.where(L.ep_over & flags.terminal, 0.0, v_next)
         _, dq, rest = aset.value_factors(L.params, L.q_vals, L.choice, L.u)
         norm = jnp.sqrt(jnp.sum(dq * dq) * jnp.sum(L.phi * L.phi)
@@ -223,31 +220,47 @@ class Trainer:
         # the constraints, where updated (project passes the value weights through untouched)
         params = jax.tree.map(lambda a, b: a if a is b else jnp.where(update, a, b), aset.project(params), params)
         bad = due & ~flags.invalid & ~finite & (L.bad_episode < 0)
-        bad_episode = jnp.where(bad, L.episode, L.bad_episode)
+        return params, trace, jnp.where(bad, L.episode, L.bad_episode), phi1, q_old
+
+    def decide(self, L: LearnerState, flags: EpisodeFlags):
+        """Update and next choice of a learner whose action has ended (``L`` without its env state,
+        which the decision never needs beyond ``flags``). Where the episode ended, the choice is the
+        first of the next episode (at its reset observation, trace zeroed, counters restarted), in
+        the same pass. Returns (learner, ``start_action`` due, episode ends, the new episode's env
+        key, the finished episode's log entry (slot, return, length, outcome; slot = E: none))."""
+        aset, loop = self.aset, self.loop
+        due = self.active(L) & L.waiting
+        params, trace, bad_episode, phi1, q_old = self._update(L, flags, due)
+        cont = due & ~L.ep_over
+        ending = due & L.ep_over & (bad_episode < 0)
 
         key, k_sel = jax.random.split(L.key)
-        q_new = aset.choice_values(params, phi1)
-        sel_params, q_sel_vals = (L.params, q_old) if loop.select_before_update else (params, q_new)
-        i, u, q_sa, v, exe = self._choose(h, sel_params, L.x, phi1, q_sel_vals, k_sel, L.episode)
-        cont = due & ~L.ep_over
+        key_ep, k_env, k_sel_ep = _episode_keys(key)
+        x_reset = self.env.observe(self.env.reset(k_env))
+        x = jnp.where(ending, x_reset, L.x)
+        phi = jnp.where(ending, aset.features(x_reset), phi1)
+        episode = jnp.where(ending, L.episode + 1, L.episode)
+        q_new = aset.choice_values(params, phi)
+        if loop.select_before_update:  # stale values, except for a new episode's first choice
+            sel_params = jax.tree.map(lambda a, b: jnp.where(ending, a, b), params, L.params)
+            q_sel_vals = jnp.where(ending, q_new, q_old)
+        else:
+            sel_params, q_sel_vals = params, q_new
+        i, u, q_sa, v, exe = self._choose(L.hyper, sel_params, x, phi, q_sel_vals,
+                                          jnp.where(ending, k_sel_ep, k_sel), episode)
+        start = cont | ending
+        zero = lambda a: jnp.where(ending, jnp.zeros_like(a), a)
         new = L.replace(
-            params=params, trace=trace, key=jnp.where(due, key, L.key), bad_episode=bad_episode,
-            phi=_where(cont, phi1, L.phi),
-            choice=jnp.where(cont, i, L.choice), u=_where(cont, u, L.u), q_vals=_where(cont, q_new, L.q_vals),
-            q_sel=jnp.where(cont, q_sa, L.q_sel), v_sel=jnp.where(cont, v, L.v_sel), exe=_where(cont, exe, L.exe),
-            R=jnp.where(due, 0.0, L.R), waiting=L.waiting & ~cont)
-        return new, cont, due & L.ep_over & (bad_episode < 0)
-
-    def _end_episode(self, L: LearnerState, flags: EpisodeFlags, ending):
-        """Start the next episode where ``ending`` (learner side; ``L`` without env state). Returns
-        it and the finished episode's log entry (slot, return, length, outcome) with slot = E
-        (dropped) where not ending."""
-        ep = L.episode
-        slot = jnp.where(ending, ep, self.loop.episodes)
+            params=params, trace=jax.tree.map(zero, trace), bad_episode=bad_episode,
+            key=jnp.where(ending, key_ep, jnp.where(due, key, L.key)), x=x, episode=episode.astype(jnp.int32),
+            phi=_where(start, phi, L.phi), choice=jnp.where(start, i, L.choice), u=_where(start, u, L.u),
+            q_vals=_where(start, q_new, L.q_vals), q_sel=jnp.where(start, q_sa, L.q_sel),
+            v_sel=jnp.where(start, v, L.v_sel), exe=_where(start, exe, L.exe), R=jnp.where(due, 0.0, L.R),
+            waiting=L.waiting & ~start, ep_over=L.ep_over & ~ending, ep_return=zero(L.ep_return),
+            ep_steps=zero(L.ep_steps))
         outcome = jnp.where(flags.invalid, OUTCOME_INVALID, flags.outcome).astype(jnp.int8)
-        key, k_env, k_sel = _episode_keys(L.key)
-        new = self._first_action(L.replace(key=key), self.env.observe(self.env.reset(k_env)), k_sel, ep + 1)
-        return _where(ending, new, L), (slot, L.ep_return, L.ep_steps, outcome)
+        entry = (jnp.where(ending, L.episode, loop.episodes), L.ep_return, L.ep_steps, outcome)
+        return new, cont, ending, k_env, entry
 
     @staticmethod
     def _record(rec: Records, rows, entry) -> Records:
@@ -260,15 +273,8 @@ class Trainer:
     def _decide_rows(self, brain: LearnerState, flags: EpisodeFlags, rec: Records, rows):
         """Decisions (and episode ends) of the learners ``brain`` (rows ``rows`` of the batch).
         Returns them, the start-action and episode-end masks, the new episodes' env keys and rec."""
-        brain, cont, ending = jax.vmap(self.decide)(brain, flags)
-        k_env = jax.vmap(lambda k: _episode_keys(k)[1])(brain.key)  # the env key _end_episode uses
-
-        def end(b, r):
-            b, entry = jax.vmap(self._end_episode)(b, flags, ending)
-            return b, self._record(r, rows, entry)
-
-        brain, rec = jax.lax.cond(jnp.any(ending), end, lambda b, r: (b, r), brain, rec)
-        return brain, cont, ending, k_env, rec
+        brain, cont, ending, k_env, entry = jax.vmap(self.decide)(brain, flags)
+        return brain, cont, ending, k_env, self._record(rec, rows, entry)
 
     def _env_after(self, env, cont, ending, k_env):
         """The env side of the decisions: ``start_action`` for the next action, reset (+ start) for a

@@ -1,0 +1,35 @@
+"""The benchmark's physics-only baseline: replaying a recorded trainer window on the bare env must
+reproduce the trainer's own physical trajectory (otherwise ``overhead_vs_replay`` would compare
+different solver work)."""
+
+import jax
+import numpy as np
+
+from wfjax import basis, ngnet
+from wfjax.basis_cli import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM
+from wfjax.bench import record_window, replay
+from wfjax.cli import compose
+from wfjax.run import Run
+
+
+def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
+    bf = tmp_path / "bf4.dat"
+    ngnet.save_dat(basis.space_filling(4, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=3), bf)
+    cfg = compose(["task=crawl", "method=wfdcob", "seeds=3", "episodes=50", f"bf={bf}", "+task.env.max_time=0.1",
+                   "loop.decide_fraction=0.34", "loop.decide_passes=1", f"out={tmp_path}", "name=r",
+                   "progress=false"])
+    run = Run(cfg, tmp_path / "r")
+    carry = run.init()
+    T = 70  # 0.1 s episodes = 20 control steps: several resets per learner
+    q, moved, reset = window = record_window(run.trainer, carry, T)
+    trained = jax.jit(lambda c: jax.lax.scan(lambda c, _: (run.trainer.iteration(c), None), c, None, length=T)[0])(carry)
+    replayed = jax.jit(jax.vmap(lambda s, w: replay(run.env, s, w)))(carry[0].env, window)
+
+    assert q.shape == (3, T, 5) and moved.shape == reset.shape == (3, T)
+    assert np.asarray(reset).sum(1).min() >= 2  # the window crosses episode ends
+    assert not np.asarray(moved).all()  # and learners stood still while waiting for a slot
+    steps = np.asarray(trained[0].env_steps - carry[0].env_steps)
+    np.testing.assert_array_equal(np.asarray(moved).sum(1), steps)
+    np.testing.assert_array_equal(np.asarray(reset).sum(1), np.asarray(trained[0].episode - carry[0].episode))
+    for a, b in [(replayed.data.qpos, trained[0].env.data.qpos), (replayed.data.qvel, trained[0].env.data.qvel)]:
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-4)
