@@ -2,6 +2,7 @@
 # GPU work through the device tool (one call per phase). Carry .whl (mujoco, mujoco-mjx, hydra, ...).
 #   bash benchmarks/gpu_session.sh bench   # trainer (vs its replayed window) + env throughput -> $OUT/*.json
 #   bash benchmarks/gpu_session.sh trainer # trainer throughput only         -> $OUT/*.json
+#   bash benchmarks/gpu_session.sh min     # crawl WF-DCOB 4096 only
 #   bash benchmarks/gpu_session.sh quick   # crawl WF-DCOB 4096/16384, maze 32768, crawl DCOB 4096
 #   bash benchmarks/gpu_session.sh profile # where the trainer's GPU time goes (crawl, 4096)  -> $OUT/*.json
 #   bash benchmarks/gpu_session.sh learn S # humanoid learning runs, S seconds each -> $OUT/learn.tgz
@@ -13,6 +14,10 @@ OUT=${OUT:-/tmp/out}; mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$OUT/gpu.txt"
 python3 -c "import jax, mujoco; print(jax.__version__, mujoco.__version__, jax.devices())" 2>&1 | grep -v warp | tee -a "$OUT/gpu.txt"
 case "$1" in
+min)  # the one number that matters most: crawl WF-DCOB at 4096 against its replayed window
+  python3 scripts/bench.py throughput --task crawl --methods wfdcob --batches 4096 --iterations 40 \
+    --out "$OUT/crawl_trainer_gpu.json" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"
+  ;;
 quick)
   B() { python3 scripts/bench.py throughput "$@" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"; }
   B --task crawl --methods wfdcob --batches 4096 --iterations 60 --out "$OUT/crawl_trainer_gpu.json"
