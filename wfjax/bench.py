@@ -39,6 +39,18 @@ def bench_runs(cases: dict[str, list[str]], extra: list[str], out: Path | None) 
     return result
 
 
+def best_seconds(fn, args, repeats: int) -> float:
+    """The shortest of ``repeats`` timed calls ``fn(*args)`` (compiled already; inputs reused)."""
+    import jax
+
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2, motion: str = "hold") -> dict:
     """Control steps/s of the bare env under jit(vmap(scan)), in the same CPU micro-batches as the
     trainer's ``loop.microbatch=auto``. ``motion``: "hold" (every learner commands its current
@@ -73,15 +85,9 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2, motion: 
         raise ValueError(f"motion must be 'hold' or 'random', got {motion!r}")
     fn = jax.jit(microbatched(jax.vmap(roll), auto_cap(env)))
     t0 = time.perf_counter()
-    states, _ = fn(states)
-    jax.block_until_ready(states)
+    states, _ = jax.block_until_ready(fn(states))
     compile_s = time.perf_counter() - t0
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        states, r = fn(states)
-        jax.block_until_ready(r)
-        best = min(best, time.perf_counter() - t0)
+    best = best_seconds(fn, (states,), repeats)
     rate = batch * control_steps / best
     return {"control_steps_per_s": round(rate, 1), "compile_and_first_s": round(compile_s, 2), "seconds": round(best, 4),
             "motion": motion}
@@ -138,21 +144,18 @@ def replay_rate(env, env_state, window, microbatch: int, repeats: int = 2) -> di
 
     fn = jax.jit(microbatched(jax.vmap(lambda s, w: replay(env, s, w)), microbatch))
     jax.block_until_ready(fn(env_state, window))
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(env_state, window))
-        best = min(best, time.perf_counter() - t0)
-    return {"seconds": round(best, 4), "control_steps": int(window[1].sum())}
+    return {"seconds": round(best_seconds(fn, (env_state, window), repeats), 4),
+            "control_steps": int(window[1].sum())}
 
 
 def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2, replay: bool = False) -> dict:
     """Learner control steps/s of the compiled training chunk at ``batch`` learners (1000 episodes
     each, far more than the measured chunks can finish, with small per-episode log buffers).
 
-    With ``replay``, one more chunk is recorded (:func:`record_window`), timed, and replayed on the
-    bare env (:func:`replay_rate`): ``overhead_vs_replay`` compares the time per control step of
-    trainer and physics on the same trajectory (identical up to float rounding of the recording)."""
+    With ``replay``, one more chunk is recorded (:func:`record_window`), timed (best of ``repeats``
+    runs from copies of the same carry), and replayed on the bare env (:func:`replay_rate`, best of
+    ``repeats``): ``overhead_vs_replay`` compares the time per control step of trainer and physics on
+    the same trajectory (identical up to float rounding of the recording)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -181,11 +184,13 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
                 raise ValueError("replay needs the per-step schedule (loop.sync_actions=false)")
             window = jax.block_until_ready(record_window(run.trainer, carry, iterations))
             env0 = jax.tree.map(jnp.copy, carry[0].env)
-            s0 = int(np.asarray(carry[0].env_steps).sum())
-            t0 = time.perf_counter()
-            carry = jax.block_until_ready(compiled(carry))
-            dt = time.perf_counter() - t0
-            steps = int(np.asarray(carry[0].env_steps).sum()) - s0
+            s0, dt = int(np.asarray(carry[0].env_steps).sum()), float("inf")
+            for _ in range(repeats):  # the same window each time, from a copy (the chunk donates it)
+                c = jax.block_until_ready(jax.tree.map(jnp.copy, carry))
+                t0 = time.perf_counter()
+                c = jax.block_until_ready(compiled(c))
+                dt = min(dt, time.perf_counter() - t0)
+            steps = int(np.asarray(c[0].env_steps).sum()) - s0
             rep = replay_rate(run.env, env0, window, run.trainer.loop.microbatch)
             # per control step: the recording (same code, compiled apart) may round differently
             out |= {"window_seconds": round(dt, 4), "window_control_steps": steps, "replay_seconds": rep["seconds"],
@@ -224,6 +229,9 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
                         f"overhead_vs_{motion}": round(rate / tr - 1, 4)}
             row |= {k: t[k] for k in ("overhead_vs_replay", "window_seconds", "window_control_steps",
                                       "replay_seconds", "replay_control_steps") if k in t}
+            if "replay_seconds" in t:  # the trainer's steady chunk rate against the replay (adjacent windows)
+                row["overhead_vs_replay_chunk_rate"] = round(
+                    t["replay_control_steps"] / t["replay_seconds"] / tr - 1, 4)
             rows.append(row)
             print(json.dumps(row), flush=True)
     result = {"machine": machine(), "iterations": iterations, "overrides": list(overrides), "rows": rows,

@@ -21,8 +21,8 @@ task:
   env: {}
 bf:
   kind: file
-  path: /work/main/wfjax/data/humanoid_em202.dat
-seeds: 10
+  path: /work/main/wfjax/data/humanoid_em202_full.dat
+seeds: 4
 seed: 0
 episodes: 100000
 chunk: 2000
@@ -32,15 +32,18 @@ learner:
   alpha0: 0.3
   alpha_decay: 0.002
   alpha_min: 0.05
-  tau0: 5.0
+  tau0: 0.05
   tau_decay: 0.001
   tau_min: 1.0e-30
 sweep: {}
 devices: null
 pad: true
+cpu_devices: null
 loop:
   sync_actions: false
   finish_action: false
   bootstrap_terminal: false
   select_before_update: false
   decide_fraction: 0.25
+  decide_passes: 1
+  microbatch: 32

@@ -37,6 +37,6 @@ loop:
   finish_action: false
   bootstrap_terminal: false
   select_before_update: false
-  decide_fraction: 0.25
-  decide_passes: 1
+  decide_fraction: 0.125
+  decide_passes: 0
   microbatch: 0
