@@ -8,8 +8,9 @@ A learner alternates two phases:
 * **decision** (once per action): Peng's Q(λ) update (eq. 1) with V(x') = 0 at terminal states
   (``bootstrap_terminal`` keeps V(x')), the constraints (WF-DCOB), then the Boltzmann choice of the
   next action (eq. 18) at x'. When the episode ended, its return, length and outcome go to
-  fixed-size buffers, the trace is zeroed, the env reset and the first action chosen (through a
-  batch-level ``lax.cond``, so resets cost nothing on the other control steps).
+  fixed-size buffers, the trace is zeroed and the choice is the next episode's first, at its reset
+  observation (same pass); the env reset runs under a batch-level ``lax.cond``, so it costs nothing
+  on the other control steps.
 
 Two schedules of the same phases (identical results per learner):
 
