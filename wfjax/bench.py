@@ -148,11 +148,12 @@ def replay_rate(env, env_state, window, microbatch: int, repeats: int = 2) -> di
             "control_steps": int(window[1].sum())}
 
 
-def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2, replay: bool = False) -> dict:
+def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2,
+                 with_replay: bool = False) -> dict:
     """Learner control steps/s of the compiled training chunk at ``batch`` learners (1000 episodes
     each, far more than the measured chunks can finish, with small per-episode log buffers).
 
-    With ``replay``, one more chunk is recorded (:func:`record_window`), timed (best of ``repeats``
+    With ``with_replay``, one more chunk is recorded (:func:`record_window`), timed (best of ``repeats``
     runs from copies of the same carry), and replayed on the bare env (:func:`replay_rate`, best of
     ``repeats``): ``overhead_vs_replay`` compares the time per control step of trainer and physics on
     the same trajectory (identical up to float rounding of the recording)."""
@@ -179,7 +180,7 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
                 best, steps = dt, int(np.asarray(carry[0].env_steps).sum()) - s0
         out = {"control_steps_per_s": round(steps / best, 1), "compile_s": round(compile_s, 2),
                "seconds": round(best, 4), "env": run.env}
-        if replay:
+        if with_replay:
             if run.trainer.loop.sync_actions:
                 raise ValueError("replay needs the per-step schedule (loop.sync_actions=false)")
             window = jax.block_until_ready(record_window(run.trainer, carry, iterations))
@@ -214,7 +215,7 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
         for m in methods:
             ov = [f"task={task}"] + NAV_METHODS.get(m, [f"method={m}"]) + list(overrides)
             physics = task != "nav"
-            t = trainer_rate(ov, b, iterations, replay=physics and "replay" in baselines)
+            t = trainer_rate(ov, b, iterations, with_replay=physics and "replay" in baselines)
             env = t.pop("env")
             n_sub = int(getattr(env, "n_sub", 1))
             steps = iterations if physics else iterations * 10
