@@ -165,6 +165,8 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
         cfg = compose(overrides + [f"seeds={batch}", "episodes=1000", f"chunk={iterations}",
                                    f"out={tmp}", "name=b", "progress=false"])
         run = Run(cfg, Path(tmp) / "b")
+        if with_replay and run.trainer.loop.sync_actions:
+            raise ValueError("replay needs the per-step schedule (loop.sync_actions=false)")
         carry = run.init()
         compiled, compile_s = run.compile(carry)
         carry = compiled(carry)
@@ -181,8 +183,6 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
         out = {"control_steps_per_s": round(steps / best, 1), "compile_s": round(compile_s, 2),
                "seconds": round(best, 4), "env": run.env}
         if with_replay:
-            if run.trainer.loop.sync_actions:
-                raise ValueError("replay needs the per-step schedule (loop.sync_actions=false)")
             window = jax.block_until_ready(record_window(run.trainer, carry, iterations))
             env0 = jax.tree.map(jnp.copy, carry[0].env)
             s0, dt = int(np.asarray(carry[0].env_steps).sum()), float("inf")
@@ -219,8 +219,8 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
             env = t.pop("env")
             n_sub = int(getattr(env, "n_sub", 1))
             steps = iterations if physics else iterations * 10
-            for motion in [x for x in ("hold", "random") if x in baselines or not physics]:
-                if motion not in raw and (physics or motion == "hold"):
+            for motion in [x for x in ("hold", "random") if x in baselines] if physics else ["hold"]:
+                if motion not in raw:
                     raw[motion] = raw_env_rate(env, b, steps, motion=motion)["control_steps_per_s"]
             tr = t["control_steps_per_s"]
             row = {"task": task, "method": m, "batch": b, "n_substeps": n_sub, "trainer_control_steps_per_s": tr,

@@ -59,7 +59,30 @@ def table(root, specs: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def quarters_table(root, specs: list[str]) -> str:
+    """Markdown table for runs too short to converge (Fig. 5): episodes per learner, mean return of
+    the first and last quarter of the episodes, the final return per learner (``summary.json``),
+    the share of last-quarter episodes ended by the time limit, and learner control steps/s."""
+    from .envs.base import OUTCOME_TIMEOUT
+
+    lines = ["| method | episodes | mean return, first → last quarter | final per learner | "
+             "last quarter ended by the time limit | env steps/s |", "|---|---|---|---|---|---|"]
+    for spec in specs:
+        name, _, label = spec.partition(":")
+        run = load_run(Path(root) / name)
+        r, s = run["returns"], run["summary"]
+        q = max(1, r.shape[1] // 4)
+        timeout = (read_table(run["dir"] / "outcomes.csv")[:, -q:] == OUTCOME_TIMEOUT).mean()
+        final = " / ".join(f"{v:.2f}" for v in s["final_return_per_learner"])
+        lines.append(f"| {label or name} | {r.shape[1]} | {r[:, :q].mean():.3f} → {r[:, -q:].mean():.3f} | {final} | "
+                     f"{100 * timeout:.0f} % | {s['env_steps_per_s']:.4g} |")
+    return "\n".join(lines) + "\n"
+
+
 if __name__ == "__main__":
     import sys
 
-    print(table(sys.argv[1], sys.argv[2:]), end="")
+    args = sys.argv[1:]
+    fn = quarters_table if args[:1] == ["--quarters"] else table
+    args = args[1:] if fn is quarters_table else args
+    print(fn(args[0], args[1:]), end="")

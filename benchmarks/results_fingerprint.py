@@ -1,0 +1,52 @@
+"""Per-learner episode returns of a few short runs (maze and jump, both schedules, a reference
+option), to check that a refactor leaves every learner's results bit-identical:
+
+    git checkout OLD && python benchmarks/results_fingerprint.py --out /tmp/old.npz
+    git checkout NEW && python benchmarks/results_fingerprint.py --out /tmp/new.npz --compare /tmp/old.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from wfjax.cli import compose  # noqa: E402
+from wfjax.run import Run  # noqa: E402
+
+CASES = {
+    "nav_dcob": ["task=nav", "method=dcob", "seeds=6", "episodes=60"],
+    "nav_wfdcob": ["task=nav", "method=wfdcob", "seeds=6", "episodes=60", "loop.sync_actions=false"],
+    "nav_wf": ["task=nav", "method=wf", "seeds=4", "episodes=30"],
+    "jump_wfdcob": ["task=jump", "method=wfdcob", "seeds=3", "episodes=4", "chunk=100"],
+    "nav_sbu": ["task=nav", "method=wfdcob", "seeds=4", "episodes=40", "loop.select_before_update=true",
+                "loop.sync_actions=false"],
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--compare", type=Path, default=None, help="an earlier --out file")
+    a = ap.parse_args()
+    res = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, ov in CASES.items():
+            cfg = compose(ov + [f"out={tmp}", f"name={name}", "progress=false", "checkpoint.enabled=false"])
+            Run(cfg, Path(tmp) / name).train(progress=False)
+            res[name] = np.loadtxt(Path(tmp) / name / "returns.csv", delimiter=",", skiprows=1)
+            print(f"{name:12s} {res[name].shape} mean return {res[name][:, 1:].mean():.6f}", flush=True)
+    np.savez(a.out, **res)
+    if a.compare:
+        old = np.load(a.compare)
+        same = {k: bool(k in old.files and np.array_equal(old[k], v)) for k, v in res.items()}
+        print("bit-identical:", same)
+        sys.exit(0 if all(same.values()) else 1)
+
+
+if __name__ == "__main__":
+    main()
