@@ -4,6 +4,9 @@
 #   bash benchmarks/gpu_session.sh trainer # trainer throughput only         -> $OUT/*.json
 #   bash benchmarks/gpu_session.sh min     # crawl WF-DCOB 4096 only
 #   bash benchmarks/gpu_session.sh quick   # crawl WF-DCOB 4096/16384, maze 32768, crawl DCOB 4096
+#   bash benchmarks/gpu_session.sh full    # crawl WF-DCOB 4096/16384 (vs replay), WF-DCOB/DCOB 32768 (the card
+#                                          # full: theta + trace are 1 MB per learner), env at 32768
+#   bash benchmarks/gpu_session.sh rest    # crawl DCOB 4096, jump WF-DCOB 4096, maze DCOB/WF-DCOB 4096/32768
 #   bash benchmarks/gpu_session.sh profile # where the trainer's GPU time goes (crawl, 4096)  -> $OUT/*.json
 #   bash benchmarks/gpu_session.sh learn S # humanoid learning runs, S seconds each -> $OUT/learn.tgz
 set -uo pipefail
@@ -24,6 +27,22 @@ quick)
   B --task crawl --methods wfdcob --batches 16384 --iterations 40 --out "$OUT/crawl_trainer_gpu_16384.json"
   B --task nav --methods dcob --batches 32768 --iterations 200 --out "$OUT/nav_trainer_gpu.json"
   B --task crawl --methods dcob --batches 4096 --iterations 60 --out "$OUT/crawl_trainer_gpu_dcob.json"
+  ;;
+full)
+  B() { python3 scripts/bench.py throughput "$@" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"; }
+  B --task crawl --methods wfdcob --batches 4096 --iterations 60 --out "$OUT/crawl_trainer_gpu.json"
+  B --task crawl --methods wfdcob --batches 16384 --iterations 40 --out "$OUT/crawl_trainer_gpu_16384.json"
+  # 32768 learners hold 35 GB of theta + traces: no second carry for the replayed window, standing baseline only
+  ( export XLA_PYTHON_CLIENT_MEM_FRACTION=0.95; B --task crawl --methods wfdcob,dcob --batches 32768 --iterations 30 \
+    --baselines hold --out "$OUT/crawl_trainer_gpu_32768.json" )
+  python3 benchmarks/humanoid_env.py --batches 32768 --duration 2 --c-threads '' \
+    --out "$OUT/humanoid_env_gpu_32768.json" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"
+  ;;
+rest)
+  B() { python3 scripts/bench.py throughput "$@" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"; }
+  B --task crawl --methods dcob --batches 4096 --iterations 60 --out "$OUT/crawl_trainer_gpu_dcob.json"
+  B --task jump --methods wfdcob --batches 4096 --iterations 60 --out "$OUT/jump_trainer_gpu.json"
+  B --task nav --methods dcob,wfdcob --batches 4096,32768 --iterations 200 --out "$OUT/nav_trainer_gpu.json"
   ;;
 bench|trainer)
   B() { python3 scripts/bench.py throughput "$@" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"; }
