@@ -5,18 +5,19 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import jax
+import numpy as np
+import pytest
 
-import jax  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from wfjax import evaluate as ev  # noqa: E402
-from wfjax.cli import compose  # noqa: E402
-from wfjax.evaluation import make_rollout  # noqa: E402
-from wfjax.run import Run  # noqa: E402
-from _shared import shared_once  # noqa: E402
+from wfjax import evaluate as ev
+from wfjax.cli import compose
+from wfjax.evaluation import make_rollout
+from wfjax.run import Run
+from _shared import shared_once
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
 
@@ -92,8 +93,52 @@ def test_missing_step_and_video_on_nav(nav_run, capsys):
     assert "humanoid" in capsys.readouterr().err
 
 
+# PyOpenGL without libEGL fails inside ``import mujoco`` with an AttributeError when MUJOCO_GL=egl
+# (seen on the GPU machines): simulated by making the import of mujoco.egl raise it.
+_NO_EGL = """
+import runpy, sys
+class NoEGL:
+    def find_spec(self, name, path=None, target=None):
+        if name == "mujoco.egl":
+            raise AttributeError("'NoneType' object has no attribute 'eglQueryString'")
+sys.meta_path.insert(0, NoEGL())
+sys.argv = ["evaluate.py", "run=/nonexistent/run"]
+try:
+    runpy.run_path(SCRIPT, run_name="__main__")
+except SystemExit as e:
+    assert e.code == 2, e.code
+import mujoco  # would fail had the script forced MUJOCO_GL=egl
+print("ok", mujoco.__version__)
+"""
+
+
+def test_evaluate_script_needs_no_gl_without_video():
+    """Evaluating without video= must work where no GL backend exists: the script does not force
+    MUJOCO_GL, so ``import mujoco`` (the env) does not load EGL."""
+    script = Path(__file__).resolve().parents[1] / "scripts" / "evaluate.py"
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    out = subprocess.run([sys.executable, "-c", f"SCRIPT = {str(script)!r}" + _NO_EGL], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and "ok" in out.stdout, out.stderr[-2000:]
+    assert "error: " in out.stderr and "Traceback" not in out.stderr
+
+
+def test_missing_gl_backend_is_a_one_line_error(monkeypatch):
+    from wfjax import render
+
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    monkeypatch.setitem(sys.modules, "mujoco.egl", None)  # the import of the backend fails
+    with pytest.raises(render.RenderError, match="backend 'egl' unavailable") as e:
+        render.gl_backend()
+    assert len(str(e.value).splitlines()) == 1
+    monkeypatch.setenv("MUJOCO_GL", "vulkan")
+    with pytest.raises(render.RenderError, match="not supported here; use egl or osmesa"):
+        render.gl_backend()
+
+
 def test_render_humanoid_frames_video_and_strip(tmp_path):
-    """Offscreen rendering of humanoid poses (C MuJoCo, MUJOCO_GL=egl), without an MJX roll-out."""
+    """Offscreen rendering of humanoid poses (C MuJoCo; the backend chosen by wfjax.render even
+    when MuJoCo was imported without MUJOCO_GL), without an MJX roll-out."""
     from wfjax import render
     from wfjax.envs.humanoid_model import PhysicsConfig, load_mj_model
 

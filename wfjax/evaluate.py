@@ -146,6 +146,10 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
         raise EvaluationError("video= is for the humanoid tasks; the maze gets eval-map.png")
     if video is not None and video >= run.n:
         raise EvaluationError(f"video={video}: the run has learners 0..{run.n - 1}")
+    if video is not None:  # a missing GL backend is a one-line error before anything is compiled
+        from .render import gl_backend
+
+        gl_backend()
     keys = eval_keys(seed, run.n, episodes)
     steps_max = int(max_steps or run.env.max_steps)
     result = {"run": str(run.dir), "step": int(step), "checkpoint_reason": meta.get("reason"),
