@@ -33,3 +33,23 @@ def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
     np.testing.assert_array_equal(np.asarray(reset).sum(1), np.asarray(trained[0].episode - carry[0].episode))
     for a, b in [(replayed.data.qpos, trained[0].env.data.qpos), (replayed.data.qvel, trained[0].env.data.qvel)]:
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-4)
+
+
+def test_throughput_json_records_command_machine_and_rows(tmp_path):
+    """The maze benchmark (cheap to compile) writes its rows next to the command and machine."""
+    import json
+
+    import pytest
+
+    from wfjax.bench import bench_throughput
+
+    out = tmp_path / "b.json"
+    res = bench_throughput("nav", ["dcob"], [2], 5, out)
+    saved = json.loads(out.read_text())
+    assert saved["rows"] == res["rows"] and saved["command"].startswith("python ") and "platform" in saved["machine"]
+    (row,) = saved["rows"]
+    assert row["batch"] == 2 and row["trainer_control_steps_per_s"] > 0 and row["raw_hold_control_steps_per_s"] > 0
+    assert row["overhead_vs_hold"] == pytest.approx(row["raw_hold_control_steps_per_s"]
+                                                    / row["trainer_control_steps_per_s"] - 1, abs=1e-4)
+    with pytest.raises(ValueError, match="unknown baselines"):
+        bench_throughput("nav", ["dcob"], [2], 5, None, baselines=("replay", "idle"))

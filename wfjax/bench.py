@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import shlex
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -12,6 +14,11 @@ from .run import Run, atomic_write, machine
 
 NAV_METHODS = {"dcob": ["method=dcob"], "wfdcob": ["method=wfdcob"], "wf10": ["method=wf", "method.wires=10"],
                "wf20": ["method=wf", "method.wires=20"], "wf40": ["method=wf", "method.wires=40"]}
+
+
+def command_line() -> str:
+    """The command that made a result (stored next to its numbers)."""
+    return "python " + shlex.join(sys.argv)
 
 
 def bench_runs(cases: dict[str, list[str]], extra: list[str], out: Path | None) -> dict:
@@ -31,8 +38,8 @@ def bench_runs(cases: dict[str, list[str]], extra: list[str], out: Path | None) 
             print(f"{name:8s} compile {s['compile_s']:6.2f} s  train {s['train_wall_s']:7.2f} s  "
                   f"total {s['total_wall_s']:7.2f} s  {s['env_steps_per_s']:10.4g} env steps/s  "
                   f"return {s['final_mean_return']:.4f}", flush=True)
-    result = {"machine": machine(), "overrides": extra, "cases": cases, "results": rows,
-              "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    result = {"command": command_line(), "machine": machine(), "overrides": extra, "cases": cases,
+              "results": rows, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(out, json.dumps(result, indent=1))
@@ -235,8 +242,8 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
                     t["replay_control_steps"] / t["replay_seconds"] / tr - 1, 4)
             rows.append(row)
             print(json.dumps(row), flush=True)
-    result = {"machine": machine(), "iterations": iterations, "overrides": list(overrides), "rows": rows,
-              "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    result = {"command": command_line(), "machine": machine(), "iterations": iterations,
+              "overrides": list(overrides), "rows": rows, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(out, json.dumps(result, indent=1))
