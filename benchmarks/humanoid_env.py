@@ -134,15 +134,15 @@ def main(argv=None):
                         "above ~48 there), off elsewhere; 0: off")
     p.add_argument("--out", default="results/bench/humanoid_env_cpu.json")
     args = p.parse_args(argv)
-    env = Humanoid(task=args.task, physics_dt=args.physics_dt)
+    env = Humanoid(task=args.task, physics_dt=args.physics_dt, physics="mjx")  # the MJX env vs C MuJoCo
     mb = auto_cap(env) if args.microbatch == "auto" else int(args.microbatch)
     res = {
         "command": "python " + " ".join([sys.argv[0]] + (argv if argv is not None else sys.argv[1:])),
         "machine": machine(),
         "env": repr(env),
         "model": {
-            "ncontact_slots": int(env._state0.data._impl.contact.dist.shape[0]),
-            "nefc": int(env._state0.data._impl.efc_J.shape[0]),
+            "ncontact_slots": int(env._state0.phys._impl.contact.dist.shape[0]),
+            "nefc": int(env._state0.phys._impl.efc_J.shape[0]),
             "solver": "Newton",
             "iterations": env.config.iterations,
             "ls_iterations": env.config.ls_iterations,

@@ -31,7 +31,8 @@ def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
     steps = np.asarray(trained[0].env_steps - carry[0].env_steps)
     np.testing.assert_array_equal(np.asarray(moved).sum(1), steps)
     np.testing.assert_array_equal(np.asarray(reset).sum(1), np.asarray(trained[0].episode - carry[0].episode))
-    for a, b in [(replayed.data.qpos, trained[0].env.data.qpos), (replayed.data.qvel, trained[0].env.data.qvel)]:
+    env = run.env
+    for a, b in [(env.qpos(replayed), env.qpos(trained[0].env)), (env.qvel(replayed), env.qvel(trained[0].env))]:
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-4)
 
 

@@ -28,15 +28,18 @@ def _commit(tree):
     return tree
 
 
-@pytest.fixture(scope="module")
-def crawl():
-    env = Humanoid(task="crawl", physics_dt=DT)
+ENGINES = ["mujoco", "mjx"]  # every env test runs on both physics engines (issue 12)
+
+
+@pytest.fixture(scope="module", params=ENGINES)
+def crawl(request):
+    env = Humanoid(task="crawl", physics_dt=DT, physics=request.param)
     return env, jax.jit(env.step)
 
 
-@pytest.fixture(scope="module")
-def jump():
-    env = Humanoid(task="jump", physics_dt=DT)
+@pytest.fixture(scope="module", params=ENGINES)
+def jump(request):
+    env = Humanoid(task="jump", physics_dt=DT, physics=request.param)
     return env, jax.jit(env.step)
 
 
@@ -55,10 +58,11 @@ def _with_flags(env, state, links, steps=1):
 
 def _airborne(env, state, vx=0.0, vy=0.0, dz=0.05):
     """Robot lifted by dz and given a torso velocity: no floor contact during one control step."""
-    d = state.data
-    qpos = d.qpos.at[2].add(dz)
-    qvel = jnp.zeros_like(d.qvel).at[0].set(vx).at[1].set(vy)
-    return _commit(state.replace(data=d.replace(qpos=qpos, qvel=qvel)))
+    qpos = np.asarray(env.qpos(state), np.float64).copy()
+    qpos[2] += dz
+    qvel = np.zeros_like(np.asarray(env.qvel(state), np.float64))
+    qvel[0], qvel[1] = vx, vy
+    return _commit(state.replace(phys=env.engine.with_qpos_qvel(state.phys, qpos, qvel)))
 
 
 # ---------------------------------------------------------------- model
@@ -150,16 +154,17 @@ def _script(t):
          0.3 * np.sin(5 * t)], np.float32)
 
 
-def test_mjx_matches_c_mujoco_over_half_a_second(crawl):
-    env, step = crawl
+def test_mjx_matches_c_mujoco_over_half_a_second():
+    env = Humanoid(task="crawl", physics_dt=DT, physics="mjx")
+    step = jax.jit(env.step)
     m = env.mj_model
     s = env.reset(jax.random.PRNGKey(0))
     for _ in range(40):  # settle 0.2 s in MJX (the feet start exactly at dist = 0, a borderline contact)
         s, _, _, _ = step(s, jnp.zeros(5, jnp.float32))
     d = mujoco.MjData(m)  # copy the settled MJX state into C MuJoCo (float64)
-    d.qpos[:] = np.asarray(s.data.qpos)
-    d.qvel[:] = np.asarray(s.data.qvel)
-    d.qacc_warmstart[:] = np.asarray(s.data.qacc_warmstart)
+    d.qpos[:] = np.asarray(s.phys.qpos)
+    d.qvel[:] = np.asarray(s.phys.qvel)
+    d.qacc_warmstart[:] = np.asarray(s.phys.qacc_warmstart)
     a = hm.coupling_matrix()
     worst = swing = 0.0
     j1 = m.jnt_qposadr[m.joint("J1").id]
@@ -169,7 +174,7 @@ def test_mjx_matches_c_mujoco_over_half_a_second(crawl):
         for _ in range(env.n_sub):
             mujoco.mj_step(m, d)
         s, _, _, _ = step(s, jnp.asarray(u))
-        worst = max(worst, float(np.max(np.abs(np.asarray(s.data.qpos) - d.qpos))))
+        worst = max(worst, float(np.max(np.abs(np.asarray(s.phys.qpos) - d.qpos))))
         swing = max(swing, abs(float(d.qpos[j1])))
     assert worst < 1e-2, worst  # rad / m (measured ≈1e-3)
     assert swing > 0.5  # the scripted motion really moved the arms (measured 0.87 rad)
@@ -270,7 +275,7 @@ def test_jump_height_reward_only_when_airborne(jump):
     env, step = jump
     s0 = _with_flags(env, env.reset(jax.random.PRNGKey(0)), [])
     s_air = _airborne(env, s0, dz=0.05)
-    z = float(s_air.data.qpos[2])
+    z = float(env.qpos(s_air)[2])
     s, r, done, _ = step(s_air, jnp.zeros(5, jnp.float32))
     assert float(r) == pytest.approx(50.0 * z * 0.005, rel=0.05) and not bool(done)
     # feet on the floor: no height reward, no penalty
@@ -333,3 +338,94 @@ def test_vmap_batch_isolates_invalid_learner(crawl):
     assert x.dtype == jnp.float32 and x.shape == (3, 21)
     assert isinstance(states, HumanoidState)
 
+
+
+# ---------------------------------------------------------------- the two physics engines (issue 12)
+
+
+def _crawl_script(t):
+    """Crawl-like: arms and legs paddle in antiphase."""
+    s = np.sin(2 * np.pi * 2.0 * t)
+    return np.array([1.2 * s, -0.9 - 0.5 * s, -0.8 * s, -1.0 + 0.6 * s, 0.4 * s], np.float32)
+
+
+def _jump_script(t):
+    """Jump-like: crouch for 0.25 s, then extend every joint at once."""
+    if t < 0.25:
+        return np.array([0.5, -1.2, -1.2, 2.0, -0.9], np.float32)
+    return np.array([-1.5, 0.0, 0.3, -0.2, 0.6], np.float32)
+
+
+@pytest.mark.parametrize("task,script", [("crawl", _crawl_script), ("jump", _jump_script)], ids=["crawl", "jump"])
+def test_engines_agree_over_half_a_second(task, script):
+    """Same state, same command sequence: C MuJoCo and MJX stay within the MJX-vs-C tolerance over
+    0.5 s, and give the same rewards and contact flags where the trajectories agree."""
+    traj = {}
+    for physics in ENGINES:
+        env = Humanoid(task=task, physics_dt=DT, physics=physics)
+        step = jax.jit(env.step)
+        s = env.reset(jax.random.PRNGKey(0))
+        qs, rs, cs = [], [], []
+        for k in range(100):
+            s, r, _, _ = step(s, jnp.asarray(script(k * env.control_dt)))
+            qs.append(np.asarray(env.qpos(s)))
+            rs.append(float(r))
+            cs.append(np.asarray(s.contact))
+        traj[physics] = np.array(qs), np.array(rs), np.array(cs)
+    (q_c, r_c, c_c), (q_x, r_x, c_x) = traj["mujoco"], traj["mjx"]
+    assert np.max(np.abs(q_c - q_x)) < 1e-2  # rad / m, as the MJX-vs-C test
+    assert np.max(np.abs(q_c[:, 7:] - q_c[0, 7:])) > 0.5  # the script really moved the joints
+    assert np.mean(c_c == c_x) > 0.99
+    np.testing.assert_allclose(r_c.sum(), r_x.sum(), atol=0.05 * max(1.0, abs(r_x.sum())))
+
+
+def test_robot_dropped_on_its_head_ends_the_jump_with_minus_two(jump):
+    """Real contacts, not hand-set flags: upside down 5 cm above the floor, the head lands first."""
+    env, step = jump
+    s = env.reset(jax.random.PRNGKey(0))
+    qpos = np.asarray(env.qpos(s), np.float64).copy()
+    qpos[2] = 0.30
+    qpos[3:7] = [0.0, 1.0, 0.0, 0.0]  # 180° about x: head down
+    s = s.replace(phys=env.engine.with_qpos_qvel(s.phys, qpos, np.zeros(env.mj_model.nv)),
+                  lpf_s1=jnp.zeros(hm.N_LINKS, jnp.float32), lpf_s2=jnp.zeros(hm.N_LINKS, jnp.float32),
+                  steps=jnp.int32(1))
+    rewards, u = [], jnp.zeros(5, jnp.float32)
+    for _ in range(200):
+        s, r, done, _ = step(s, u)
+        rewards.append(float(r))
+        if bool(done):
+            break
+    assert bool(done) and bool(s.terminal) and int(s.outcome) == OUTCOME_FAILURE and bool(s.head_hit)
+    assert all(r >= 0.0 for r in rewards[:-1])  # height reward while falling
+    z_max_reward = 50.0 * 0.3 * env.control_dt  # 50·z per second, z ≤ 0.3 m
+    last_limb = -1.0 if bool(s.limb_hit) else 0.0
+    assert -2.0 + last_limb - 1e-4 <= rewards[-1] <= -2.0 + last_limb + z_max_reward
+    assert len(rewards) > 10  # it fell for a while before the head touched
+
+
+def test_physics_auto_picks_c_mujoco_on_the_cpu_and_bad_values_are_one_line():
+    from wfjax.envs import humanoid_physics as hp
+
+    assert jax.default_backend() == "cpu" and hp.resolve_physics("auto") == "mujoco"
+    with pytest.raises(ValueError, match="physics must be one of auto, mujoco, mjx"):
+        hp.resolve_physics("ode")
+    with pytest.raises(ValueError, match="physics_threads"):
+        Humanoid(task="jump", physics="mujoco", physics_threads=-1)
+
+
+def test_c_state_round_trips_bit_exactly_and_threads_do_not_change_results():
+    """The C state travels through the carry as uint32 words without loss, and 1 or 2 worker threads
+    give bit-identical trajectories (mujoco.batch is deterministic at any thread count)."""
+    out = {}
+    for threads in (1, 2):
+        env = Humanoid(task="crawl", physics="mujoco", physics_threads=threads)
+        keys = jax.random.split(jax.random.PRNGKey(0), 3)
+        s = jax.vmap(env.reset)(keys)
+        step = jax.jit(jax.vmap(env.step))
+        for k in range(30):
+            u = jnp.stack([jnp.asarray(_crawl_script(k * 0.005 + 0.1 * i)) for i in range(3)])
+            s, _, _, _ = step(s, u)
+        out[threads] = np.asarray(s.phys.words)
+        row = env.engine.row(jax.tree.map(lambda a: a[0], s.phys))
+        np.testing.assert_array_equal(row[1:1 + env.mj_model.nq].astype(np.float32), np.asarray(s.phys.qpos[0]))
+    np.testing.assert_array_equal(out[1], out[2])

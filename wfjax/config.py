@@ -81,7 +81,22 @@ def _microbatch(value, env) -> int:
     return n
 
 
-def make_env(task: dict):
+PHYSICS = ("auto", "mujoco", "mjx")
+
+
+def physics_options(cfg: dict) -> tuple[str, int]:
+    """The top-level ``physics`` (auto|mujoco|mjx) and ``physics_threads`` (null: all cores, else >= 1)."""
+    physics = cfg.get("physics") or "auto"
+    if physics not in PHYSICS:
+        raise ConfigError(f"physics must be one of {', '.join(PHYSICS)}, got {physics!r}")
+    threads = cfg.get("physics_threads")
+    if threads is not None and as_int("physics_threads", threads) < 1:
+        raise ConfigError(f"physics_threads must be >= 1 (null: all cores), got {threads}")
+    return physics, int(threads or 0)
+
+
+def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
+    """The task's env; ``physics``/``physics_threads`` choose the humanoid's engine (the maze has none)."""
     name = task["name"]
     kwargs = dict(task.get("env") or {})
     if name == "nav":
@@ -91,7 +106,7 @@ def make_env(task: dict):
     if name in ("crawl", "jump"):
         from .envs.humanoid import Humanoid
 
-        return Humanoid(task=name, **kwargs)
+        return Humanoid(task=name, physics=physics, physics_threads=physics_threads, **kwargs)
     raise ConfigError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
 
 
@@ -168,7 +183,8 @@ def build(cfg: dict):
     if loop.decide_passes < 0:
         raise ConfigError(f"loop.decide_passes must be >= 0 (0: until no learner waits), got {loop.decide_passes}")
 
-    env = make_env(task)
+    physics, physics_threads = physics_options(cfg)
+    env = make_env(task, physics, physics_threads)
     loop = dataclasses.replace(loop, microbatch=_microbatch(mb, env))
     net, bf_info = make_basis(task, cfg.get("bf"))
     if net.dim != env.obs_dim:
@@ -249,6 +265,7 @@ def build(cfg: dict):
         "learner": {k: float(v) for k, v in lvals.items()}, "sweep": sweep,
         "devices": None if devices is None else int(devices), "pad": as_bool("pad", cfg.get("pad", True)),
         "cpu_devices": cfg.get("cpu_devices"),
+        "physics": getattr(env, "physics", None), "physics_threads": cfg.get("physics_threads"),
         "loop": {k: getattr(loop, k) for k in ("sync_actions", "finish_action", "bootstrap_terminal",
                                                "select_before_update", "decide_fraction", "decide_passes", "microbatch")},
     }

@@ -163,7 +163,7 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
     paths = qpos = None
     for name, taus in policies.items():
         greedy = name == "greedy"
-        rec = (lambda st: st.data.qpos) if greedy and video is not None and hasattr(run.env, "mj_model") else None
+        rec = run.env.qpos if greedy and video is not None and hasattr(run.env, "mj_model") else None
         out = policy_rollouts(run, L.params, keys, taus, steps_max, paths=nav and greedy and pictures, record=rec)
         ret, stp, oc = out[:3]
         if nav and greedy and pictures:

@@ -136,7 +136,7 @@ def greedy_qpos(run, params, max_steps: int, key) -> tuple[np.ndarray, int, floa
 
     from .evaluation import make_rollout
 
-    roll = make_rollout(run.env, run.aset, int(max_steps), None, record=lambda s: s.data.qpos)
+    roll = make_rollout(run.env, run.aset, int(max_steps), None, record=run.env.qpos)
     ret, steps, outcome, _, qpos = jax.tree.map(np.asarray, jax.jit(roll)(params, key))
     n = int(steps)
     return qpos[: n + 1], n, float(ret), int(outcome)

@@ -1,4 +1,4 @@
-"""The 5-DoF humanoid (humanoid01) in MuJoCo MJX: crawling and jumping (paper §VI; issue 3).
+"""The 5-DoF humanoid (humanoid01) in MuJoCo: crawling and jumping (paper §VI; issues 3, 12).
 
 Robot, drive, contact filter and tasks follow ``shared/spec/reference_humanoid.md`` ("ref. §x"):
 
@@ -6,25 +6,30 @@ Robot, drive, contact filter and tasks follow ``shared/spec/reference_humanoid.m
 * 5-D command u = desired angles of (shoulder pitch, elbow, hip pitch, knee, ankle pitch) copied to
   both sides (ref. §1.5), the other 7 joints PD-held at 0; PD law of eq. 29 (K_p, K_d, |ũ| ≤ ũ_max)
   as MuJoCo position actuators (kp, kv, forcerange) integrated with a clamp-aware ``implicitfast``
-  step (:func:`wfjax.envs.humanoid_model.physics_step`);
+  step by one of two engines (:mod:`wfjax.envs.humanoid_physics`: MJX traced into the loop, or C
+  MuJoCo's threaded batch through one callback per control step; ``physics=auto`` picks C MuJoCo on
+  the CPU);
 * state x of eq. 25 (ref. §2); C_p / C_d of eqs. 27–28;
 * per-link floor contact through the 10 Hz second-order LPF, threshold 0.1, warm start (ref. §1.7);
 * rewards written per second and multiplied by the physics step h (the reference gave per-0.2 ms
   values: 0.01·vx per step = 50·vx per second), so the sum over a control step does not depend on h.
 
-``step`` advances one 5 ms control step = ``n_sub`` physics steps inside ``lax.fori_loop``.
+``step`` advances one 5 ms control step: the engine runs its ``n_sub`` physics steps, then the
+contact filter, rewards and termination run over the substeps (``lax.scan``), the same code for
+both engines.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import chex
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
-from mujoco import mjx
 
 from wfjax.envs import humanoid_model as hm
+from wfjax.envs import humanoid_physics as hp
 from wfjax.envs.base import (
     OUTCOME_FAILURE,
     OUTCOME_INVALID,
@@ -50,7 +55,7 @@ TASKS = ("crawl", "jump")
 class HumanoidState:
     """Batched-friendly state of one learner's humanoid episode (all leaves float32/int32/bool)."""
 
-    data: mjx.Data  # MJX simulation state (ctrl holds the 17 current PD targets)
+    phys: Any  # the engine's physical state (mjx.Data or humanoid_physics.MjPhys)
     lpf_s1: jax.Array  # (18,) contact LPF first state (ref. §1.7)
     lpf_s2: jax.Array  # (18,) contact LPF output
     contact: jax.Array  # (18,) bool, filtered contact flags after the last physics step
@@ -76,13 +81,14 @@ class Humanoid:
       self_collision: keep the MJCF's self-collision pair list.
       max_time: episode time limit [s] (default: 20 s crawl, 5 s jump).
       armature: rotor inertia added to every hinge [kg·m²] (reference: 0; default 1e-4, see the study).
-    The object is hashable by identity and holds the mjx Model; close over it (do not pass it to jit).
+      physics: "auto" (C MuJoCo on the CPU backend, MJX otherwise), "mujoco" or "mjx".
+      physics_threads: C MuJoCo worker threads (0: one per usable core); results do not depend on it.
+    The object is hashable by identity and holds the engine; close over it (do not pass it to jit).
     """
 
     q_dim: int = hm.Q_DIM
     obs_dim: int = hm.OBS_DIM
     control_dt: float = hm.CONTROL_DT
-    cpu_microbatch: int = 32  # on the CPU, step at most this many learners at once (wfjax.batching)
 
     def __init__(
         self,
@@ -94,6 +100,8 @@ class Humanoid:
         self_collision: bool = True,
         armature: float = 1e-4,
         max_time: float | None = None,
+        physics: str = "auto",
+        physics_threads: int = 0,
     ):
         if task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {task!r}")
@@ -115,13 +123,12 @@ class Humanoid:
             raise ValueError(f"max_time must be > 0 seconds, got {max_time}")
         self.max_steps = int(round(max_time / self.control_dt))
 
-        self.mj_model = hm.load_mj_model(self.config)
-        self.mjx_model = mjx.put_model(self.mj_model)
+        self.engine = hp.make_physics(physics, self.config, physics_threads)
+        self.physics = self.engine.name
+        self.mj_model = hm.load_mj_model(self.config)  # for rendering and host-side tools
         m = self.mj_model
         self._qpos_adr = np.array([m.jnt_qposadr[m.joint(f"J{j}").id] for j in hm.LEFT_JOINTS], np.int32)
         self._dof_adr = np.array([m.jnt_dofadr[m.joint(f"J{j}").id] for j in hm.LEFT_JOINTS], np.int32)
-        self._geom_link = jnp.asarray(hm.floor_contact_map(m))
-        self._floor = int(m.geom("floor").id)
         self._coupling = jnp.asarray(hm.coupling_matrix())
         self._cp = jnp.asarray(hm.cp_selection_matrix())
         self._lpf_a = hm.lpf_coeff(self.dt)
@@ -129,16 +136,14 @@ class Humanoid:
         limb = np.zeros(hm.N_LINKS, bool)
         limb[list(hm.JUMP_LIMB_LINKS)] = True
         self._limb_mask = jnp.asarray(limb)
-
-        d0 = mujoco.MjData(m)  # model as built: standing, joints 0 (ref. §1.9)
-        mujoco.mj_forward(m, d0)
-        data = mjx.put_data(m, d0)
-        # float32 leaves, time strongly typed (avoids a second compilation, stack.md)
-        data = data.replace(time=jnp.zeros((), jnp.float32))
-        self._data0 = data
         # materialised by jit so that its arrays are committed like step outputs: a state from
         # reset() and one from step() then hit the same compiled step (one compilation).
         self._state0 = jax.jit(self._initial_state)()
+
+    @property
+    def cpu_microbatch(self) -> int:
+        """On the CPU, step at most this many learners at once (wfjax.batching; 0: no limit)."""
+        return self.engine.cpu_microbatch
 
     # ------------------------------------------------------------------ interface
     @property
@@ -163,7 +168,7 @@ class Humanoid:
         z = jnp.zeros(hm.N_LINKS, jnp.float32)
         f, t = jnp.array(False), jnp.array(True)
         return HumanoidState(
-            data=self._data0,
+            phys=self.engine.initial(),
             lpf_s1=z,
             lpf_s2=z,
             contact=jnp.zeros(hm.N_LINKS, bool),
@@ -180,8 +185,15 @@ class Humanoid:
 
     def observe(self, state: HumanoidState) -> jax.Array:
         """x of eq. 25 (21-D float32, finite)."""
-        x = hm.observe_data(state.data, self._qpos_adr, self._dof_adr)
+        x = hm.observe_state(self.qpos(state), self.qvel(state), self._qpos_adr, self._dof_adr)
         return jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
+
+    def qpos(self, state: HumanoidState) -> jax.Array:
+        """MuJoCo positions (nq,) of the state (float32), e.g. for rendering."""
+        return self.engine.qpos(state.phys)
+
+    def qvel(self, state: HumanoidState) -> jax.Array:
+        return self.engine.qvel(state.phys)
 
     def start_action(self, state: HumanoidState) -> HumanoidState:
         """Re-arm the crawl's once-per-action fall penalty (not after the episode has ended)."""
@@ -194,18 +206,16 @@ class Humanoid:
     def step(self, state: HumanoidState, command: jax.Array):
         """Advance one 5 ms control step; returns (state, reward, done, obs)."""
         command = self._check_command(command)
-        ctrl = self.command_to_ctrl(command)
-        d_old = state.data
+        phys, subs, ok = self.engine.advance(state.phys, self.command_to_ctrl(command))
         first_episode_step = state.steps == 0
         h = self.dt
         a = self._lpf_a
         u1, u2 = self._lpf_unit
         crawl = self.task == "crawl"
 
-        def substep(i, c):
-            d, s1, s2, r_acc, rsum, armed, head_hit, limb_hit, fail = c
-            d = hm.physics_step(self.mjx_model, d)
-            raw = hm.raw_floor_contacts(d, self._geom_link, self._floor)
+        def substep(c, xs):
+            i, raw, z, vxy = xs
+            s1, s2, r_acc, rsum, armed, head_hit, limb_hit, fail = c
             warm = first_episode_step & (i == 0)
             s1 = jnp.where(warm, raw * u1, s1)
             s2 = jnp.where(warm, raw * u2, s2)
@@ -213,7 +223,7 @@ class Humanoid:
             flags = s2 > hm.LPF_THRESHOLD
             head = flags[hm.TORSO] | flags[hm.HEAD]
             if crawl:
-                vx, vy = d.qvel[0], d.qvel[1]
+                vx, vy = vxy[0], vxy[1]
                 r = (CRAWL_VX_GAIN * vx + CRAWL_VY2_GAIN * vy * vy) * h
                 pen = armed & head
                 r = r + jnp.where(pen, CRAWL_FALL_PENALTY, 0.0)
@@ -222,7 +232,7 @@ class Humanoid:
                 fail = fail | (rsum < CRAWL_SUM_MIN)
             else:
                 airborne = ~jnp.any(flags)
-                r = jnp.where(airborne, JUMP_Z_GAIN * d.qpos[2] * h, 0.0)
+                r = jnp.where(airborne, JUMP_Z_GAIN * z * h, 0.0)
                 pen_h = ~head_hit & head
                 pen_l = ~limb_hit & jnp.any(flags & self._limb_mask)
                 r = r + jnp.where(pen_h, JUMP_HEAD_PENALTY, 0.0) + jnp.where(pen_l, JUMP_LIMB_PENALTY, 0.0)
@@ -230,11 +240,9 @@ class Humanoid:
                 limb_hit = limb_hit | pen_l
                 rsum = rsum + r
                 fail = fail | pen_h | pen_l
-            return d, s1, s2, r_acc + r, rsum, armed, head_hit, limb_hit, fail
+            return (s1, s2, r_acc + r, rsum, armed, head_hit, limb_hit, fail), None
 
-        d = d_old.replace(ctrl=ctrl.astype(d_old.ctrl.dtype))
         carry = (
-            d,
             state.lpf_s1,
             state.lpf_s2,
             jnp.zeros((), jnp.float32),
@@ -244,9 +252,8 @@ class Humanoid:
             state.limb_hit,
             jnp.array(False),
         )
-        d, s1, s2, reward, rsum, armed, head_hit, limb_hit, fail = jax.lax.fori_loop(
-            0, self.n_sub, substep, carry
-        )
+        xs = (jnp.arange(self.n_sub), subs.raw, subs.z, subs.vxy)
+        (s1, s2, reward, rsum, armed, head_hit, limb_hit, fail), _ = jax.lax.scan(substep, carry, xs)
 
         steps = state.steps + 1
         timeout = steps >= self.max_steps
@@ -261,15 +268,10 @@ class Humanoid:
         done = was_done | fail | timeout
 
         # NaN/inf guard: freeze the learner on its last finite state and flag it (issue 3, item 10).
-        finite = (
-            jnp.all(jnp.isfinite(d.qpos))
-            & jnp.all(jnp.isfinite(d.qvel))
-            & jnp.isfinite(reward)
-            & jnp.all(jnp.isfinite(s2))
-        )
+        finite = ok & jnp.isfinite(reward) & jnp.all(jnp.isfinite(s2))
         bad = state.invalid | ~finite
         new = HumanoidState(
-            data=d,
+            phys=phys,
             lpf_s1=s1,
             lpf_s2=s2,
             contact=s2 > hm.LPF_THRESHOLD,
@@ -308,4 +310,5 @@ class Humanoid:
 
     def __repr__(self) -> str:
         c = self.config
-        return f"Humanoid(task={self.task!r}, gains={c.gains!r}, physics_dt={c.dt}, n_sub={self.n_sub})"
+        return (f"Humanoid(task={self.task!r}, gains={c.gains!r}, physics_dt={c.dt}, n_sub={self.n_sub}, "
+                f"physics={self.physics!r})")

@@ -1,4 +1,4 @@
-"""Model helpers of the humanoid01 environment (MJCF loading, PD drive, physics step, contact LPF).
+"""Model helpers of the humanoid01 environment (MJCF loading, PD drive, contact LPF, observation).
 
 Robot facts: ``shared/spec/reference_humanoid.md`` (cited as "ref. §x"). Paper: §VI, eqs. 25–29.
 
@@ -16,9 +16,6 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
-from mujoco.mjx._src import forward as _mjx_forward  # private: clamp-aware implicit step (below)
-from mujoco.mjx._src import support as _mjx_support
 
 N_LINKS = 18  # L0..L17 (ref. §1.2); body id = link index + 1 (body 0 is the world)
 N_JOINTS = 17  # J0..J16 (ref. §1.3); actuator k drives joint Jk
@@ -26,6 +23,7 @@ Q_DIM = 5
 OBS_DIM = 21
 CONTROL_DT = 0.005  # ref. §1.6: control cycle 5 ms
 INIT_Z = 0.242095  # ref. §1.9: torso COM height at start
+START_SINK = 1e-7  # [m] the start is this much below the touching height (standing_data)
 
 # 5-D command -> 17 joint targets (ref. §1.5 coupling): (u0..u4) -> (J1,J4), (J3,J6), (J8,J13),
 # (J9,J14), (J10,J15); all other joints are PD-held at 0.
@@ -89,14 +87,20 @@ def asset_path() -> str:
     return str(resources.files("wfjax") / "assets" / "humanoid01.xml")
 
 
-def load_mj_model(cfg: PhysicsConfig) -> mujoco.MjModel:
-    """C MuJoCo model of humanoid01 with the options of ``cfg`` (ref. §1, §9)."""
+def load_mj_model(cfg: PhysicsConfig, floor_sensors: bool = False) -> mujoco.MjModel:
+    """C MuJoCo model of humanoid01 with the options of ``cfg`` (ref. §1, §9).
+
+    ``floor_sensors`` adds one contact sensor per link (sensordata[k]: number of contacts of link k's
+    geom with the floor, dist ≤ margin = 0), for the C MuJoCo engine. Sensors do not act on the
+    dynamics; ``mj_step`` evaluates them at the state before the step, as MJX's contact list."""
     if cfg.gains not in GAINS:
         raise ValueError(f"gains must be one of {sorted(GAINS)}, got {cfg.gains!r}")
     spec = mujoco.MjSpec.from_file(asset_path())
     if not cfg.self_collision:
         for p in list(spec.pairs):
             spec.delete(p)
+    if floor_sensors:
+        _add_floor_sensors(spec)
     m = spec.compile()
     kp, kd, umax = GAINS[cfg.gains]
     m.opt.timestep = cfg.dt
@@ -112,34 +116,31 @@ def load_mj_model(cfg: PhysicsConfig) -> mujoco.MjModel:
     return m
 
 
-def physics_step(m: mjx.Model, d: mjx.Data) -> mjx.Data:
-    """One MuJoCo ``implicitfast`` step whose actuator-damping derivative ignores clamped actuators.
+def _add_floor_sensors(spec: mujoco.MjSpec) -> None:
+    """Sensor k: contacts ("found") of link k's only geom with the floor (see load_mj_model)."""
+    bodies = [spec.body(f"L{k}") for k in range(N_LINKS)]
+    if any(b is None or len(b.geoms) != 1 for b in bodies):
+        raise ValueError("humanoid01: every link L0..L17 must have exactly one geom")
+    found = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
+    for b in bodies:
+        s = spec.add_sensor()
+        s.type = mujoco.mjtSensor.mjSENS_CONTACT
+        s.objtype, s.objname = mujoco.mjtObj.mjOBJ_GEOM, b.geoms[0].name
+        s.reftype, s.refname = mujoco.mjtObj.mjOBJ_GEOM, "floor"
+        s.intprm = [found, 0, 1]  # data = found, reduce = none, num = 1
 
-    C MuJoCo (``mjd_actuator_vel``) drops the velocity derivative of an actuator whose force is at its
-    ``forcerange`` clamp; MJX 3.17's ``implicit`` does not, which adds a fake inertia h·kv to every
-    saturated joint (with kv = 1.6 and h = 1 ms, several times the link inertia). This reproduces the
-    C behaviour: forward dynamics, then (M + h·diag(damping + kv·unclamped)) qacc = f.
-    Actuators use joint transmission with unit gear, so their moment is a unit vector per dof.
-    """
-    d = mjx.forward(m, d)
-    h = m.opt.timestep
-    raw = (
-        m.actuator_gainprm[:, 0] * d.ctrl
-        + m.actuator_biasprm[:, 0]
-        + m.actuator_biasprm[:, 1] * d.actuator_length
-        + m.actuator_biasprm[:, 2] * d._impl.actuator_velocity
-    )
-    lo, hi = m.actuator_forcerange[:, 0], m.actuator_forcerange[:, 1]
-    unclamped = (raw > lo) & (raw < hi)
-    kv = -m.actuator_biasprm[:, 2] * unclamped  # ≥ 0
-    moment = d._impl.actuator_moment  # (nu, nv)
-    damp = moment.T @ (kv[:, None] * moment) + jnp.diag(m.dof_damping)
-    qm = _mjx_support.full_m(m, d) if _mjx_support.is_sparse(m) else d._impl.M
-    qm = qm + h * damp
-    qfrc = d.qfrc_smooth + d.qfrc_constraint
-    c = jax.scipy.linalg.cho_factor(qm)
-    qacc = jax.scipy.linalg.cho_solve(c, qfrc)
-    return _mjx_forward._advance(m, d, d.act_dot, qacc)
+
+def standing_data(m: mujoco.MjModel) -> mujoco.MjData:
+    """The start of every episode (ref. §1.9): standing, joints 0, forward kinematics done.
+
+    The MJCF places the feet exactly at the floor (distance 0), a borderline contact that float64
+    C MuJoCo reports as +2e-17 m (no contact) and float32 MJX as touching. The robot is lowered by
+    START_SINK so that both engines see the feet on the floor at the first step, as the warm-started
+    contact filter assumes (ref. §1.7); 0.1 µm changes nothing else measurably."""
+    d = mujoco.MjData(m)
+    d.qpos[2] -= START_SINK
+    mujoco.mj_forward(m, d)
+    return d
 
 
 def lpf_coeff(h: float) -> float:
@@ -180,18 +181,6 @@ def floor_contact_map(m: mujoco.MjModel) -> np.ndarray:
     return out
 
 
-def raw_floor_contacts(d: mjx.Data, geom_link: jax.Array, floor_geom: int) -> jax.Array:
-    """Raw per-link flag (18,) float32: 1 where a link geom penetrates the floor (dist ≤ 0) (ref. §1.7)."""
-    c = d._impl.contact
-    g1, g2 = c.geom1, c.geom2
-    with_floor = (g1 == floor_geom) | (g2 == floor_geom)
-    other = jnp.where(g1 == floor_geom, g2, g1)
-    link = geom_link[other]
-    active = with_floor & (c.dist <= 0.0) & (link >= 0)
-    onehot = (link[:, None] == jnp.arange(N_LINKS)[None, :]) & active[:, None]
-    return jnp.any(onehot, axis=0).astype(jnp.float32)
-
-
 def quat_rotate(q: jax.Array, v: jax.Array) -> jax.Array:
     """Rotate v by the unit quaternion q = (w, x, y, z)."""
     w, u = q[0], q[1:]
@@ -203,21 +192,21 @@ def wrap_angle(a: jax.Array) -> jax.Array:
     return (a + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
 
 
-def observe_data(d: mjx.Data, qpos_adr: jax.Array, dof_adr: jax.Array) -> jax.Array:
-    """21-D state x of eq. 25 / ref. §2 from mjx Data (float32).
+def observe_state(qpos: jax.Array, qvel: jax.Array, qpos_adr, dof_adr) -> jax.Array:
+    """21-D state x of eq. 25 / ref. §2 from the positions and velocities (float32).
 
     qpos[0:3] torso COM (body frame origin = COM), qpos[3:7] quaternion (w,x,y,z), qvel[0:3] world
     linear velocity, qvel[3:6] body-frame angular velocity (rotated to the world frame here).
     """
-    quat = d.qpos[3:7]
-    w_world = quat_rotate(quat, d.qvel[3:6])
+    quat = qpos[3:7]
+    w_world = quat_rotate(quat, qvel[3:6])
     return jnp.concatenate(
         [
-            d.qpos[2:3],
+            qpos[2:3],
             quat,
-            wrap_angle(d.qpos[qpos_adr]),
-            d.qvel[0:3],
+            wrap_angle(qpos[qpos_adr]),
+            qvel[0:3],
             w_world,
-            d.qvel[dof_adr],
+            qvel[dof_adr],
         ]
     ).astype(jnp.float32)

@@ -1,0 +1,87 @@
+"""The C MuJoCo physics backend inside the trainer (issue 12): determinism over thread counts, a
+bit-identical resume with the C state in the checkpoint, the config checks, and the sweep path."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from wfjax import basis, ngnet
+from wfjax import checkpoint as ck
+from wfjax.basis_cli import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM
+from wfjax.cli import compose, train_main
+from wfjax.config import ConfigError, build
+from wfjax.run import Run
+
+TABLES = ("returns.csv", "lengths.csv", "outcomes.csv")
+
+
+@pytest.fixture(scope="module")
+def bf(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bf") / "bf6.dat"
+    ngnet.save_dat(basis.space_filling(6, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=3), path)
+    return path
+
+
+def _args(bf, tmp, name, *extra):
+    return ["task=jump", "method=wfdcob", "seeds=3", "episodes=6", "chunk=60", f"bf={bf}", "+task.env.max_time=0.3",
+            "physics=mujoco", f"out={tmp}", f"name={name}", "progress=false", *extra]
+
+
+def test_returns_do_not_depend_on_the_thread_count(tmp_path, bf):
+    tables = {}
+    for threads in (1, 2):
+        run = Run(compose(_args(bf, tmp_path, f"t{threads}", f"physics_threads={threads}",
+                                "checkpoint.enabled=false")), tmp_path / f"t{threads}")
+        run.train(progress=False)
+        tables[threads] = [(tmp_path / f"t{threads}" / t).read_text() for t in TABLES]
+        assert run.resolved["physics"] == "mujoco" and run.resolved["physics_threads"] == threads
+    assert tables[1] == tables[2]
+    assert len(tables[1][0].splitlines()) == 7  # header + 6 episodes
+
+
+def test_resume_with_the_c_state_is_bit_identical(tmp_path, bf):
+    ckpt = {"every_episodes": 2, "every_chunks": 0, "keep": 5}
+    a = Run(compose(_args(bf, tmp_path, "a")), tmp_path / "a")
+    a.train(progress=False, checkpoint=ckpt)
+    b = Run(compose(_args(bf, tmp_path, "b")), tmp_path / "b")
+
+    def hook(carry, chunks):
+        if chunks == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(ck.TrainingInterrupted):
+        b.train(progress=False, checkpoint=ckpt, on_chunk=hook)
+    carry, _, _ = Run.from_dir(tmp_path / "b").restore()
+    words = carry[0].env.phys.words
+    assert words.dtype == np.uint32 and words.shape[0] == 3  # the float64 C rows are in the checkpoint
+    assert train_main([f"resume={tmp_path / 'b'}", "progress=false"]) == 0
+    for t in TABLES:
+        assert (tmp_path / "a" / t).read_text() == (tmp_path / "b" / t).read_text(), t
+    ca, _, _ = Run.from_dir(tmp_path / "a").restore()
+    cb, _, _ = Run.from_dir(tmp_path / "b").restore()
+    for x, y in zip(jax.tree.leaves(ca), jax.tree.leaves(cb)):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+
+
+@pytest.mark.parametrize("override,words", [("physics=ode", "physics must be one of auto, mujoco, mjx"),
+                                            ("physics_threads=0", "physics_threads must be >= 1"),
+                                            ("physics_threads=two", "physics_threads must be an integer")])
+def test_bad_physics_values_are_one_line_errors(override, words):
+    with pytest.raises(ConfigError, match=words) as info:
+        build(compose(["task=jump", override]))
+    assert "\n" not in str(info.value)
+
+
+def test_physics_auto_is_c_mujoco_on_the_cpu():
+    env, *_, resolved = build(compose(["task=crawl", "seeds=1"]))
+    assert env.physics == "mujoco" and resolved["physics"] == "mujoco" and env.cpu_microbatch == 0
+
+
+def test_sweep_with_the_c_backend(tmp_path, bf):
+    """A 2-setting sweep x 2 seeds as one batch: one callback steps all four learners."""
+    run = Run(compose(_args(bf, tmp_path, "s", "seeds=2", "sweep.tau0=[0.1,5.0]", "checkpoint.enabled=false")),
+              tmp_path / "s")
+    summary = run.train(progress=False)
+    assert summary["learners"] == 4 and (tmp_path / "s" / "sweep.json").is_file()

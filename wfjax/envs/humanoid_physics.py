@@ -1,0 +1,307 @@
+"""The humanoid's two physics engines behind one interface (issue 12).
+
+An engine owns the rigid-body simulation and nothing else: the env (:mod:`wfjax.envs.humanoid`) gives
+it the 17 PD targets of a control step and gets back the new physical state and, per physics
+substep, what the shared task code needs — the raw floor contact of each link (the input of the
+10 Hz contact filter), the torso height and the torso's horizontal velocity. Observation, PD
+coupling, the filter, rewards, termination and resets are written once, in the env.
+
+* :class:`MjxPhysics` — MuJoCo MJX: pure JAX, traced into the compiled loop (accelerators).
+* :class:`MujocoPhysics` — C MuJoCo through ``mujoco.batch.Batch``: the whole batch of learners is
+  advanced by one ``jax.pure_callback`` per control step (the ``n_sub`` substeps of every learner in
+  one threaded call), from inside the same compiled loop (CPUs).
+
+The C engine's state stays in the JAX carry: the float64 ``mjSTATE_INTEGRATION`` row of each learner
+(time, qpos, qvel, act, warm-start, ctrl, …, as ``mj_getState`` writes it) held bit-exactly as pairs
+of uint32 words (JAX runs in float32). The callback is therefore a pure function (row, targets) →
+(next row, substep quantities): checkpoints, resume, per-learner resets, vmap, micro-batches and
+sharding need no special case, and results do not depend on the thread count (the Batch is
+bit-identical to one MjData per simulation at any ``nthread``). The ``Batch`` objects are scratch
+space and a thread pool, cached per calling thread and batch size.
+
+Both engines integrate MuJoCo's ``implicitfast`` step with the PD law as position actuators with
+``forcerange``; C MuJoCo drops the damping derivative of clamped actuators itself, MJX gets it from
+:func:`mjx_physics_step`.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from typing import NamedTuple
+
+import chex
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from wfjax.envs import humanoid_model as hm
+
+PHYSICS = ("auto", "mujoco", "mjx")
+
+
+class Substeps(NamedTuple):
+    """Per physics substep of one control step (leading axis n_sub), float32."""
+
+    raw: jax.Array  # (n_sub, 18) raw floor contact of each link (1: a link geom touches the floor)
+    z: jax.Array  # (n_sub,) torso COM height after the substep
+    vxy: jax.Array  # (n_sub, 2) torso world velocity (x, y) after the substep
+
+
+def resolve_physics(name: str) -> str:
+    """``auto`` → ``mujoco`` when JAX's default backend is the CPU, else ``mjx``."""
+    if name not in PHYSICS:
+        raise ValueError(f"physics must be one of {', '.join(PHYSICS)}, got {name!r}")
+    if name == "auto":
+        return "mujoco" if jax.default_backend() == "cpu" else "mjx"
+    return name
+
+
+def make_physics(name: str, cfg: hm.PhysicsConfig, threads: int = 0):
+    """The engine ``name`` (``auto``/``mujoco``/``mjx``) for the humanoid with options ``cfg``;
+    ``threads`` (C MuJoCo only): worker threads of the batch, 0 = one per usable CPU core."""
+    name = resolve_physics(name)
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+        raise ValueError(f"physics_threads must be an integer >= 1 (0: all cores), got {threads!r}")
+    if name == "mujoco":
+        return MujocoPhysics(hm.load_mj_model(cfg, floor_sensors=True), cfg.n_sub, threads)
+    return MjxPhysics(hm.load_mj_model(cfg), cfg.n_sub)
+
+
+# ---------------------------------------------------------------------------------------- MJX
+def import_mjx():
+    """``mujoco.mjx``, without the "Failed to import warp" lines it prints when the optional MJX-Warp
+    backend is absent (harmless, stack.md); anything else it prints still goes to stdout."""
+    import contextlib
+    import io
+    import sys
+
+    if "mujoco.mjx" in sys.modules:
+        return sys.modules["mujoco.mjx"]
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        from mujoco import mjx
+    rest = [ln for ln in buf.getvalue().splitlines() if not ln.startswith(("Failed to import warp",
+                                                                            "Failed to import mujoco_warp"))]
+    if rest:
+        print("\n".join(rest))
+    return mjx
+
+
+def mjx_physics_step(m, d):
+    """One MuJoCo ``implicitfast`` step whose actuator-damping derivative ignores clamped actuators.
+
+    C MuJoCo (``mjd_actuator_vel``) drops the velocity derivative of an actuator whose force is at its
+    ``forcerange`` clamp; MJX 3.17's ``implicit`` does not, which adds a fake inertia h·kv to every
+    saturated joint (with kv = 1.6 and h = 1 ms, several times the link inertia). This reproduces the
+    C behaviour: forward dynamics, then (M + h·diag(damping + kv·unclamped)) qacc = f.
+    Actuators use joint transmission with unit gear, so their moment is a unit vector per dof.
+    """
+    mjx = import_mjx()
+    from mujoco.mjx._src import forward as _mjx_forward  # private: clamp-aware implicit step
+    from mujoco.mjx._src import support as _mjx_support
+
+    d = mjx.forward(m, d)
+    h = m.opt.timestep
+    raw = (
+        m.actuator_gainprm[:, 0] * d.ctrl
+        + m.actuator_biasprm[:, 0]
+        + m.actuator_biasprm[:, 1] * d.actuator_length
+        + m.actuator_biasprm[:, 2] * d._impl.actuator_velocity
+    )
+    lo, hi = m.actuator_forcerange[:, 0], m.actuator_forcerange[:, 1]
+    unclamped = (raw > lo) & (raw < hi)
+    kv = -m.actuator_biasprm[:, 2] * unclamped  # ≥ 0
+    moment = d._impl.actuator_moment  # (nu, nv)
+    damp = moment.T @ (kv[:, None] * moment) + jnp.diag(m.dof_damping)
+    qm = _mjx_support.full_m(m, d) if _mjx_support.is_sparse(m) else d._impl.M
+    qm = qm + h * damp
+    qfrc = d.qfrc_smooth + d.qfrc_constraint
+    c = jax.scipy.linalg.cho_factor(qm)
+    qacc = jax.scipy.linalg.cho_solve(c, qfrc)
+    return _mjx_forward._advance(m, d, d.act_dot, qacc)
+
+
+def raw_floor_contacts(d, geom_link: jax.Array, floor_geom: int) -> jax.Array:
+    """Raw per-link flag (18,) float32 of MJX data: 1 where a link geom penetrates the floor (dist ≤ 0)
+    (ref. §1.7). The contacts are those of the state before the last step, as in C MuJoCo."""
+    c = d._impl.contact
+    g1, g2 = c.geom1, c.geom2
+    with_floor = (g1 == floor_geom) | (g2 == floor_geom)
+    other = jnp.where(g1 == floor_geom, g2, g1)
+    link = geom_link[other]
+    active = with_floor & (c.dist <= 0.0) & (link >= 0)
+    onehot = (link[:, None] == jnp.arange(hm.N_LINKS)[None, :]) & active[:, None]
+    return jnp.any(onehot, axis=0).astype(jnp.float32)
+
+
+class MjxPhysics:
+    """MuJoCo MJX, traced into the loop; the physical state is an ``mjx.Data`` (float32)."""
+
+    name = "mjx"
+    cpu_microbatch = 32  # XLA's CPU runtime deadlocks on larger vmapped MJX steps (wfjax.batching)
+
+    def __init__(self, mj_model: mujoco.MjModel, n_sub: int):
+        mjx = import_mjx()
+        self.n_sub = n_sub
+        self.model = mjx.put_model(mj_model)
+        self._geom_link = jnp.asarray(hm.floor_contact_map(mj_model))
+        self._floor = int(mj_model.geom("floor").id)
+        d0 = hm.standing_data(mj_model)
+        # float32 leaves, time strongly typed (avoids a second compilation, stack.md)
+        self._data0 = mjx.put_data(mj_model, d0).replace(time=jnp.zeros((), jnp.float32))
+
+    def initial(self):
+        return self._data0
+
+    def qpos(self, d) -> jax.Array:
+        return d.qpos
+
+    def qvel(self, d) -> jax.Array:
+        return d.qvel
+
+    def advance(self, d, ctrl: jax.Array):
+        """``n_sub`` physics steps with PD targets ``ctrl`` (17,): (data, Substeps, finite)."""
+        d = d.replace(ctrl=ctrl.astype(d.ctrl.dtype))
+
+        def sub(d, _):
+            d = mjx_physics_step(self.model, d)
+            return d, Substeps(raw_floor_contacts(d, self._geom_link, self._floor), d.qpos[2], d.qvel[:2])
+
+        d, subs = jax.lax.scan(sub, d, None, length=self.n_sub)
+        ok = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
+        return d, subs, ok
+
+    def with_qpos_qvel(self, d, qpos, qvel):
+        """The state with its positions / velocities replaced (tests and scripted starts)."""
+        return d.replace(qpos=jnp.asarray(qpos, d.qpos.dtype), qvel=jnp.asarray(qvel, d.qvel.dtype))
+
+
+# ---------------------------------------------------------------------------------- C MuJoCo
+@chex.dataclass
+class MjPhys:
+    """One learner's C MuJoCo state in the JAX carry."""
+
+    words: jax.Array  # (2·nstate,) uint32: the float64 mjSTATE_INTEGRATION row, bit-exact
+    qpos: jax.Array  # (nq,) float32 copy of its positions (the observation reads these)
+    qvel: jax.Array  # (nv,) float32 copy of its velocities
+
+
+STATE_SPEC = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+class MujocoPhysics:
+    """C MuJoCo in a ``mujoco.batch.Batch``, stepped by one ``pure_callback`` per control step."""
+
+    name = "mujoco"
+    cpu_microbatch = 0  # one callback for the whole batch
+
+    def __init__(self, mj_model: mujoco.MjModel, n_sub: int, threads: int = 0):
+        self.n_sub = n_sub
+        self.threads = int(threads) or default_threads()
+        self.model = mj_model  # with hm.load_mj_model(..., floor_sensors=True)
+        if mj_model.nsensordata != hm.N_LINKS:
+            raise ValueError("MujocoPhysics needs the model of hm.load_mj_model(cfg, floor_sensors=True)")
+        m = self.model
+        self.nq, self.nv, self.nu = m.nq, m.nv, m.nu
+        self.nstate = mujoco.mj_stateSize(m, STATE_SPEC)
+        self._offsets = {
+            c: mujoco.mj_stateSize(m, int(STATE_SPEC) & (int(c) - 1))
+            for c in (mujoco.mjtState.mjSTATE_QPOS, mujoco.mjtState.mjSTATE_QVEL, mujoco.mjtState.mjSTATE_CTRL)
+        }
+        d0 = hm.standing_data(m)
+        row = np.empty(self.nstate, np.float64)
+        mujoco.mj_getState(m, d0, row, STATE_SPEC)
+        self._phys0 = MjPhys(words=jnp.asarray(row.view(np.uint32)), qpos=jnp.asarray(d0.qpos, jnp.float32),
+                             qvel=jnp.asarray(d0.qvel, jnp.float32))
+        self._batches: dict[tuple[int, int], object] = {}
+        self._lock = threading.Lock()
+
+    def initial(self) -> MjPhys:
+        return self._phys0
+
+    def qpos(self, p: MjPhys) -> jax.Array:
+        return p.qpos
+
+    def qvel(self, p: MjPhys) -> jax.Array:
+        return p.qvel
+
+    # -- the callback ---------------------------------------------------------------------------
+    def advance(self, p: MjPhys, ctrl: jax.Array):
+        """``n_sub`` physics steps with PD targets ``ctrl`` (17,): (state, Substeps, finite). Under
+        ``vmap`` the whole batch goes to C MuJoCo in one call."""
+        n, f32 = self.n_sub, jnp.float32
+        shapes = (
+            jax.ShapeDtypeStruct(p.words.shape, jnp.uint32),
+            jax.ShapeDtypeStruct((n, hm.N_LINKS), f32),
+            jax.ShapeDtypeStruct((n,), f32),
+            jax.ShapeDtypeStruct((n, 2), f32),
+            jax.ShapeDtypeStruct((self.nq,), f32),
+            jax.ShapeDtypeStruct((self.nv,), f32),
+            jax.ShapeDtypeStruct((), jnp.bool_),
+        )
+        words, raw, z, vxy, qpos, qvel, ok = jax.pure_callback(
+            self._host_advance, shapes, p.words, ctrl.astype(f32), vmap_method="broadcast_all")
+        return MjPhys(words=words, qpos=qpos, qvel=qvel), Substeps(raw, z, vxy), ok
+
+    def _batch(self, nsim: int):
+        """This thread's Batch of ``nsim`` simulations (scratch space: the state comes with each call)."""
+        from mujoco import batch as mjbatch
+
+        key = (threading.get_ident(), nsim)
+        b = self._batches.get(key)
+        if b is None:
+            with self._lock:
+                b = self._batches.setdefault(key, mjbatch.Batch(self.model, nsim=nsim, nthread=self.threads))
+        return b
+
+    def _host_advance(self, words, ctrl):
+        lead = words.shape[:-1]
+        rows = np.ascontiguousarray(words).reshape(-1, 2 * self.nstate).view(np.float64)
+        nsim = rows.shape[0]
+        b = self._batch(nsim)
+        b.state[:] = rows
+        b.bind("ctrl")[:] = np.asarray(ctrl, np.float64).reshape(nsim, self.nu)
+        counts = b.warning[..., 1]
+        counts[...] = 0
+        bad = np.zeros(nsim, bool)
+        try:
+            rec = b.rollout(self.n_sub, record=("qpos", "qvel", "sensordata"))
+        except mujoco.batch.SimulationError as e:  # those simulations kept their state
+            bad[e.ids] = True
+            rec = {k: np.zeros((nsim, self.n_sub, s)) for k, s in
+                   (("qpos", self.nq), ("qvel", self.nv), ("sensordata", hm.N_LINKS))}
+        qpos, qvel, found = rec["qpos"], rec["qvel"], rec["sensordata"]
+        bad |= counts.reshape(nsim, -1).any(axis=1)
+        bad |= ~(np.isfinite(qpos).all(axis=(1, 2)) & np.isfinite(qvel).all(axis=(1, 2)))
+        f32 = np.float32
+        out = (
+            b.state.view(np.uint32).reshape(*lead, 2 * self.nstate).copy(),
+            (found > 0).astype(f32).reshape(*lead, self.n_sub, hm.N_LINKS),
+            qpos[:, :, 2].astype(f32).reshape(*lead, self.n_sub),
+            qvel[:, :, :2].astype(f32).reshape(*lead, self.n_sub, 2),
+            qpos[:, -1].astype(f32).reshape(*lead, self.nq),
+            qvel[:, -1].astype(f32).reshape(*lead, self.nv),
+            (~bad).reshape(lead),
+        )
+        return out
+
+    # -- host-side helpers (tests, scripted starts) ---------------------------------------------
+    def row(self, p: MjPhys) -> np.ndarray:
+        """The float64 state row of one learner (host)."""
+        return np.asarray(p.words).view(np.float64)
+
+    def with_qpos_qvel(self, p: MjPhys, qpos, qvel) -> MjPhys:
+        """The state with its positions / velocities replaced (host-side; tests and scripted starts)."""
+        row = self.row(p).copy()
+        o_q, o_v = self._offsets[mujoco.mjtState.mjSTATE_QPOS], self._offsets[mujoco.mjtState.mjSTATE_QVEL]
+        row[o_q:o_q + self.nq] = np.asarray(qpos, np.float64)
+        row[o_v:o_v + self.nv] = np.asarray(qvel, np.float64)
+        return MjPhys(words=jnp.asarray(row.view(np.uint32)), qpos=jnp.asarray(row[o_q:o_q + self.nq], jnp.float32),
+                      qvel=jnp.asarray(row[o_v:o_v + self.nv], jnp.float32))
+
+
+def default_threads() -> int:
+    """Worker threads of ``physics_threads=0``: the cores this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
