@@ -155,6 +155,38 @@ def replay_rate(env, env_state, window, microbatch: int, repeats: int = 2) -> di
             "control_steps": int(window[1].sum())}
 
 
+def replay_c_rate(env, env_state, window, repeats: int = 2) -> dict:
+    """Seconds of raw C MuJoCo (``mujoco.batch``, no JAX) replaying a recorded window on the C
+    backend's own model and threads: per control step the whole batch does the engine's ``n_sub``
+    substeps with the same records as the callback, learners that stood still get their state back,
+    new episodes restart from the standing row. The physics floor of ``physics=mujoco``."""
+    import numpy as np
+    from mujoco import batch as mjbatch
+
+    from .envs import humanoid_model as hm
+
+    eng = env.engine
+    q, moved, reset = (np.asarray(a) for a in window)
+    rows0 = np.asarray(env_state.phys.words).view(np.float64)
+    fresh = eng.row(eng.initial())
+    coupling = hm.coupling_matrix().astype(np.float64)
+    B, T = moved.shape
+    b = mjbatch.Batch(eng.model, nsim=B, nthread=eng.threads)
+    ctrl = b.bind("ctrl")
+    best = float("inf")
+    for _ in range(repeats):
+        b.state[:] = rows0
+        t0 = time.perf_counter()
+        for t in range(T):
+            keep = b.state[~moved[:, t]].copy()
+            ctrl[:] = q[:, t] @ coupling.T
+            b.rollout(eng.n_sub, record=("qpos", "qvel", "sensordata"))
+            b.state[~moved[:, t]] = keep
+            b.state[reset[:, t]] = fresh
+        best = min(best, time.perf_counter() - t0)
+    return {"seconds": round(best, 4), "control_steps": int(moved.sum())}
+
+
 def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2,
                  with_replay: bool = False) -> dict:
     """Learner control steps/s of the compiled training chunk at ``batch`` learners (1000 episodes
@@ -200,6 +232,10 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
                 dt = min(dt, time.perf_counter() - t0)
             steps = int(np.asarray(c[0].env_steps).sum()) - s0
             rep = replay_rate(run.env, env0, window, run.trainer.loop.microbatch)
+            if getattr(run.env, "physics", None) == "mujoco":
+                c_rep = replay_c_rate(run.env, env0, window)
+                out |= {"replay_c_seconds": c_rep["seconds"],
+                        "overhead_vs_raw_c": round((dt / steps) / (c_rep["seconds"] / c_rep["control_steps"]) - 1, 4)}
             # per control step: the recording (same code, compiled apart) may round differently
             out |= {"window_seconds": round(dt, 4), "window_control_steps": steps, "replay_seconds": rep["seconds"],
                     "replay_control_steps": rep["control_steps"],
@@ -208,19 +244,23 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
 
 
 def bench_throughput(task: str, methods: list[str], batches: list[int], iterations: int, out: Path | None,
-                     overrides: list[str] = (), baselines: tuple[str, ...] = ("replay", "hold")) -> dict:
+                     overrides: list[str] = (), baselines: tuple[str, ...] = ("replay", "hold"),
+                     physics: tuple[str, ...] = ("auto",)) -> dict:
     """Trainer vs raw env throughput per batch size; physics steps/s where the env has substeps.
     ``overrides`` (key=value) apply to every trainer. ``baselines`` (physics envs): "replay" (the
     bare env replaying the trainer's own window: the overhead that counts), "hold" (a standing
-    robot), "random" (random DCOB-style motions); the maze is compared with its "hold" rollout."""
+    robot), "random" (random DCOB-style motions); the maze is compared with its "hold" rollout.
+    ``physics``: the humanoid engines to measure side by side (``physics=`` of each trainer); on the
+    C backend ``overhead_vs_raw_c`` compares with raw C MuJoCo replaying the same window."""
     unknown = set(baselines) - {"replay", "hold", "random"}
     if unknown:
         raise ValueError(f"unknown baselines {sorted(unknown)}; choose from replay, hold, random")
     rows = []
-    for b in batches:
+    for b, engine in [(b, e) for e in (physics if task != "nav" else ("auto",)) for b in batches]:
         raw = {}  # the env does not depend on the method: one raw measurement per batch and motion
         for m in methods:
             ov = [f"task={task}"] + NAV_METHODS.get(m, [f"method={m}"]) + list(overrides)
+            ov += [f"physics={engine}"] if task != "nav" else []
             physics = task != "nav"
             t = trainer_rate(ov, b, iterations, with_replay=physics and "replay" in baselines)
             env = t.pop("env")
@@ -230,13 +270,14 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
                 if motion not in raw:
                     raw[motion] = raw_env_rate(env, b, steps, motion=motion)["control_steps_per_s"]
             tr = t["control_steps_per_s"]
-            row = {"task": task, "method": m, "batch": b, "n_substeps": n_sub, "trainer_control_steps_per_s": tr,
+            row = {"task": task, "method": m, "batch": b, "physics": getattr(env, "physics", None), "n_substeps": n_sub, "trainer_control_steps_per_s": tr,
                    "trainer_physics_steps_per_s": round(tr * n_sub, 1), "trainer_compile_s": t["compile_s"]}
             for motion, rate in raw.items():
                 row |= {f"raw_{motion}_control_steps_per_s": rate, f"raw_{motion}_physics_steps_per_s": rate * n_sub,
                         f"overhead_vs_{motion}": round(rate / tr - 1, 4)}
             row |= {k: t[k] for k in ("overhead_vs_replay", "window_seconds", "window_control_steps",
-                                      "replay_seconds", "replay_control_steps") if k in t}
+                                      "replay_seconds", "replay_control_steps", "replay_c_seconds",
+                                      "overhead_vs_raw_c") if k in t}
             if "replay_seconds" in t:  # the trainer's steady chunk rate against the replay (adjacent windows)
                 row["overhead_vs_replay_chunk_rate"] = round(
                     t["replay_control_steps"] / t["replay_seconds"] / tr - 1, 4)

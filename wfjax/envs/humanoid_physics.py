@@ -228,64 +228,67 @@ class MujocoPhysics:
         return p.qvel
 
     # -- the callback ---------------------------------------------------------------------------
+    # One uint32 array in (state words ‖ PD targets as float32 bits) and one out (new state words ‖
+    # the float32 bits of raw contacts, heights, velocities, final qpos, qvel and the ok flag): each
+    # argument and result of a pure_callback costs a conversion, ~15 µs on the CPU.
+    def _out_sizes(self) -> tuple[int, ...]:
+        n = self.n_sub
+        return (2 * self.nstate, n * hm.N_LINKS, n, 2 * n, self.nq, self.nv, 1)
+
     def advance(self, p: MjPhys, ctrl: jax.Array):
         """``n_sub`` physics steps with PD targets ``ctrl`` (17,): (state, Substeps, finite). Under
         ``vmap`` the whole batch goes to C MuJoCo in one call."""
-        n, f32 = self.n_sub, jnp.float32
-        shapes = (
-            jax.ShapeDtypeStruct(p.words.shape, jnp.uint32),
-            jax.ShapeDtypeStruct((n, hm.N_LINKS), f32),
-            jax.ShapeDtypeStruct((n,), f32),
-            jax.ShapeDtypeStruct((n, 2), f32),
-            jax.ShapeDtypeStruct((self.nq,), f32),
-            jax.ShapeDtypeStruct((self.nv,), f32),
-            jax.ShapeDtypeStruct((), jnp.bool_),
-        )
-        words, raw, z, vxy, qpos, qvel, ok = jax.pure_callback(
-            self._host_advance, shapes, p.words, ctrl.astype(f32), vmap_method="broadcast_all")
-        return MjPhys(words=words, qpos=qpos, qvel=qvel), Substeps(raw, z, vxy), ok
+        f32, u32 = jnp.float32, jnp.uint32
+        packed = jnp.concatenate([p.words, jax.lax.bitcast_convert_type(ctrl.astype(f32), u32)])
+        sizes = self._out_sizes()
+        out = jax.pure_callback(self._host_advance, jax.ShapeDtypeStruct((sum(sizes),), u32), packed,
+                                vmap_method="broadcast_all")
+        words, rest = out[:sizes[0]], jax.lax.bitcast_convert_type(out[sizes[0]:], f32)
+        raw, z, vxy, qpos, qvel, ok = jnp.split(rest, np.cumsum(sizes[1:-1]))
+        n = self.n_sub
+        subs = Substeps(raw.reshape(n, hm.N_LINKS), z, vxy.reshape(n, 2))
+        return MjPhys(words=words, qpos=qpos, qvel=qvel), subs, ok[0] > 0.5
 
     def _batch(self, nsim: int):
-        """This thread's Batch of ``nsim`` simulations (scratch space: the state comes with each call)."""
+        """This thread's Batch of ``nsim`` simulations and its record buffers (scratch space: the
+        state comes with each call)."""
         from mujoco import batch as mjbatch
 
         key = (threading.get_ident(), nsim)
-        b = self._batches.get(key)
-        if b is None:
+        entry = self._batches.get(key)
+        if entry is None:
+            b = mjbatch.Batch(self.model, nsim=nsim, nthread=self.threads)
+            n = self.n_sub
+            bufs = {"qpos": np.empty((nsim, n, self.nq)), "qvel": np.empty((nsim, n, self.nv)),
+                    "sensordata": np.empty((nsim, n, hm.N_LINKS))}
             with self._lock:
-                b = self._batches.setdefault(key, mjbatch.Batch(self.model, nsim=nsim, nthread=self.threads))
-        return b
+                entry = self._batches.setdefault(key, (b, b.bind("ctrl"), b.warning[..., 1], bufs))
+        return entry
 
-    def _host_advance(self, words, ctrl):
-        lead = words.shape[:-1]
-        rows = np.ascontiguousarray(words).reshape(-1, 2 * self.nstate).view(np.float64)
-        nsim = rows.shape[0]
-        b = self._batch(nsim)
-        b.state[:] = rows
-        b.bind("ctrl")[:] = np.asarray(ctrl, np.float64).reshape(nsim, self.nu)
-        counts = b.warning[..., 1]
+    def _host_advance(self, packed):
+        lead = packed.shape[:-1]
+        w = 2 * self.nstate
+        flat = np.asarray(packed).reshape(-1, w + self.nu)
+        nsim = flat.shape[0]
+        b, ctrl, counts, bufs = self._batch(nsim)
+        b.state[:] = flat[:, :w].view(np.float64)
+        ctrl[:] = flat[:, w:].view(np.float32)
         counts[...] = 0
         bad = np.zeros(nsim, bool)
         try:
-            rec = b.rollout(self.n_sub, record=("qpos", "qvel", "sensordata"))
+            rec = b.rollout(self.n_sub, record=("qpos", "qvel", "sensordata"), out=bufs)
         except mujoco.batch.SimulationError as e:  # those simulations kept their state
             bad[e.ids] = True
-            rec = {k: np.zeros((nsim, self.n_sub, s)) for k, s in
-                   (("qpos", self.nq), ("qvel", self.nv), ("sensordata", hm.N_LINKS))}
+            rec = bufs
         qpos, qvel, found = rec["qpos"], rec["qvel"], rec["sensordata"]
         bad |= counts.reshape(nsim, -1).any(axis=1)
         bad |= ~(np.isfinite(qpos).all(axis=(1, 2)) & np.isfinite(qvel).all(axis=(1, 2)))
-        f32 = np.float32
-        out = (
-            b.state.view(np.uint32).reshape(*lead, 2 * self.nstate).copy(),
-            (found > 0).astype(f32).reshape(*lead, self.n_sub, hm.N_LINKS),
-            qpos[:, :, 2].astype(f32).reshape(*lead, self.n_sub),
-            qvel[:, :, :2].astype(f32).reshape(*lead, self.n_sub, 2),
-            qpos[:, -1].astype(f32).reshape(*lead, self.nq),
-            qvel[:, -1].astype(f32).reshape(*lead, self.nv),
-            (~bad).reshape(lead),
-        )
-        return out
+        out = np.empty((nsim, sum(self._out_sizes())), np.uint32)
+        out[:, :w] = b.state.view(np.uint32)
+        parts = [(found > 0).reshape(nsim, -1), qpos[:, :, 2], qvel[:, :, :2].reshape(nsim, -1),
+                 qpos[:, -1], qvel[:, -1], (~bad)[:, None]]
+        np.concatenate([a.astype(np.float32) for a in parts], axis=1, out=out[:, w:].view(np.float32))
+        return out.reshape(*lead, -1)
 
     # -- host-side helpers (tests, scripted starts) ---------------------------------------------
     def row(self, p: MjPhys) -> np.ndarray:
