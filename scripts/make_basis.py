@@ -13,7 +13,7 @@ from wfjax.basis_cli import main
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("kind", choices=["em", "grid"])
+    ap.add_argument("kind", choices=["em", "grid", "bubble"])
     ap.add_argument("--units", type=int, default=202)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--task", default="crawl", choices=["crawl", "jump"], help="env used to collect states (em)")

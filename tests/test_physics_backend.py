@@ -85,3 +85,37 @@ def test_sweep_with_the_c_backend(tmp_path, bf):
               tmp_path / "s")
     summary = run.train(progress=False)
     assert summary["learners"] == 4 and (tmp_path / "s" / "sweep.json").is_file()
+
+
+SHARDED = """
+import sys
+from pathlib import Path
+import jax
+import numpy as np
+from wfjax.cli import compose
+from wfjax.run import Run
+
+out, bf = Path(sys.argv[1]), sys.argv[2]
+assert len(jax.devices()) == 2
+for name, extra in (("sharded", []), ("single", ["devices=1"])):
+    args = ["task=jump", "method=dcob", "seeds=3", "episodes=5", "chunk=60", f"bf={bf}", "+task.env.max_time=0.3",
+            "physics=mujoco", "progress=false", "checkpoint.enabled=false", f"out={out}", f"name={name}"]
+    run = Run(compose(args + extra), out / name)
+    run.train(progress=False)
+    assert (run.mesh.devices.size, run.n_padded) == ((2, 4) if name == "sharded" else (1, 3))
+    np.save(out / f"{name}.npy", np.asarray(run.carry[1].returns)[:3])
+"""
+
+
+def test_each_cpu_device_steps_its_own_block(tmp_path, bf):
+    """Two CPU devices: each device's callback steps its block of learners in its own Batch; the
+    per-learner returns equal the one-device run's."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    p = subprocess.run([sys.executable, "-c", SHARDED, str(tmp_path), str(bf)], capture_output=True, text=True,
+                       env=env, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    np.testing.assert_array_equal(np.load(tmp_path / "sharded.npy"), np.load(tmp_path / "single.npy"))

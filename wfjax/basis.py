@@ -6,7 +6,9 @@ that the NGnet can represent the robot's dynamics.
 * :func:`fit_em`: EM fitting of a Gaussian mixture (the NGnet's units) in JAX on those states, in a
   chosen subspace of the state (the joint angles by default, like the reference sets).
 * :func:`space_filling`: a deterministic space-filling set over the joint-angle box (Halton points
-  relaxed by Lloyd iterations), like the reference's 300-unit "bubble" set.
+  relaxed by Lloyd iterations).
+* :func:`bubbles`: repulsion-packed centres in the joint-angle box, the construction of the
+  reference's 300-unit "bubble" set (its spacing and σ).
 
 Both embed the fitted subspace into the full state with μ = 0 and Σ⁻¹ = 1e-6 on the other
 dimensions (as the reference files do), so those dimensions cancel in eq. (7).
@@ -74,6 +76,36 @@ def space_filling(n_units: int, low, high, dims, full_dim: int, lloyd_iters: int
     sigma = sigma_ratio * float(np.median(dist.min(1)))
     prec = np.tile(np.eye(d) / sigma**2, (n_units, 1, 1))
     return embed(centres, prec, dims, full_dim)
+
+
+def bubbles(n_units: int, low, high, dims, full_dim: int, margin: float = 0.1, iters: int = 400,
+            sigma_ratio: float = 0.3, seed: int = 0) -> NGnet:
+    """A "bubble" set like the reference's ``ngnet_bq01`` (reference_humanoid.md §6): centres pushed
+    apart by short-range repulsion until they pack the box [low + margin, high − margin] uniformly
+    (a max–min spacing), isotropic σ = ``sigma_ratio`` × the median nearest-centre distance (the
+    reference: σ = 0.6 × bubble radius = 0.3 × spacing). Deterministic for a given ``seed``.
+
+    Each iteration moves every centre along Σ_j (d_ij⁻⁸ normalised) (c_i − c_j)/d_ij over its
+    neighbours, with a step that shrinks from 0.1 to 0.01 of the spacing, and clips it into the box."""
+    rng = np.random.default_rng(seed)
+    lo = np.asarray(low, np.float64) + margin
+    hi = np.asarray(high, np.float64) - margin
+    d = lo.shape[0]
+    c = lo + (hi - lo) * rng.random((n_units, d))
+    spacing = (np.prod(hi - lo) / n_units) ** (1.0 / d)
+    for it in range(iters):
+        diff = c[:, None, :] - c[None]
+        dist = np.sqrt((diff**2).sum(-1))
+        np.fill_diagonal(dist, np.inf)
+        w = (spacing / dist) ** 8
+        force = (w[..., None] * diff / dist[..., None]).sum(1)
+        force /= np.linalg.norm(force, axis=1, keepdims=True) + 1e-12
+        step = spacing * (0.1 + (0.01 - 0.1) * it / max(1, iters - 1))
+        c = np.clip(c + step * force, lo, hi)
+    dist = np.sqrt(((c[:, None] - c[None]) ** 2).sum(-1))
+    np.fill_diagonal(dist, np.inf)
+    sigma = sigma_ratio * float(np.median(dist.min(1)))
+    return embed(c, np.tile(np.eye(d) / sigma**2, (n_units, 1, 1)), dims, full_dim)
 
 
 def motion_policy(env, intervals=(0.075, 0.1, 0.2), low=None, high=None):

@@ -32,7 +32,7 @@ def stats(net: ngnet.NGnet) -> dict:
 
 
 def main(a, argv) -> int:
-    dims = JOINT_DIMS if a.kind == "grid" else EM_DIMS[a.dims]
+    dims = JOINT_DIMS if a.kind in ("grid", "bubble") else EM_DIMS[a.dims]
     suffix = "" if dims == JOINT_DIMS else f"_{a.dims}"
     out = Path(a.out) if a.out else DATA_DIR / f"humanoid_{a.kind}{a.units}{suffix}.dat"
     t0 = time.time()
@@ -40,6 +40,8 @@ def main(a, argv) -> int:
               "dims": list(dims), "joint_box": [list(JOINT_LOW), list(JOINT_HIGH)]}
     if a.kind == "grid":
         net = basis.space_filling(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM)
+    elif a.kind == "bubble":
+        net = basis.bubbles(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, seed=a.seed)
     else:
         from .envs.humanoid import Humanoid
 
