@@ -32,12 +32,15 @@ REFERENCE = {  # the reference implementation's DCOB agents (issue 13)
     "crawl": {"first20_mean": -38.6, "all_positive": 0.058, "best": 42.7},
 }
 SETTINGS = {
-    "paper_gains": [],  # the project defaults of 2026-12-14: paper gains, 202-unit full-state EM set
-    "ref_gains": ["+task.env.gains=reference"],
-    "ref_gains_ref_bf": ["+task.env.gains=reference", f"bf={REF_BF}"],
-    "paper_gains_ref_bf": [f"bf={REF_BF}"],
-    "ref_gains_grid300": ["+task.env.gains=reference", "bf=wfjax/data/humanoid_grid300.dat"],
-    "ref_gains_bubble300": ["+task.env.gains=reference", "bf=wfjax/data/humanoid_bubble300.dat"],
+    "defaults": [],  # reference gains, the project's 300-unit bubble set (decided by this study)
+    "old_defaults": ["task.env.gains=paper", "bf=wfjax/data/humanoid_em202_full.dat"],  # before 2026-12-15
+    "ref_gains_em202": ["task.env.gains=reference", "bf=wfjax/data/humanoid_em202_full.dat"],
+    "ref_gains_ref_bf": ["task.env.gains=reference", f"bf={REF_BF}"],
+    "paper_gains_ref_bf": ["task.env.gains=paper", f"bf={REF_BF}"],
+    "paper_gains_bubble300": ["task.env.gains=paper"],
+    "ref_gains_grid300": ["task.env.gains=reference", "bf=wfjax/data/humanoid_grid300.dat"],
+    "reference_semantics": ["loop.finish_action=true", "loop.bootstrap_terminal=true", "loop.select_before_update=true"],
+    "physics_dt_0.2ms": ["task.env.physics_dt=0.0002"],
 }
 
 

@@ -15,7 +15,7 @@ from wfjax.run import Run
 def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
     bf = tmp_path / "bf4.dat"
     ngnet.save_dat(basis.space_filling(4, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=3), bf)
-    cfg = compose(["task=crawl", "method=wfdcob", "seeds=3", "episodes=50", f"bf={bf}", "+task.env.max_time=0.1",
+    cfg = compose(["task=crawl", "method=wfdcob", "seeds=3", "episodes=50", f"bf={bf}", "task.env.max_time=0.1",
                    "loop.decide_fraction=0.34", "loop.decide_passes=1", f"out={tmp_path}", "name=r",
                    "progress=false"])
     run = Run(cfg, tmp_path / "r")

@@ -23,7 +23,7 @@ def small_bf(tmp_path_factory):
                          ids=["dcob", "wfdcob", "wf"])
 def test_smoke_run(tmp_path, small_bf, task, method):
     cfg = compose([f"task={task}", *method, "seeds=2", "episodes=2", "chunk=40", f"bf={small_bf}",
-                   "+task.env.max_time=0.2", f"out={tmp_path}", "name=r", "progress=false",
+                   "task.env.max_time=0.2", f"out={tmp_path}", "name=r", "progress=false",
                    "checkpoint.enabled=false"])
     run = Run(cfg, tmp_path / "r")
     s = run.train(progress=False)
@@ -99,19 +99,42 @@ def test_collect_states_is_reproducible_from_its_seed():
 
 
 @pytest.mark.parametrize("task", ["crawl", "jump"])
-def test_default_humanoid_basis_is_the_full_state_em_set(task):
-    """The default set (chosen by benchmarks/bf_dimension_study.py): 202 EM units on the full 21-D
-    state, so DCOB has |K||I| = 606 actions, saved with the command and seed that made it."""
+def test_default_humanoid_basis_is_the_bubble_set(task):
+    """The default set (decided by benchmarks/humanoid_fidelity.py): 300 repulsion-packed units on the
+    five joint angles, spacing and σ of the reference's bubble set (reference_humanoid.md §6: nearest
+    spacing 1.655–1.716 rad, σ = 0.5165), saved with the command and seed that made it; 900 DCOB actions."""
     import json
 
     from wfjax.basis_cli import DATA_DIR
     from wfjax.config import build
 
-    _, aset, *_ = build(compose([f"task={task}", "method=dcob"]))
-    assert aset.net.size == 202 and aset.n_choices == 606 and aset.net.dim == STATE_DIM
-    record = json.loads((DATA_DIR / "humanoid_em202_full.json").read_text())
-    assert record["dims"] == list(range(STATE_DIM)) and record["seed"] == 0
-    assert record["command"] == "python scripts/make_basis.py em --units 202 --seed 0 --dims full"
-    # the units really use the non-joint dimensions: their precisions there are far from the 1e-6 filler
+    env, aset, *_ = build(compose([f"task={task}", "method=dcob"]))
+    assert aset.net.size == 300 and aset.n_choices == 900 and aset.net.dim == STATE_DIM
+    assert env.config.gains == "reference"
+    record = json.loads((DATA_DIR / "humanoid_bubble300.json").read_text())
+    assert record["dims"] == list(JOINT_DIMS) and record["seed"] == 0
+    assert record["command"] == "python scripts/make_basis.py bubble --units 300"
+    assert 1.6 < record["nearest_distance_median"] < 1.75
     prec = np.asarray(aset.net.prec, np.float64)
-    assert np.median(np.abs(prec[:, 0, 0])) > 1.0
+    sigma = 1.0 / np.sqrt(prec[:, 5, 5])
+    assert np.allclose(sigma, sigma[0]) and 0.45 < sigma[0] < 0.55  # isotropic, near the reference's 0.5165
+    other = [d for d in range(STATE_DIM) if d not in JOINT_DIMS]
+    assert np.allclose(prec[:, other, other], basis.UNUSED_PRECISION)
+
+
+def test_bubbles_pack_the_box_uniformly_and_deterministically():
+    a = basis.bubbles(40, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, iters=100)
+    b = basis.bubbles(40, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, iters=100)
+    assert np.array_equal(np.asarray(a.mu), np.asarray(b.mu))
+    c = np.asarray(a.mu, np.float64)[:, list(JOINT_DIMS)]
+    assert np.all(c >= np.asarray(JOINT_LOW) + 0.1 - 1e-6) and np.all(c <= np.asarray(JOINT_HIGH) - 0.1 + 1e-6)
+    d = np.sqrt(((c[:, None] - c[None]) ** 2).sum(-1))
+    np.fill_diagonal(d, np.inf)
+    nn = d.min(1)
+    rng = np.random.default_rng(0)  # uniform random centres in the same box: far less even
+    r = np.asarray(JOINT_LOW) + 0.1 + (np.asarray(JOINT_HIGH) - np.asarray(JOINT_LOW) - 0.2) * rng.random((40, 5))
+    dr = np.sqrt(((r[:, None] - r[None]) ** 2).sum(-1))
+    np.fill_diagonal(dr, np.inf)
+    cv = lambda m: m.std() / m.mean()  # spread of the nearest-neighbour distances
+    assert cv(nn) < 0.12 and cv(dr.min(1)) > 0.2  # measured 0.07 vs 0.21–0.25 (random, 5 seeds)
+    assert np.median(nn) > 2 * np.median(dr.min(1))  # the packing spreads the centres apart

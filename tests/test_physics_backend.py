@@ -25,7 +25,7 @@ def bf(tmp_path_factory):
 
 
 def _args(bf, tmp, name, *extra):
-    return ["task=jump", "method=wfdcob", "seeds=3", "episodes=6", "chunk=60", f"bf={bf}", "+task.env.max_time=0.3",
+    return ["task=jump", "method=wfdcob", "seeds=3", "episodes=6", "chunk=60", f"bf={bf}", "task.env.max_time=0.3",
             "physics=mujoco", f"out={tmp}", f"name={name}", "progress=false", *extra]
 
 
@@ -98,7 +98,7 @@ from wfjax.run import Run
 out, bf = Path(sys.argv[1]), sys.argv[2]
 assert len(jax.devices()) == 2
 for name, extra in (("sharded", []), ("single", ["devices=1"])):
-    args = ["task=jump", "method=dcob", "seeds=3", "episodes=5", "chunk=60", f"bf={bf}", "+task.env.max_time=0.3",
+    args = ["task=jump", "method=dcob", "seeds=3", "episodes=5", "chunk=60", f"bf={bf}", "task.env.max_time=0.3",
             "physics=mujoco", "progress=false", "checkpoint.enabled=false", f"out={out}", f"name={name}"]
     run = Run(compose(args + extra), out / name)
     run.train(progress=False)

@@ -63,6 +63,12 @@ def as_bool(key: str, v) -> bool:
     return v
 
 
+def as_str(key: str, v) -> str:
+    if not isinstance(v, str):
+        raise ConfigError(f"{key} must be a string, got {v!r}")
+    return v
+
+
 def as_list(key: str, v, length: int | None = None) -> list:
     if not isinstance(v, (list, tuple)) or (length is not None and len(v) != length):
         what = "a list" if length is None else f"a list of {length} values"
@@ -95,6 +101,19 @@ def physics_options(cfg: dict) -> tuple[str, int]:
     return physics, int(threads or 0)
 
 
+HUMANOID_ENV = {"gains": str, "physics_dt": float, "iterations": int, "ls_iterations": int, "self_collision": bool,
+                "armature": float, "max_time": float}
+
+
+def _humanoid_env_options(opts: dict) -> dict:
+    """task.env of a humanoid task, each value checked for its type (one-line errors naming the key)."""
+    unknown = sorted(set(opts) - set(HUMANOID_ENV))
+    if unknown:
+        raise ConfigError(f"unknown task.env key {unknown[0]!r}; valid keys: {', '.join(HUMANOID_ENV)}")
+    conv = {float: as_float, int: as_int, bool: as_bool, str: as_str}
+    return {k: None if v is None else conv[HUMANOID_ENV[k]](f"task.env.{k}", v) for k, v in opts.items()}
+
+
 def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
     """The task's env; ``physics``/``physics_threads`` choose the humanoid's engine (the maze has none)."""
     name = task["name"]
@@ -106,7 +125,11 @@ def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
     if name in ("crawl", "jump"):
         from .envs.humanoid import Humanoid
 
-        return Humanoid(task=name, physics=physics, physics_threads=physics_threads, **kwargs)
+        kwargs = _humanoid_env_options(kwargs)
+        try:
+            return Humanoid(task=name, physics=physics, physics_threads=physics_threads, **kwargs)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"task.env: {e}") from None
     raise ConfigError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
 
 

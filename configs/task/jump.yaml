@@ -5,8 +5,15 @@ seeds: 10
 episodes: 300
 chunk: 2000
 sync_actions: false
-bf: {kind: file, path: humanoid_em202_full.dat}  # EM on the full state: benchmarks/bf_dimension_study.py
-env: {}
+bf: {kind: file, path: humanoid_bubble300.dat}  # 300 joint-angle "bubble" BFs, the reference's construction (results/humanoid_fidelity)
+env:               # wfjax.envs.humanoid.Humanoid options (task.env.<key>=...)
+  gains: reference   # PD gains: reference (Kp 2.5, Kd 0.08, 1.029 N m; decided by results/humanoid_fidelity) or paper (5.0, 1.6, 2.06)
+  physics_dt: 0.001  # MuJoCo step [s], must divide 5 ms (results/humanoid_physics_step)
+  iterations: 4      # Newton solver iterations
+  ls_iterations: 6
+  self_collision: true
+  armature: 1.0e-4   # rotor inertia added to every hinge [kg m^2]
+  max_time: null     # episode time limit [s] (null: 20 crawl, 5 jump)
 learner: {alpha0: 0.3, alpha_decay: 0.002, alpha_min: 0.05, tau0: 5.0, tau_decay: 0.001}
 per_method:
   dcob: {intervals: [0.075, 0.1, 0.2]}

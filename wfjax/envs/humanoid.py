@@ -75,7 +75,8 @@ class Humanoid:
 
     Args:
       task: "crawl" or "jump" (ref. §3.1, §4.1).
-      gains: "paper" (K_p 5.0, K_d 1.6, 2.06 N·m; paper §VI) or "reference" (2.5, 0.08, 1.029; ref. §1.1).
+      gains: "reference" (K_p 2.5, K_d 0.08, 1.029 N·m; ref. §1.1; the default, decided by the fidelity
+        study results/humanoid_fidelity) or "paper" (5.0, 1.6, 2.06; paper §VI).
       physics_dt: MuJoCo step [s]; must divide 5 ms (study: results/humanoid_physics_step/).
       iterations, ls_iterations: Newton solver iteration counts.
       self_collision: keep the MJCF's self-collision pair list.
@@ -93,7 +94,7 @@ class Humanoid:
     def __init__(
         self,
         task: str = "crawl",
-        gains: str = "paper",
+        gains: str = "reference",
         physics_dt: float = 0.001,
         iterations: int = 4,
         ls_iterations: int = 6,

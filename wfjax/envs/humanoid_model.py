@@ -67,7 +67,7 @@ class PhysicsConfig:
     """MuJoCo options chosen by the physics-step study (results/humanoid_physics_step/)."""
 
     dt: float = 0.001  # physics step [s]; must divide CONTROL_DT
-    gains: str = "paper"
+    gains: str = "reference"
     iterations: int = 4  # Newton solver iterations
     ls_iterations: int = 6
     self_collision: bool = True  # keep the <contact><pair> list of the MJCF
