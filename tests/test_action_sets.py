@@ -151,6 +151,26 @@ def test_wfdcob_projection_example():
     np.testing.assert_allclose(out[:3, 0], [0.5, 0.07, 0.2], rtol=1e-6)
 
 
+@pytest.mark.parametrize("project_norm", [None, "l2", "max"])
+def test_wfdcob_projection_norm_example(project_norm):
+    """Max-norm d_n^Q (the reference maze) with the eq. (13) ball in ``project_norm`` (None: the
+    max-norm of d_n): a target pushed diagonally by 0.9·d_n per axis lies inside the max-norm ball
+    (untouched) but outside the L2 disc of the same radius (pulled back to L2 norm d_n, same
+    direction), which is what the reference's MAVFWireFittingDCOB does."""
+    aset = wfdcob(norm="max", dn_floor="std", project_norm=project_norm)
+    p = aset.init_params(jax.random.PRNGKey(0))
+    dn0 = float(np_dn("max", "std")[0])
+    U = np.asarray(p.U, np.float64).copy()
+    U[0, 1:] = MU_Q[0] + 0.9 * dn0 * np.array([1.0, -1.0])
+    out = np.asarray(aset.project(wirefit.Wires(p.theta, jnp.asarray(U, jnp.float32))).U, np.float64)
+    if project_norm == "l2":
+        want = MU_Q[0] + dn0 * np.array([1.0, -1.0]) / math.sqrt(2.0)
+    else:
+        want = U[0, 1:]
+    np.testing.assert_allclose(out[0, 1:], want, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(out[1:], np.asarray(p.U)[1:], rtol=1e-6, atol=1e-7)  # the others at init
+
+
 def test_wfdcob_q_and_grad_is_wirefit():
     aset = wfdcob()
     p = aset.init_params(jax.random.PRNGKey(0))

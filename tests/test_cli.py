@@ -86,6 +86,7 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
     (["method.norm=l3"], ["method.norm", "l2 or max", "l3"]),
     (["method.dn_floor=foo"], ["method.dn_floor", "eig", "std"]),
     (["method.interval_unit_from=wire"], ["interval_unit_from", "centre or target"]),
+    (["method.project_norm=l1"], ["method.project_norm", "l2, max or null", "l1"]),
     (["method=dcob", "method.intervals=[0.3,-1]"], ["method.intervals", "positive"]),
     (["learner.lam=1.5"], ["lambda", "[0, 1]"]),
     (["learner.tau0=0"], ["tau0", "> 0"]),

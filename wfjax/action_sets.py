@@ -177,6 +177,7 @@ class WFDCOB(_WireFittingValues, ActionSetBase):
     C: float = 1e-3
     eps: float = 1e-4
     interval_unit_from: str = "centre"  # "centre" (paper: δC_p(x_n, μ_k)) or "target" (reference)
+    project_norm: str | None = None  # norm of the eq. (13) ball: None = ``norm``; "l2" (reference code)
 
     @property
     def n_choices(self) -> int:
@@ -199,13 +200,18 @@ class WFDCOB(_WireFittingValues, ActionSetBase):
 
     def project(self, params):
         """Constraints of §III-C: eq. (13) (target within F_n·d_n^Q(k_i) of C_p(μ_{k_i})) and
-        g_i ∈ [g_i^s, g_i^e]."""
+        g_i ∈ [g_i^s, g_i^e].
+
+        The ball of eq. (13) is measured in ``project_norm`` (default: ``norm``, the norm of d_n^Q).
+        The reference's MAVFWireFittingDCOB always projects in L2, also where d_n^Q is a max-norm
+        distance (maze: ``norm=max``, ``project_norm=l2``: the disc inscribed in the square)."""
         r = jnp.asarray(self._ranges)
         g = jnp.clip(params.U[:, 0], r[:, 0], r[:, 1])
         c = jnp.asarray(self.centres_q)[self._bf]
         radius = self.Fn * jnp.asarray(self.dn)[self._bf]
         diff = params.U[:, 1:] - c
-        dist = jnp.max(jnp.abs(diff), -1) if self.norm == "max" else jnp.linalg.norm(diff, axis=-1)
+        pnorm = self.project_norm or self.norm
+        dist = jnp.max(jnp.abs(diff), -1) if pnorm == "max" else jnp.linalg.norm(diff, axis=-1)
         scale = jnp.where(dist > radius, radius / jnp.maximum(dist, 1e-12), 1.0)
         q = c + diff * scale[:, None]
         return wirefit.Wires(params.theta, jnp.concatenate([g[:, None], q], axis=1))

@@ -201,13 +201,16 @@ def build(cfg: dict):
         unit = method.get("interval_unit_from", "centre")
         if unit not in ("centre", "target"):
             raise ConfigError(f"method.interval_unit_from must be centre or target, got {unit!r}")
+        pnorm = method.get("project_norm")
+        if pnorm not in (None, "l2", "max"):
+            raise ConfigError(f"method.project_norm must be l2, max or null (= method.norm), got {pnorm!r}")
         Fn = as_float("method.Fn", method.get("Fn", 1.0))
         if Fn <= 0:
             raise ConfigError(f"method.Fn must be > 0, got {Fn}")
         aset = WFDCOB(**geo, interval_ranges=ranges, Fn=Fn, C=as_float("method.C", method["C"]), eps=as_float("method.eps", method["eps"]),
-                      interval_unit_from=unit)
+                      interval_unit_from=unit, project_norm=pnorm)
         resolved_method.update(interval_ranges=[list(r) for r in ranges], Fn=Fn, C=aset.C, eps=aset.eps,
-                               interval_unit_from=unit)
+                               interval_unit_from=unit, project_norm=pnorm)
     else:
         wires = as_int("method.wires", _pick("wires", method, per))
         if wires < 1:

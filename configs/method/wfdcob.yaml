@@ -9,4 +9,5 @@ trace_max: .inf         # accumulating traces
 norm: l2
 dn_floor: eig
 interval_unit_from: centre   # centre: T_f = g * dCp(x, mu_k) (paper); target: g * |q_trg - Cp x|_inf (reference)
+project_norm: null           # norm of the eq. 13 ball (null: method.norm); the reference code always uses l2
 abbreviate: true
