@@ -240,3 +240,84 @@ def test_nonfinite_update_cli_exit_code(tmp_path, xla_cache):
     assert len(errors) == 1 and errors[0].startswith("error: "), p.stderr
     assert "non-finite" in errors[0] and "learner 0" in errors[0] and "episode 1" in errors[0], errors[0]
     assert (tmp_path / "nanrun" / "returns.csv").exists() and (tmp_path / "nanrun" / "summary.json").exists()
+
+
+# -- 8. the gradient of eq. (1d) is the one of the choice ------------------------------------------------
+def np_wirefit_grad(theta, U, phi, u, C, eps):
+    """Float64 Q(x,u) of eqs. (2)-(3) and its gradient w.r.t. (θ_i, U_i) by the chain rule through
+    D_i = ||u − U_i||² + C (max_i' q_i' − q_i) + ε (the max differentiated as the selected unit)."""
+    q = theta @ phi
+    m = int(np.argmax(q))
+    D = ((u[None] - U) ** 2).sum(1) + C * (q[m] - q) + eps
+    S = (1 / D).sum()
+    Q = (q / D).sum() / S
+    dQ_dD = -(q - Q) / D**2 / S  # ∂Q/∂D_i
+    dq = 1 / D / S - C * dQ_dD  # direct term and ∂D_j/∂q_j = −C
+    dq[m] += C * dQ_dD.sum()  # ∂D_i/∂q_m = +C for every i
+    return Q, np.outer(dq, phi), dQ_dD[:, None] * (-2.0) * (u[None] - U)
+
+
+def np_project(U, aset):
+    """Eq. (13) in L2 (the reference's MAVFWireFittingDCOB) and the interval clamp, float64."""
+    U = U.copy()
+    r = np.tile(np.asarray(aset.interval_ranges, np.float64), (aset.net.size, 1))
+    U[:, 0] = np.clip(U[:, 0], r[:, 0], r[:, 1])
+    c = np.repeat(np.asarray(aset.centres_q, np.float64), len(aset.interval_ranges), axis=0)
+    radius = aset.Fn * np.repeat(np.asarray(aset.dn, np.float64), len(aset.interval_ranges))
+    d = U[:, 1:] - c
+    dist = np.sqrt((d**2).sum(1))
+    U[:, 1:] = c + d * np.where(dist > radius, radius / np.maximum(dist, 1e-300), 1.0)[:, None]
+    return U
+
+
+def test_select_before_update_uses_the_gradient_of_the_choice():
+    """``loop.select_before_update`` (the reference's order): a' is chosen at x' with the parameters
+    P0 before the update, and the next update must use ∇_θ Q(x', a') of P0, as the reference's
+    ``old_grad`` (computed at selection): in particular the chosen wire's ∂Q/∂U_i is 0 since a' = U_i
+    of P0. (Recomputing it at update time with the updated U mixed a' = U_i(P0) with U_i(P1) ≠ U_i(P0),
+    a spurious self-term.) Two decisions of one learner against a float64 numpy re-derivation."""
+    from wfjax import config as config_mod
+    from wfjax.envs.base import EpisodeFlags
+    from wfjax.training import Trainer
+    from wfjax.wirefit import Wires
+
+    cfg = compose(["method=wfdcob", "loop.select_before_update=true", "method.grad_clip=100",
+                   "method.project_norm=l2", "learner.tau0=0.1", "seeds=1", "episodes=5"])
+    env, aset, lcfg, loop, _ = config_mod.build(cfg)
+    tr = Trainer(env, aset, lcfg, loop)
+    L, _ = tr.init_learner(jax.random.PRNGKey(3))
+    rng = np.random.default_rng(0)
+    W, K = aset.n_choices, aset.net.size
+    P0 = Wires(np.asarray(rng.normal(0, 0.3, (W, K)), np.float32), L.params.U)
+    trace = Wires(np.asarray(rng.normal(0, 0.05, (W, K)), np.float32),
+                  np.asarray(rng.normal(0, 0.02, (W, 3)) * [0, 1, 1], np.float32))  # moves the targets
+    flags = EpisodeFlags(terminal=np.bool_(False), outcome=np.int32(0), invalid=np.bool_(False))
+    x1, x2 = np.array([-0.6, 0.2], np.float32), np.array([-0.5, 0.25], np.float32)
+    L = L.replace(params=P0, trace=trace, x=x1, R=np.float32(-0.05), waiting=np.bool_(True))
+    L1 = jax.jit(tr.decide)(L, flags)[0]
+    i1, u1 = int(L1.choice), np.asarray(L1.u, np.float64)
+    th0, U0 = np.asarray(P0.theta, np.float64), np.asarray(P0.U, np.float64)
+    np.testing.assert_array_equal(u1, U0[i1])  # chosen with P0
+    assert not np.allclose(np.asarray(L1.params.U), U0, atol=1e-6)  # the first update moved U
+    phi1 = np.asarray(aset.features(x1), np.float64)
+    Q1, g_th, g_U = np_wirefit_grad(th0, U0, phi1, u1, aset.C, aset.eps)
+    assert np.abs(g_U[i1]).max() == 0.0
+    np.testing.assert_allclose(np.asarray(L1.g_dq)[:, None] * phi1[None], g_th, rtol=2e-4, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(L1.g_rest), g_U, rtol=2e-4, atol=1e-8)
+    assert float(L1.q_sel) == pytest.approx(Q1, rel=1e-5)
+    # the second update, by hand: θ2 = project(P1 + α (e Tr1 + e' ∇Q)) with the stored Q, V, ∇Q
+    L1 = L1.replace(x=x2, R=np.float32(-0.04), waiting=np.bool_(True))
+    L2 = jax.jit(tr.decide)(L1, flags)[0]
+    th1, U1 = np.asarray(L1.params.theta, np.float64), np.asarray(L1.params.U, np.float64)
+    v_next = (th1 @ np.asarray(aset.features(x2), np.float64)).max()
+    v1 = (th0 @ phi1).max()
+    target = -0.04 + 0.9 * v_next
+    e, e_p = target - v1, target - Q1
+    norm = math.sqrt((g_th**2).sum() + (g_U**2).sum())
+    s = min(1.0, 100.0 / norm)
+    alpha = 0.7  # episode 0
+    tr1 = L1.trace
+    th2 = th1 + alpha * (e * np.asarray(tr1.theta, np.float64) + e_p * s * g_th)
+    U2 = np_project(U1 + alpha * (e * np.asarray(tr1.U, np.float64) + e_p * s * g_U), aset)
+    np.testing.assert_allclose(np.asarray(L2.params.theta), th2, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(L2.params.U), U2, rtol=1e-5, atol=1e-6)

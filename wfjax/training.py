@@ -24,7 +24,9 @@ Two schedules of the same phases (identical results per learner):
 Semantics (documented choices): one RL step = one action (semi-MDP); γ once per action; terminal
 states (goal, leaving the map, falls) bootstrap with V = 0 by default; time limits bootstrap from
 V(x'). The next action is chosen with the parameters *after* the update, so Q_n(x_n, u_n) and
-V_n(x_n) in eq. (1) are exactly the values at selection time. Reference options:
+V_n(x_n) in eq. (1) are exactly the values at selection time. ∇_θ Q_n(x_n, u_n) is taken at
+selection too (as the reference's ``old_grad``), with the parameters the choice was made with.
+Reference options:
 ``finish_action`` (after the episode-end signal the running action keeps going, its rewards still
 count), ``bootstrap_terminal`` and ``select_before_update`` (choose with the pre-update parameters,
 so the stored values are stale by one update).
@@ -74,6 +76,8 @@ class LearnerState:
     q_vals: jax.Array  # q_i(x_n) of every choice under the current θ (θ changes only at decisions)
     q_sel: jax.Array  # Q(x_n, u_n)
     v_sel: jax.Array  # V(x_n)
+    g_dq: jax.Array  # ∂Q(x_n, u_n)/∂q_i at selection (∇ of the value weights: g_dq ⊗ φ(x_n))
+    g_rest: Any  # the rest of ∇_θ Q(x_n, u_n) at selection (wire controls U_i; DCOB: None)
     exe: Execution
     R: jax.Array  # reward accumulated during the running action
     waiting: jax.Array  # the running action has ended: a decision is due
@@ -137,22 +141,24 @@ class Trainer:
 
     # -- action selection ----------------------------------------------------------------------
     def _choose(self, h: Hyper, params, x, phi, q, key, episode):
-        """Boltzmann choice from the choice values q at x: (choice, u, Q(x,u), V(x), execution)."""
+        """Boltzmann choice from the choice values q at x: (choice, u, Q(x,u), V(x), execution,
+        factors of ∇_θ Q(x,u)). Q, V and the gradient all come from the same ``params`` and q (the
+        reference stores them together at selection: oldQ, oldV, old_grad)."""
         i = boltzmann(key, q, decayed(h.tau0, h.tau_decay, h.tau_min, episode))
         u = self.aset.control(params, i)
-        q_sa = self.aset.value_factors(params, q, i, u)[0]
-        return i, u, q_sa, jnp.max(q), self.aset.begin(params, i, self.env.cp(x), phi)
+        q_sa, dq, rest = self.aset.value_factors(params, q, i, u)
+        return i, u, q_sa, jnp.max(q), self.aset.begin(params, i, self.env.cp(x), phi), (dq, rest)
 
     def _first_action(self, L: LearnerState, x, key, episode) -> LearnerState:
         """Learner-side start of an episode at observation x: zero trace, counters, first choice.
         (The env side, reset and ``start_action``, is the caller's.)"""
         phi = self.aset.features(x)
         q = self.aset.choice_values(L.params, phi)
-        i, u, q_sa, v, exe = self._choose(L.hyper, L.params, x, phi, q, key, episode)
+        i, u, q_sa, v, exe, (dq, rest) = self._choose(L.hyper, L.params, x, phi, q, key, episode)
         return L.replace(
             trace=jax.tree.map(jnp.zeros_like, L.trace), x=x, phi=phi, choice=i, u=u, q_vals=q, q_sel=q_sa,
-            v_sel=v, exe=exe, R=jnp.float32(0.0), waiting=jnp.bool_(False), ep_over=jnp.bool_(False),
-            episode=jnp.int32(episode), ep_return=jnp.float32(0.0), ep_steps=jnp.int32(0))
+            v_sel=v, g_dq=dq, g_rest=rest, exe=exe, R=jnp.float32(0.0), waiting=jnp.bool_(False),
+            ep_over=jnp.bool_(False), episode=jnp.int32(episode), ep_return=jnp.float32(0.0), ep_steps=jnp.int32(0))
 
     def init_learner(self, key, h: Hyper | None = None, padding=False) -> tuple[LearnerState, Records]:
         """A fresh learner with hyper-parameters ``h`` (default: the LearnerConfig's). A
@@ -166,10 +172,12 @@ class Trainer:
         phi0 = self.aset.features(x0)
         f32, i32 = jnp.float32, jnp.int32
         # placeholders of the right structure; _first_action fills the first episode's values
+        q0 = jnp.zeros(self.aset.n_choices, f32)
+        _, dq0, rest0 = self.aset.value_factors(params, q0, i32(0), self.aset.control(params, i32(0)))
         L = LearnerState(
             params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key, env=env0,
             x=x0, phi=phi0, choice=i32(0), u=self.aset.control(params, i32(0)),
-            q_vals=jnp.zeros(self.aset.n_choices, f32), q_sel=f32(0), v_sel=f32(0),
+            q_vals=q0, q_sel=f32(0), v_sel=f32(0), g_dq=dq0, g_rest=rest0,
             exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0), R=f32(0),
             waiting=jnp.bool_(False), ep_over=jnp.bool_(False), episode=i32(0), ep_return=f32(0),
             ep_steps=i32(0), bad_episode=i32(-1), env_steps=i32(0))
@@ -197,15 +205,18 @@ class Trainer:
         """Peng's Q(λ) update (eq. 1) with the clip of eq. (17) and the constraints, where ``due``.
         Returns (θ, trace, bad_episode, φ(x'), q_i(x') under the old θ).
 
-        ∇_θ Q(x_n, u_n) is taken from the stored q_i(x_n) in factored form, its norm (eq. 17) from
-        the factors, and the masks act on scalars: θ and the trace see one elementwise pass."""
+        ∇_θ Q(x_n, u_n) is the factored gradient stored at selection (with the parameters of the
+        choice: with ``select_before_update`` these are stale by one update, as in the reference,
+        and u_n = U_i of those parameters, so the chosen wire's own ∂Q/∂U_i is zero), its norm
+        (eq. 17) comes from the factors, and the masks act on scalars: θ and the trace see one
+        elementwise pass."""
         aset, lcfg = self.aset, self.lcfg
         phi1 = aset.features(L.x)
         q_old = aset.choice_values(L.params, phi1)
         v_next = jnp.max(q_old)
         if not self.loop.bootstrap_terminal:
             v_next = jnp.where(L.ep_over & flags.terminal, 0.0, v_next)
-        _, dq, rest = aset.value_factors(L.params, L.q_vals, L.choice, L.u)
+        dq, rest = L.g_dq, L.g_rest
         norm = jnp.sqrt(jnp.sum(dq * dq) * jnp.sum(L.phi * L.phi)
                         + sum(jnp.sum(r * r) for r in jax.tree.leaves(rest)))
         s = clip_scale(norm, lcfg.grad_clip)
@@ -247,8 +258,8 @@ class Trainer:
             q_sel_vals = jnp.where(ending, q_new, q_old)
         else:
             sel_params, q_sel_vals = params, q_new
-        i, u, q_sa, v, exe = self._choose(L.hyper, sel_params, x, phi, q_sel_vals,
-                                          jnp.where(ending, k_sel_ep, k_sel), episode)
+        i, u, q_sa, v, exe, (dq, rest) = self._choose(L.hyper, sel_params, x, phi, q_sel_vals,
+                                                      jnp.where(ending, k_sel_ep, k_sel), episode)
         start = cont | ending
         zero = lambda a: jnp.where(ending, jnp.zeros_like(a), a)
         new = L.replace(
@@ -256,7 +267,8 @@ class Trainer:
             key=jnp.where(ending, key_ep, jnp.where(due, key, L.key)), x=x, episode=episode.astype(jnp.int32),
             phi=_where(start, phi, L.phi), choice=jnp.where(start, i, L.choice), u=_where(start, u, L.u),
             q_vals=_where(start, q_new, L.q_vals), q_sel=jnp.where(start, q_sa, L.q_sel),
-            v_sel=jnp.where(start, v, L.v_sel), exe=_where(start, exe, L.exe), R=jnp.where(due, 0.0, L.R),
+            v_sel=jnp.where(start, v, L.v_sel), g_dq=_where(start, dq, L.g_dq),
+            g_rest=_where(start, rest, L.g_rest), exe=_where(start, exe, L.exe), R=jnp.where(due, 0.0, L.R),
             waiting=L.waiting & ~start, ep_over=L.ep_over & ~ending, ep_return=zero(L.ep_return),
             ep_steps=zero(L.ep_steps))
         outcome = jnp.where(flags.invalid, OUTCOME_INVALID, flags.outcome).astype(jnp.int8)
