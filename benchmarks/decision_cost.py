@@ -53,7 +53,8 @@ def main() -> None:
             "first_action": ms_per_call(lambda L: tr._first_action(L, L.x, L.key, 1), L),
             "features": ms_per_call(tr.aset.features, L.x),
             "choice_values": ms_per_call(tr.aset.choice_values, L.params, L.phi),
-            "choose": ms_per_call(lambda L: tr._choose(L.hyper, L.params, L.x, L.phi, L.q_vals, L.key, 3), L)}
+            "choose": ms_per_call(lambda L, q: tr._choose(L.hyper, L.params, L.x, L.phi, q, L.key, 3), L,
+                                  tr.aset.choice_values(L.params, L.phi))}
     steps = jax.jit(jax.vmap(lambda i: tr.aset.begin(L.params, i, tr.env.cp(L.x), L.phi).n))(
         jnp.arange(tr.aset.n_choices))
     steps = np.asarray(steps)

@@ -73,7 +73,6 @@ class LearnerState:
     phi: jax.Array  # φ(x_n) at the start of the running action
     choice: jax.Array  # index of the running action / wire
     u: jax.Array  # its action vector
-    q_vals: jax.Array  # q_i(x_n) of every choice under the current θ (θ changes only at decisions)
     q_sel: jax.Array  # Q(x_n, u_n)
     v_sel: jax.Array  # V(x_n)
     g_dq: jax.Array  # ∂Q(x_n, u_n)/∂q_i at selection (∇ of the value weights: g_dq ⊗ φ(x_n))
@@ -156,7 +155,7 @@ class Trainer:
         q = self.aset.choice_values(L.params, phi)
         i, u, q_sa, v, exe, (dq, rest) = self._choose(L.hyper, L.params, x, phi, q, key, episode)
         return L.replace(
-            trace=jax.tree.map(jnp.zeros_like, L.trace), x=x, phi=phi, choice=i, u=u, q_vals=q, q_sel=q_sa,
+            trace=jax.tree.map(jnp.zeros_like, L.trace), x=x, phi=phi, choice=i, u=u, q_sel=q_sa,
             v_sel=v, g_dq=dq, g_rest=rest, exe=exe, R=jnp.float32(0.0), waiting=jnp.bool_(False),
             ep_over=jnp.bool_(False), episode=jnp.int32(episode), ep_return=jnp.float32(0.0), ep_steps=jnp.int32(0))
 
@@ -177,7 +176,7 @@ class Trainer:
         L = LearnerState(
             params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key, env=env0,
             x=x0, phi=phi0, choice=i32(0), u=self.aset.control(params, i32(0)),
-            q_vals=q0, q_sel=f32(0), v_sel=f32(0), g_dq=dq0, g_rest=rest0,
+            q_sel=f32(0), v_sel=f32(0), g_dq=dq0, g_rest=rest0,
             exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0), R=f32(0),
             waiting=jnp.bool_(False), ep_over=jnp.bool_(False), episode=i32(0), ep_return=f32(0),
             ep_steps=i32(0), bad_episode=i32(-1), env_steps=i32(0))
@@ -266,7 +265,7 @@ class Trainer:
             params=params, trace=jax.tree.map(zero, trace), bad_episode=bad_episode,
             key=jnp.where(ending, key_ep, jnp.where(due, key, L.key)), x=x, episode=episode.astype(jnp.int32),
             phi=_where(start, phi, L.phi), choice=jnp.where(start, i, L.choice), u=_where(start, u, L.u),
-            q_vals=_where(start, q_new, L.q_vals), q_sel=jnp.where(start, q_sa, L.q_sel),
+            q_sel=jnp.where(start, q_sa, L.q_sel),
             v_sel=jnp.where(start, v, L.v_sel), g_dq=_where(start, dq, L.g_dq),
             g_rest=_where(start, rest, L.g_rest), exe=_where(start, exe, L.exe), R=jnp.where(due, 0.0, L.R),
             waiting=L.waiting & ~start, ep_over=L.ep_over & ~ending, ep_return=zero(L.ep_return),
