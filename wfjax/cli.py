@@ -74,7 +74,7 @@ def run_dir_for(cfg: dict) -> Path:
     return Path(str(cfg.get("out") or "runs")) / name
 
 
-RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices")  # the only overrides that may change on resume
+RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices", "physics_threads")  # the only overrides that may change on resume
 
 
 def _override_key(arg: str) -> str:
