@@ -4,6 +4,7 @@ checked against independent float64 numpy references written here."""
 from __future__ import annotations
 
 import re
+import textwrap
 
 import jax
 import jax.numpy as jnp
@@ -470,3 +471,44 @@ def test_grid_set():
     phi = np.asarray(ngnet.features(net, jnp.array([0.1, -0.2])))
     assert abs(phi.sum() - 1) < 1e-5
     np.testing.assert_allclose(phi, np_features(mu, sig, np.array([0.1, -0.2])), rtol=2e-3, atol=1e-6)
+
+
+@pytest.mark.parametrize("unit, edit, reason", [
+    (0, ("val 1", "      val 1 nan"), "centre mu has a non-finite value"),
+    (1, ("row 0", "      row 0 inf 0"), "inverse covariance has a non-finite value"),
+    # a negative-definite matrix has a positive determinant in 2-D: the old sign check let it through
+    (0, ("row 0", "      row 0 -100 0", "row 1", "      row 1 0 -100"), "not positive definite"),
+    (1, ("row 1", "      row 1 30 1"), "not positive definite"),  # indefinite after symmetrising
+])
+def test_dat_units_that_are_not_gaussians(tmp_path, unit, edit, reason):
+    """Issue 14: NaN/inf values and inverse covariances that are not positive definite are
+    rejected at load, naming the file, the unit's line and index and the reason."""
+    unit_text = textwrap.dedent("""\
+        TGaussianUnit {u}
+          mu
+            dim1 2
+            val 0 0.1
+            val 1 0.2
+          end
+          invSigma
+            rows 2
+            cols 2
+            row 0 100 0
+            row 1 0 100
+          end
+        end""")
+    units = [unit_text.format(u=u).splitlines() for u in range(2)]
+    pairs = list(zip(edit[::2], edit[1::2]))
+    for key, new in pairs:
+        units[unit][_index(units[unit], key)] = new
+    p = tmp_path / "bad.dat"
+    p.write_text("\n".join(sum(units, [])) + "\n")
+    with pytest.raises(DatFormatError) as e:
+        ngnet.load_dat(p)
+    msg = str(e.value)
+    assert f"{p}:{1 + 13 * unit}:" in msg and f"unit {unit} (TGaussianUnit {unit})" in msg and reason in msg, msg
+    assert "\n" not in msg
+    with pytest.raises(ValueError, match="unit 1: inverse covariance is not positive definite"):
+        ngnet.from_precisions(np.zeros((2, 2)), np.stack([np.eye(2), -np.eye(2)]))
+    with pytest.raises(ValueError, match="unit 0: centre mu has a non-finite"):
+        ngnet.from_precisions(np.full((1, 2), np.inf), np.eye(2)[None])

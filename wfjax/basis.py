@@ -59,6 +59,8 @@ def space_filling(n_units: int, low, high, dims, full_dim: int, lloyd_iters: int
     dense Halton sample. Isotropic σ = ``sigma_ratio`` × the median nearest-centre distance (the
     reference's bubble set has σ ≈ 0.306 × its nearest-neighbour spacing).
     """
+    if n_units < 2:
+        raise ValueError(f"a space-filling set needs at least 2 units (σ comes from their spacing), got {n_units}")
     low, high = np.asarray(low, np.float64), np.asarray(high, np.float64)
     d = low.shape[0]
     centres = low + (high - low) * halton(n_units, d)

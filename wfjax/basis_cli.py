@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -31,7 +32,27 @@ def stats(net: ngnet.NGnet) -> dict:
             "centre_high": c.max(0).round(4).tolist()}
 
 
+def check_args(a) -> None:
+    """One-line ValueError for arguments that cannot make a basis set."""
+    low = 2 if a.kind == "grid" else 1
+    if a.units < low:
+        raise ValueError(f"--units must be >= {low} for {a.kind}, got {a.units}")
+    for k in ("robots", "steps", "iters"):
+        if getattr(a, k) < 1:
+            raise ValueError(f"--{k} must be >= 1, got {getattr(a, k)}")
+
+
 def main(a, argv) -> int:
+    """Generate and write the set; bad arguments and unwritable outputs are one line (exit 2)."""
+    try:
+        return generate(a, argv)
+    except (ValueError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+def generate(a, argv) -> int:
+    check_args(a)
     dims = JOINT_DIMS if a.kind == "grid" else EM_DIMS[a.dims]
     suffix = "" if dims == JOINT_DIMS else f"_{a.dims}"
     out = Path(a.out) if a.out else DATA_DIR / f"humanoid_{a.kind}{a.units}{suffix}.dat"

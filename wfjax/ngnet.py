@@ -39,17 +39,33 @@ class NGnet(NamedTuple):
         return np.linalg.inv(np.asarray(self.prec, np.float64))
 
 
+def unit_problem(mu, prec) -> tuple[int, str] | None:
+    """(unit, reason) of the first unit that is not a Gaussian: a non-finite centre or inverse
+    covariance, or an inverse covariance (symmetrised) that is not positive definite; None if all are."""
+    mu, prec = np.asarray(mu, np.float64), np.asarray(prec, np.float64)
+    for k in range(mu.shape[0]):
+        if not np.isfinite(mu[k]).all():
+            return k, "centre mu has a non-finite value (NaN or inf)"
+        if not np.isfinite(prec[k]).all():
+            return k, "inverse covariance has a non-finite value (NaN or inf)"
+        low = float(np.linalg.eigvalsh(0.5 * (prec[k] + prec[k].T)).min())
+        if not low > 0:
+            return k, f"inverse covariance is not positive definite (smallest eigenvalue {low:.6g})"
+    return None
+
+
 def from_precisions(mu, prec, dtype=jnp.float32) -> NGnet:
-    """Build an NGnet from centres (K, D) and inverse covariances (K, D, D) (symmetrised)."""
+    """Build an NGnet from centres (K, D) and inverse covariances (K, D, D) (symmetrised); a unit
+    that is not a Gaussian (:func:`unit_problem`) is a one-line ValueError naming it."""
     mu = np.asarray(mu, np.float64)
     prec = np.asarray(prec, np.float64)
     if mu.ndim != 2 or prec.shape != (mu.shape[0], mu.shape[1], mu.shape[1]):
         raise ValueError(f"NGnet needs mu (K, D) and prec (K, D, D); got {mu.shape} and {prec.shape}")
+    problem = unit_problem(mu, prec)
+    if problem:
+        raise ValueError(f"NGnet unit {problem[0]}: {problem[1]}")
     prec = 0.5 * (prec + np.swapaxes(prec, 1, 2))
     sign, logdet = np.linalg.slogdet(prec)
-    if np.any(sign <= 0):
-        bad = int(np.argmax(sign <= 0))
-        raise ValueError(f"NGnet unit {bad}: inverse covariance is not positive definite")
     return NGnet(jnp.asarray(mu, dtype), jnp.asarray(prec, dtype), jnp.asarray(0.5 * logdet, dtype))
 
 
@@ -152,7 +168,7 @@ def load_dat(path, dtype=jnp.float32) -> NGnet:
     if not path.is_file():
         raise FileNotFoundError(f"basis-function file not found: {path}")
     lines = path.read_text().splitlines()
-    mus, precs = [], []
+    mus, precs, starts = [], [], []
     i = 0
 
     def fail(msg: str, lineno: int):
@@ -179,6 +195,7 @@ def load_dat(path, dtype=jnp.float32) -> NGnet:
             continue
         if toks[0] != "TGaussianUnit":
             fail("expected 'TGaussianUnit <index>' or 'end'", i)
+        starts.append(i)
         mu, prec = None, None
         i += 1
         while i < len(lines) and lines[i].split() != ["end"]:
@@ -248,6 +265,10 @@ def load_dat(path, dtype=jnp.float32) -> NGnet:
         i += 1
     if not mus:
         raise DatFormatError(f"{path}: no TGaussianUnit found")
+    problem = unit_problem(np.stack(mus), np.stack(precs))
+    if problem:
+        k, why = problem
+        raise DatFormatError(f"{path}:{starts[k] + 1}: unit {k} ({lines[starts[k]].strip()}): {why}")
     return from_precisions(np.stack(mus), np.stack(precs), dtype)
 
 
