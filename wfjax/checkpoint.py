@@ -24,6 +24,7 @@ import datetime
 import hashlib
 import json
 import logging
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -50,8 +51,42 @@ class TrainingInterrupted(Exception):
 
 
 def _first_line(e: BaseException) -> str:
+    """``Type: first line`` of an exception, without TensorStore's appended spec (a pybind11 repr)."""
     text = str(e).strip().splitlines()
-    return f"{type(e).__name__}: {text[0] if text else ''}".rstrip(": ")
+    first = re.split(r"\s*(?:See full TensorStore details|<bound method |\[tensorstore_spec=)", text[0] if text else "")[0]
+    first = first.rstrip(" .:")
+    return f"{type(e).__name__}: {first}".rstrip(": ")
+
+
+def _quiet_orbax_unraisable() -> None:
+    """Drop the "Exception ignored in <coroutine ...>" reports (a multi-line TensorStore spec) of
+    orbax's pending reads when one read of a corrupt checkpoint has already failed; the failure
+    itself is reported in one line. Other unraisable exceptions go to the previous hook."""
+    previous = sys.unraisablehook
+    if getattr(previous, "_wfjax", False):
+        return
+
+    def hook(u):
+        if type(u.object).__name__ == "coroutine" and "orbax" in getattr(getattr(u.object, "cr_code", None),
+                                                                         "co_filename", ""):
+            return
+        previous(u)
+
+    hook._wfjax = True
+    sys.unraisablehook = hook
+
+
+def clean_tmp(run_dir) -> list[Path]:
+    """Remove the ``*.orbax-checkpoint-tmp*`` folders that a save killed mid-way left in
+    ``<run dir>/checkpoints`` (call with the run folder locked: a live save owns its tmp folder)."""
+    root = Path(run_dir) / "checkpoints"
+    gone = sorted(root.glob("*.orbax-checkpoint-tmp*")) if root.is_dir() else []
+    for p in gone:
+        shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+    if gone:
+        print(f"warning: removed {len(gone)} unfinished checkpoint save(s) left in {root} by a killed run",
+              file=sys.stderr)
+    return gone
 
 
 def normalize(tree: Any) -> Any:
@@ -175,7 +210,10 @@ class Checkpoints:
             raise CheckpointError(f"no checkpoints in {self.run_dir} ({self.path} does not exist)")
         if keep is not None and int(keep) < 1:
             raise CheckpointError(f"checkpoint.keep must be >= 1 (or null: keep all), got {keep}")
-        logging.getLogger("absl").setLevel(logging.WARNING)
+        logging.getLogger("absl").setLevel(logging.ERROR)  # orbax warnings are reported by us, in one line
+        _quiet_orbax_unraisable()
+        self._saved: set[int] = set()  # steps this object wrote
+        self._unreadable: set[int] = set()  # steps a restore found unreadable
         options = ocp.CheckpointManagerOptions(max_to_keep=None if keep is None else int(keep), create=create,
                                                enable_async_checkpointing=False)
         try:
@@ -205,12 +243,17 @@ class Checkpoints:
 
     # -- saving -----------------------------------------------------------------------------------
     def save(self, step: int, carry, meta: dict) -> None:
-        """Write ``carry`` and ``meta`` as step ``step`` (synchronous, atomic); an unreadable step of
-        the same number left by an earlier process is moved aside first."""
+        """Write ``carry`` and ``meta`` as step ``step`` (synchronous, atomic). A step of the same
+        number that this object saved is kept (e.g. the final save right after a periodic one); one
+        left by an earlier process is kept only when it reads back completely, else it is moved
+        aside and written again (a corrupt final step must not hide behind its folder)."""
         ocp = self.ocp
         if self._step_dir(step).exists():
-            if self.complete(step) and step in self.steps():
-                return  # already saved (e.g. final save right after a periodic one)
+            if step in self._saved:
+                return
+            if step not in self._unreadable and self.complete(step) and step in self.steps() \
+                    and self.readable(step, carry):
+                return
             self.quarantine(step)
         meta = {"format": FORMAT, "step": int(step), "saved": datetime.datetime.now().isoformat(timespec="seconds"),
                 **meta}
@@ -219,6 +262,22 @@ class Checkpoints:
                                                                  json.dumps(meta, default=float)))),
                           force=True)
         self.manager.wait_until_finished()
+        self._saved.add(int(step))
+
+    def readable(self, step: int, like) -> bool:
+        """Step ``step`` reads back completely (metadata and every array) with the shapes of ``like``."""
+        ocp = self.ocp
+        target = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=getattr(a, "sharding", None)),
+                              to_named(like))
+        try:
+            self.read_meta(step)
+            if compare_leaves(self.saved_leaves(step), leaf_table(target)) is not None:
+                return False
+            jax.block_until_ready(self.manager.restore(step, args=ocp.args.Composite(
+                state=ocp.args.StandardRestore(target)))["state"])
+        except Exception:  # noqa: BLE001 - any failure to read means: write it again
+            return False
+        return True
 
     def quarantine(self, step: int) -> Path:
         """Move an unreadable step folder to ``checkpoints/unreadable-<step>-<n>`` (never deleted)."""
@@ -302,6 +361,7 @@ class Checkpoints:
                 if "does not match" in str(e) or "another config" in str(e):
                     raise  # a config problem, not a broken file: older steps will not match either
                 errors.append(str(e))
+                self._unreadable.add(s)
                 print(f"warning: {e}; trying an older checkpoint", file=sys.stderr)
                 continue
             return carry, meta, s
