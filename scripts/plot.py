@@ -19,6 +19,6 @@ if __name__ == "__main__":
     a = ap.parse_args()
     try:
         overlay_runs(a.runs, a.out, a.title, None if a.zoom_from < 0 else a.zoom_from, not a.linear_x)
-    except (FileNotFoundError, ValueError) as e:
+    except (OSError, ValueError) as e:  # missing runs, unwritable --out
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

@@ -21,6 +21,9 @@ def configure_from_argv(argv: list[str]) -> None:
             if value in ("null", "None", ""):
                 return
             if not value.isdigit() or int(value) < 1:
-                raise SystemExit(f"error: cpu_devices must be a positive integer, got {value!r}")
+                import sys
+
+                print(f"error: cpu_devices must be a positive integer, got {value!r}", file=sys.stderr)
+                raise SystemExit(2)
             flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
             os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={value}".strip()

@@ -227,6 +227,9 @@ def format_table(result: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
+        from .render import check_gl_env
+
+        check_gl_env()  # an invalid $MUJOCO_GL breaks ``import mujoco`` (the humanoid env) otherwise
         args = parse_args(argv)
         run = args.pop("run")
         result = evaluate(run, **args)

@@ -23,14 +23,41 @@ import numpy as np
 from .checkpoint import CheckpointError
 
 BACKENDS = ("egl", "osmesa", "glfw")
+# what ``import mujoco`` accepts in $MUJOCO_GL on Linux (anything else makes the import itself fail)
+MUJOCO_GL_VALUES = ("", "enable", "enabled", "on", "true", "1", "glfw", "glx", "egl", "osmesa",
+                    "disable", "disabled", "off", "false", "0")
 
 
 class RenderError(CheckpointError):
     """Rendering is not possible here (missing GL backend, bad model, unwritable output); one line."""
 
 
+def check_gl_env() -> None:
+    """$MUJOCO_GL must be a value MuJoCo accepts, else ``import mujoco`` raises mid-run: a one-line
+    RenderError up front instead (call before anything imports mujoco)."""
+    value = os.environ.get("MUJOCO_GL")
+    if value is not None and value.lower().strip() not in MUJOCO_GL_VALUES:
+        raise RenderError(f"MUJOCO_GL={value!r} is not a MuJoCo GL backend; use egl or osmesa, or unset it")
+
+
+def _probe(GLContext, backend: str) -> None:
+    """Create and free a 1x1 context: a backend whose library is missing fails here, in one line."""
+    ctx = GLContext.__new__(GLContext)
+    try:
+        ctx.__init__(1, 1)
+        ctx.make_current()
+        ctx.free()
+    except Exception as e:  # noqa: BLE001
+        ctx.free = lambda: None  # a half-made context must not raise again from __del__
+        pkg = {"egl": "libegl1 libegl-mesa0", "osmesa": "libosmesa6", "glfw": "a display (X server)"}[backend]
+        raise RenderError(f"MuJoCo GL backend {backend!r} cannot create a context ({type(e).__name__}: "
+                          f"{str(e).strip().splitlines()[0] if str(e).strip() else ''}); install {pkg} "
+                          f"or set MUJOCO_GL=egl/osmesa") from None
+
+
 def gl_backend(backend: str | None = None) -> str:
-    """Select the MuJoCo GL backend (``backend``, else $MUJOCO_GL, else egl) for ``mujoco.Renderer``."""
+    """Select the MuJoCo GL backend (``backend``, else $MUJOCO_GL, else egl) for ``mujoco.Renderer``
+    and check that it can create a context (a one-line RenderError otherwise)."""
     backend = (backend or os.environ.get("MUJOCO_GL") or "egl").lower()
     if backend not in BACKENDS:
         raise RenderError(f"MUJOCO_GL={backend!r} is not supported here; use egl or osmesa")
@@ -50,6 +77,7 @@ def gl_backend(backend: str | None = None) -> str:
         raise RenderError(f"MuJoCo GL backend {backend!r} unavailable ({type(e).__name__}: "
                           f"{str(e).strip().splitlines()[0] if str(e).strip() else ''}); install {pkg} "
                           f"or set MUJOCO_GL=egl/osmesa") from None
+    _probe(GLContext, backend)
     return backend
 
 
