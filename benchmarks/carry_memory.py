@@ -1,5 +1,7 @@
 """Device memory of the training carry per learner (θ, eligibility traces, env state, logs), which
-bounds how many learners fit a card: one small batch is initialised on the CPU and its arrays counted.
+bounds how many learners fit a card: the carry of a small batch is traced (``Run.carry_shapes``,
+the estimate ``scripts/train.py`` checks against the free memory before allocating) and its arrays
+counted.
 
     python benchmarks/carry_memory.py --out results/bench/carry_memory.json
 """
@@ -13,6 +15,7 @@ import tempfile
 from pathlib import Path
 
 import jax
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from wfjax.bench import command_line  # noqa: E402
@@ -24,8 +27,9 @@ def carry_bytes(overrides: list[str], batch: int) -> dict:
     """Bytes per learner of the whole carry and of its three largest leaves (1000-episode logs)."""
     with tempfile.TemporaryDirectory() as tmp:
         cfg = compose(overrides + [f"seeds={batch}", "episodes=1000", f"out={tmp}", "name=m", "progress=false"])
-        carry = Run(cfg, Path(tmp) / "m").init()
-    leaves = [(jax.tree_util.keystr(p), x.nbytes / batch) for p, x in jax.tree_util.tree_leaves_with_path(carry)]
+        carry = Run(cfg, Path(tmp) / "m").carry_shapes(batch)
+    leaves = [(jax.tree_util.keystr(p), x.size * np.dtype(x.dtype).itemsize / batch)
+              for p, x in jax.tree_util.tree_leaves_with_path(carry)]
     top = sorted(leaves, key=lambda t: -t[1])[:3]
     return {"bytes_per_learner": round(sum(b for _, b in leaves)), "largest": {k: round(b) for k, b in top}}
 

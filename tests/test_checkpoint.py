@@ -193,3 +193,58 @@ def test_sigkill_during_save_keeps_latest_readable(tmp_path):
     assert ckpts.restore(abstract)[2] == steps[-1]
     ckpts.save(steps[-1] + 1, {"w": np.zeros(2_000_000, np.float32), "k": np.zeros(7, np.uint32)}, {"n": 0})
     assert ckpts.latest() == steps[-1] + 1
+
+
+# -- issue 14 ----------------------------------------------------------------------------------------
+def test_resume_compares_overrides_with_the_runs_own_config(runs, capsys, tmp_path):
+    """An override equal to the run's own value (method=wfdcob on a WF-DCOB run, episodes=30 where
+    the default is 1000) or its own out= is accepted; another method is named as the method."""
+    tmp, _, _ = runs
+    shutil.copytree(tmp / "b", tmp_path / "b")
+    d = tmp_path / "b"
+    assert train_main([f"resume={d}", "method=wfdcob", f"out={tmp_path}", "name=b", "episodes=30",
+                       "learner.alpha0=0.7", "progress=false"]) == 0
+    capsys.readouterr()
+    assert train_main([f"resume={d}", "method=dcob"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "method=dcob" in err and "wfdcob" in err and "method.C" not in err and len(err.splitlines()) == 1, err
+    assert train_main([f"resume={d}", "episodes=31"]) == 2
+    assert "episodes: 30 vs 31" in capsys.readouterr().err
+    assert train_main([f"resume={d}", "name=other"]) == 2
+    assert "name=other" in capsys.readouterr().err
+    assert train_main([f"resume={d}", "time_limit_s=1000", "on_nonfinite=drop", "progress=false"]) == 0
+
+
+def test_corrupt_final_step_is_replaced_on_resume(runs, tmp_path):
+    """A final checkpoint with truncated data files: resume retrains from the step before, and the
+    save replaces the unreadable step (moved aside) instead of skipping its existing folder; the
+    warnings are one line each (no TensorStore spec)."""
+    tmp, _, _ = runs
+    shutil.copytree(tmp / "a", tmp_path / "a")
+    run = Run.from_dir(tmp_path / "a")
+    ckpts = run.checkpoints(create=False)
+    last = ckpts.latest()
+    ref = Run.from_dir(tmp / "a").restore(last)[0]
+    for f in (ckpts.path / str(last) / "state").glob("ocdbt.process_*/d/*"):  # the array data files
+        f.write_bytes(f.read_bytes()[:10])
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    p = subprocess.run([sys.executable, str(Path(__file__).resolve().parents[1] / "scripts" / "train.py"),
+                        f"resume={tmp_path / 'a'}", "progress=false"], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "trying an older checkpoint" in p.stderr and "moved unreadable checkpoint" in p.stderr
+    assert "bound method" not in p.stderr and "Exception ignored" not in p.stderr and "TensorStore({" not in p.stderr
+    assert all(len(line) < 400 for line in p.stderr.splitlines()), p.stderr
+    carry, meta, step = Run.from_dir(tmp_path / "a").restore()
+    assert step == last and meta["reason"] == "final"
+    for x, y in zip(jax.tree.leaves(carry), jax.tree.leaves(ref)):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+    assert (ckpts.path / f"unreadable-{last}-0").is_dir()
+
+
+def test_save_keeps_a_readable_step_it_did_not_write(tmp_path):
+    tree = {"w": np.arange(5, dtype=np.float32)}
+    ck.Checkpoints(tmp_path, keep=None).save(1, tree, {"n": 1})
+    again = ck.Checkpoints(tmp_path, keep=None)
+    again.save(1, {"w": np.zeros(5, np.float32)}, {"n": 2})  # readable: kept
+    assert again.read_meta(1)["n"] == 1 and not list(again.path.glob("unreadable-*"))

@@ -69,81 +69,223 @@ def unknown_key_message(key: str, overrides: list[str]) -> str:
 
 
 def run_dir_for(cfg: dict) -> Path:
+    """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise)."""
+    from .rundir import check_name
+
     name = cfg.get("name")
-    name = f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}" if name is None else str(name)
+    if name is None:
+        name = f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}"
+    try:
+        name = check_name(name)
+    except ValueError as e:
+        raise config_mod.ConfigError(str(e)) from None
     return Path(str(cfg.get("out") or "runs")) / name
 
 
-RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices")  # the only overrides that may change on resume
+# the only overrides that may change on resume (run-time settings, not part of the run's config.yaml)
+RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices", "on_nonfinite", "overwrite")
+NONFINITE = ("stop", "drop")
+
+
+def run_options(cfg: dict) -> dict:
+    """The run-time settings of a composed config, validated (one-line ConfigError):
+    progress, time_limit_s (> 0 seconds or null), overwrite, on_nonfinite (stop or drop)."""
+    limit = cfg.get("time_limit_s")
+    if limit is not None:
+        limit = config_mod.as_float("time_limit_s", limit)
+        if not limit > 0:
+            raise config_mod.ConfigError(f"time_limit_s must be > 0 (seconds) or null, got {limit}")
+    cpu = cfg.get("cpu_devices")
+    if cpu is not None and config_mod.as_int("cpu_devices", cpu) < 1:
+        raise config_mod.ConfigError(f"cpu_devices must be a positive integer or null, got {cpu}")
+    mode = cfg.get("on_nonfinite", "stop")
+    if mode not in NONFINITE:
+        raise config_mod.ConfigError(f"on_nonfinite must be stop or drop, got {mode!r}")
+    return {"progress": config_mod.as_bool("progress", cfg.get("progress", True)), "time_limit": limit,
+            "overwrite": config_mod.as_bool("overwrite", cfg.get("overwrite", False)), "on_nonfinite": mode}
 
 
 def _override_key(arg: str) -> str:
     return arg.split("=", 1)[0].lstrip("+~")
 
 
+def _top(arg: str) -> str:
+    return _override_key(arg).split(".")[0]
+
+
+def _get(tree, key: str):
+    for part in key.split("."):
+        if not isinstance(tree, dict) or part not in tree:
+            return _MISSING
+        tree = tree[part]
+    return tree
+
+
+_MISSING = object()
+
+
+def _set(tree: dict, key: str, value) -> None:
+    """Set (or, for ``_MISSING``, remove) the dotted ``key`` of a nested dict."""
+    *parents, last = key.split(".")
+    for part in parents:
+        if not isinstance(tree.get(part), dict):
+            tree[part] = {}
+        tree = tree[part]
+    if value is _MISSING:
+        tree.pop(last, None)
+    else:
+        tree[last] = value
+
+
+def _check_resume_target(resume_dir: Path, given: dict, keys: set) -> None:
+    """``out=`` / ``name=`` given on resume must point at the run being resumed."""
+    d = Path(resume_dir).resolve()
+    if "out" in keys and Path(str(given.get("out") or "runs")).resolve() != d.parent:
+        raise config_mod.ConfigError(f"resume={resume_dir}: out={given.get('out')} is not the folder holding "
+                                     "the run being resumed")
+    if "name" in keys and str(given.get("name")) != d.name:
+        raise config_mod.ConfigError(f"resume={resume_dir}: name={given.get('name')} is not the name of the run "
+                                     "being resumed")
+
+
 def resume_run(argv: list[str], resume_dir: str):
     """(Run, cfg) continuing ``resume_dir``: the config comes from its ``config.yaml``; ``cfg`` holds
-    the progress / checkpoint settings (defaults + the given overrides). Any other override must
-    resolve to the run's own config, else a one-line ConfigError."""
-    from .checkpoint import config_diff, normalize
+    the run-time settings (defaults + the given overrides, :data:`RESUME_FREE`). Any other override
+    is applied to the run's own config, which must then resolve to itself (else a one-line
+    ConfigError naming the first difference); the method and task are compared by name."""
+    from .checkpoint import config_diff, config_from_resolved, normalize
     from .run import Run
 
     run = Run.from_dir(resume_dir)
-    free = [a for a in argv if _override_key(a).split(".")[0] in ("progress", "checkpoint")]
-    other = [a for a in argv if _override_key(a).split(".")[0] not in RESUME_FREE]
-    cfg = compose(free)
-    if other:
-        given = compose(other + free)
-        if any(_override_key(a) in ("name", "out") for a in other) and \
-                run_dir_for(given).resolve() != Path(resume_dir).resolve():
-            raise config_mod.ConfigError(f"resume={resume_dir}: out/name point at {run_dir_for(given)}, "
-                                         "not at the run being resumed")
-        diff = config_diff(normalize(run.resolved), normalize(config_mod.build(given)[4]))
-        named = {_override_key(a) for a in other}
-        diff.sort(key=lambda d: not any(d.startswith(k + ":") or d.startswith(k + ".") for k in named))
-        if diff:
-            raise config_mod.ConfigError(
-                f"resume={resume_dir}: the override differs from the run's config.yaml ({diff[0]}, run vs given); "
-                f"only progress= and checkpoint.* may change on resume")
+    other = [a for a in argv if _top(a) not in RESUME_FREE]
+    cfg = compose([a for a in argv if _top(a) in RESUME_FREE and _top(a) != "resume"])
+    if not other:
+        return run, cfg
+    given = compose(other)
+    keys = {_override_key(a) for a in other}
+    _check_resume_target(Path(resume_dir), given, keys)
+    merged = config_from_resolved(run.resolved)
+    for a in other:
+        key = _override_key(a)
+        if key in ("out", "name"):
+            continue
+        if key in ("method", "task"):
+            want, have = given[key]["name"], run.resolved[key]["name"]
+            if want != have:
+                raise config_mod.ConfigError(f"resume={resume_dir}: {key}={want} but the run's {key} is {have} "
+                                             f"(the {key} cannot change on resume)")
+            continue
+        _set(merged, key, _MISSING if a.startswith("~") else _get(given, key))
+    diff = config_diff(normalize(run.resolved), normalize(config_mod.build(merged)[4]))
+    diff.sort(key=lambda d: not any(d.startswith(k + ":") or d.startswith(k + ".") for k in keys))
+    if diff:
+        raise config_mod.ConfigError(
+            f"resume={resume_dir}: the override differs from the run's config.yaml ({diff[0]}, run vs given); "
+            "only progress=, checkpoint.*, time_limit_s=, on_nonfinite= and cpu_devices= may change on resume")
     return run, cfg
+
+
+def prepare_run_dir(run, overwrite: bool) -> None:
+    """Lock a new run's folder; an existing run folder is refused unless ``overwrite`` (then cleared)."""
+    from .rundir import clear, is_taken, refuse_existing
+
+    if not run.dir.is_dir():
+        refuse_existing(run.dir)  # a file in the way
+    run.lock.acquire()
+    if is_taken(run.dir):
+        if not overwrite:
+            run.lock.release()
+            refuse_existing(run.dir)
+        clear(run.dir)
+        print(f"overwrite=true: cleared {run.dir}", file=sys.stderr)
+
+
+def interrupted_message(run) -> str:
+    """What to tell after a Ctrl-C outside the chunk loop (compilation, final logs and figures)."""
+    try:
+        steps = run.checkpoints(keep=None, create=False).steps()
+    except Exception:  # noqa: BLE001 - no (readable) checkpoints folder
+        steps = []
+    if not steps:
+        return (f"interrupted before any checkpoint was saved: there is nothing to resume; run the command "
+                f"again with overwrite=true (or another name=) to start {run.dir} afresh")
+    return (f"interrupted; checkpoints (latest step {steps[-1]}) are in {run.dir / 'checkpoints'}; "
+            f"python scripts/train.py resume={run.dir} continues or rewrites the logs")
+
+
+def configure(argv: list[str]):
+    """(Run, run-time options, checkpoint settings) of a new run's overrides, checked down to the
+    memory its carry needs; nothing is compiled or written. Every problem is a one-line ConfigError
+    (the checkpoint settings', device, basis-file and memory errors included)."""
+    from .checkpoint import CheckpointError
+    from .checkpoint import settings as checkpoint_settings
+    from .run import Run
+
+    try:
+        cfg = compose(argv)
+        run_dir = run_dir_for(cfg)
+        opts = run_options(cfg)
+        ckpt = checkpoint_settings(cfg.get("checkpoint"))
+        run = Run(cfg, run_dir)
+        run.check_memory()
+    except config_mod.ConfigError:
+        raise
+    except (CheckpointError, ValueError, OSError) as e:  # checkpoint block, devices, basis files
+        raise config_mod.ConfigError(str(e)) from None
+    return run, opts, ckpt
+
+
+def start(argv: list[str], resume: str | None):
+    """(Run, run-time options, checkpoint settings) with the run folder locked; every problem is a
+    one-line error before anything is compiled or written."""
+    from .checkpoint import settings as checkpoint_settings
+
+    if resume is None:
+        run, opts, ckpt = configure(argv)
+        prepare_run_dir(run, opts["overwrite"])
+        return run, opts, ckpt
+    if any(_top(a) == "overwrite" and a.split("=", 1)[1].lower() == "true" for a in argv):
+        raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
+    run, cfg = resume_run(argv, resume)
+    opts = run_options(cfg)
+    ckpt = checkpoint_settings(cfg.get("checkpoint"))
+    run.check_memory()
+    run.lock.acquire()
+    return run, opts, ckpt
 
 
 def train_main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     from .checkpoint import CheckpointError, TrainingInterrupted
-    from .checkpoint import settings as checkpoint_settings
+    from .render import check_gl_env
 
     resume = next((a.split("=", 1)[1] for a in argv if "=" in a and _override_key(a) == "resume"), None)
     resume = None if resume in (None, "", "null", "None") else resume
     try:
-        from .run import NonFiniteError, Run
+        from .run import NonFiniteError
 
-        if resume is not None:
-            run, cfg = resume_run(argv, resume)
-        else:
-            cfg = compose(argv)
-            run = Run(cfg, run_dir_for(cfg))
-        ckpt = checkpoint_settings(cfg.get("checkpoint"))
+        check_gl_env()
+        run, opts, ckpt = start(argv, resume)
     except (config_mod.ConfigError, CheckpointError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
-        limit = cfg.get("time_limit_s")
-        summary = run.train(progress=bool(cfg.get("progress", True)), checkpoint=ckpt, resume=resume is not None,
-                            time_limit=None if limit is None else float(limit))
+        summary = run.train(progress=opts["progress"], checkpoint=ckpt, resume=resume is not None,
+                            time_limit=opts["time_limit"], on_nonfinite=opts["on_nonfinite"])
     except NonFiniteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
-    except CheckpointError as e:
+    except (CheckpointError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except TrainingInterrupted as e:
         print(str(e), file=sys.stderr)
         return 130
     except KeyboardInterrupt:  # outside the chunk loop (compilation, final logs and figures)
-        print(f"interrupted; checkpoints (if any) are in {run.dir / 'checkpoints'}; "
-              f"python scripts/train.py resume={run.dir} continues or rewrites the logs", file=sys.stderr)
+        print(interrupted_message(run), file=sys.stderr)
         return 130
+    finally:
+        run.lock.release()
     print(f"run folder: {run.dir}")
     goal = (f"learners ever reaching the goal {summary['fraction_learners_ever_success']:.2f}, "
             if run.env.name == "nav" else "")  # the humanoid tasks have no goal state

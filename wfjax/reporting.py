@@ -12,11 +12,12 @@ from . import plotting
 
 
 def read_table(path) -> np.ndarray:
-    """A run's episode × learner CSV as a (learners, episodes) array."""
+    """A run's episode × learner CSV as a (learners, episodes) array; the empty cells of a ragged
+    table (learners that stopped early after a non-finite update) read as NaN."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"missing {path}")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    data = np.genfromtxt(path, delimiter=",", skip_header=1, ndmin=2, filling_values=np.nan)
     return data[:, 1:].T
 
 
@@ -36,7 +37,8 @@ def overlay_runs(specs: list[str], out, title: str = "", zoom_from: float | None
         run = load_run(path)
         m = run["config"]["method"]
         label = label or (m["name"] if m["name"] != "wf" else f"WF-{m['wires']}")
-        curves[label] = run["returns"].mean(axis=0)
+        r = run["returns"]
+        curves[label] = np.nanmean(r, axis=0) if np.isnan(r).any() else r.mean(axis=0)
     plotting.overlay(curves, out, title, zoom_from, log_x)
 
 

@@ -26,8 +26,9 @@ import yaml
 
 from . import config as config_mod
 from . import metrics, ngnet, plotting, sharding, sweep
-from .envs.base import OUTCOME_NAMES
+from .envs.base import OUTCOME_DIVERGED, OUTCOME_NAMES
 from .learner import SWEEPABLE, Hyper
+from .rundir import RunLock
 from .training import Trainer
 
 
@@ -44,11 +45,40 @@ def atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def write_table(path: Path, values: np.ndarray, fmt: str) -> None:
-    """Episode × learner table (the transpose of the (learners, episodes) array)."""
+def write_table(path: Path, values: np.ndarray, fmt: str, counts: np.ndarray | None = None) -> None:
+    """Episode × learner table (the transpose of the (learners, episodes) array); with ``counts``,
+    learner s has its first ``counts[s]`` episodes and empty cells below (a ragged table)."""
+    counts = np.full(values.shape[0], values.shape[1]) if counts is None else np.asarray(counts)
     header = "episode," + ",".join(f"learner{s}" for s in range(values.shape[0]))
-    rows = [f"{e + 1}," + ",".join(fmt % v for v in values[:, e]) for e in range(values.shape[1])]
+    rows = [f"{e + 1}," + ",".join(fmt % v if e < c else "" for v, c in zip(values[:, e], counts))
+            for e in range(min(values.shape[1], int(counts.max(initial=0))))]
     atomic_write(path, header + "\n" + "\n".join(rows) + "\n")
+
+
+def available_memory(mesh) -> tuple[int | None, str]:
+    """(bytes free for the carry on each device of ``mesh``, what they are): the host's available
+    memory on the CPU (all CPU devices share it, so it is divided among them), else the smallest
+    free device memory (``memory_stats``); None where unknown."""
+    devs = list(mesh.devices.flat)
+    if devs[0].platform == "cpu":
+        try:
+            with open("/proc/meminfo") as f:
+                info = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in f if line.strip()}
+            free = info["MemAvailable"]
+        except (OSError, KeyError, ValueError, IndexError):
+            try:
+                free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+            except (ValueError, OSError, AttributeError):
+                return None, "host memory"
+        return free // len(devs), "available host memory"
+    stats = [d.memory_stats() or {} for d in devs]
+    if not all("bytes_limit" in s for s in stats):
+        return None, f"{devs[0].platform} memory"
+    return min(s["bytes_limit"] - s.get("bytes_in_use", 0) for s in stats), f"free {devs[0].device_kind} memory"
+
+
+def gib(n: float) -> str:
+    return f"{n / 2**30:.3g} GiB"
 
 
 def machine() -> dict:
@@ -77,6 +107,34 @@ class Run:
         self.n = len(self.settings) * self.seeds  # real learners (setting-major: setting·seeds + seed)
         self.mesh, self.n_padded = sharding.learner_mesh(self.n, self.resolved.get("devices"),
                                                          self.resolved.get("pad", True))
+        self.lock = RunLock(self.dir)
+
+    def carry_shapes(self, n: int | None = None):
+        """ShapeDtypeStructs of the carry of ``n`` learners (default: the padded batch), traced
+        without allocating anything (``jax.eval_shape`` of the vmapped ``init_learner``)."""
+        n = self.n_padded if n is None else int(n)
+        hyp = Hyper(**{k: jax.ShapeDtypeStruct((n,), jnp.float32) for k in SWEEPABLE})
+        keys = jax.ShapeDtypeStruct((n, 2), jnp.uint32)
+        return jax.eval_shape(jax.vmap(self.trainer.init_learner), keys, hyp, jax.ShapeDtypeStruct((n,), jnp.bool_))
+
+    def carry_bytes(self, n: int | None = None) -> int:
+        """Bytes of the training carry of ``n`` learners (default: the padded batch)."""
+        return int(sum(x.size * np.dtype(x.dtype).itemsize for x in jax.tree.leaves(self.carry_shapes(n))))
+
+    def check_memory(self) -> int:
+        """Refuse (one-line ConfigError) a batch whose carry cannot fit the memory available to the
+        run's devices, before anything is allocated or written; returns the carry's bytes."""
+        per = self.carry_bytes(1)
+        need = per * self.n_padded
+        free, what = available_memory(self.mesh)
+        ndev = self.mesh.devices.size
+        if free is not None and need / ndev > free:
+            where = f" per device ({ndev} devices)" if ndev > 1 else ""
+            raise config_mod.ConfigError(
+                f"{self.n} learners do not fit: the training carry needs about {gib(need / ndev)}{where} "
+                f"({per:,} bytes per learner, {self.loop.episodes} episodes of logs) but only {gib(free)} of {what} "
+                f"is left; use fewer seeds/settings or episodes, or more devices")
+        return need
 
     def learner_table(self) -> list[dict]:
         """Learner index → (setting, seed index, hyper-parameters)."""
@@ -116,23 +174,44 @@ class Run:
                                for r in table) + "\n")
         ngnet.save_dat(self.aset.net, self.dir / "bf.dat")
 
-    def write_logs(self, rec, summary_extra: dict, episodes: int | None = None) -> dict:
-        """Write the per-episode tables, summary and curve (the first ``episodes`` episodes if given)."""
-        returns = sharding.to_host(rec.returns)[: self.n, :episodes]
-        lengths = sharding.to_host(rec.lengths)[: self.n, :episodes]
-        outcomes = sharding.to_host(rec.outcomes)[: self.n, :episodes]
+    def write_logs(self, rec, summary_extra: dict, episodes: int | None = None, counts=None,
+                   diverged=None) -> dict:
+        """Write the per-episode tables, summary and curve: the first ``episodes`` episodes of every
+        learner, or with ``counts`` (episodes completed per learner) each learner's own episodes in
+        ragged tables (empty cells below), a ``diverged`` learner's next episode marked with the
+        outcome "diverged". The summary and curve cover the episodes all learners that did not
+        diverge have completed (all learners when every one diverged)."""
+        returns, lengths, outcomes = (sharding.to_host(a)[: self.n] for a in (rec.returns, rec.lengths, rec.outcomes))
+        keep = np.ones(self.n, bool)
+        if counts is None:
+            returns, lengths, outcomes = (a[:, :episodes] for a in (returns, lengths, outcomes))
+            shown = np.full(self.n, returns.shape[1])
+            marked, oc = shown, outcomes
+        else:
+            shown = np.minimum(np.asarray(counts)[: self.n], returns.shape[1])
+            div = np.zeros(self.n, bool) if diverged is None else np.asarray(diverged)[: self.n]
+            marked = shown + (div & (shown < returns.shape[1]))
+            oc = outcomes.copy()
+            rows = np.flatnonzero(marked > shown)
+            oc[rows, shown[rows]] = OUTCOME_DIVERGED
+            keep = ~div if (~div).any() else keep
+        write_table(self.dir / "returns.csv", returns, "%.6g", shown)
+        write_table(self.dir / "lengths.csv", lengths, "%d", shown)
+        write_table(self.dir / "outcomes.csv", oc, "%d", marked)
+        common = max(int(shown[keep].min()), 1)
+        returns, lengths, outcomes = (a[:, :common] for a in (returns, lengths, outcomes))
         if len(self.settings) > 1 or self.resolved.get("sweep"):
-            sweep.write_outputs(self.dir, self.settings, self.seeds, returns, lengths, outcomes, atomic_write)
-        write_table(self.dir / "returns.csv", returns, "%.6g")
-        write_table(self.dir / "lengths.csv", lengths, "%d")
-        write_table(self.dir / "outcomes.csv", outcomes, "%d")
-        summary = metrics.summarize(returns, lengths, outcomes)
+            sweep.write_outputs(self.dir, self.settings, self.seeds, returns, lengths, outcomes, atomic_write,
+                                keep=keep)
+        summary = metrics.summarize(returns[keep], lengths[keep], outcomes[keep])
+        if counts is not None:
+            summary["episodes_completed_per_learner"] = [int(c) for c in shown]
         summary.update(summary_extra)
         summary["outcome_codes"] = dict(enumerate(OUTCOME_NAMES))
         atomic_write(self.dir / "summary.json", json.dumps(summary, indent=1, default=float))
         r = self.resolved
-        plotting.learning_curve(returns, self.dir / "curve.png",
-                                f"{r['method']['name']} on {r['task']['name']} ({self.n} learners)")
+        plotting.learning_curve(returns[keep], self.dir / "curve.png",
+                                f"{r['method']['name']} on {r['task']['name']} ({int(keep.sum())} learners)")
         return summary
 
     def greedy_rollouts(self, params, max_steps: int | None = None, tau: float | None = None, key=None):
@@ -202,7 +281,7 @@ class Run:
                 "reason": reason, "config_hash": config_hash(self.resolved), "config": self.resolved}
 
     def train(self, progress: bool = True, carry=None, on_chunk=None, checkpoint: dict | None = None,
-              resume: bool = False, time_limit: float | None = None) -> dict:
+              resume: bool = False, time_limit: float | None = None, on_nonfinite: str = "stop") -> dict:
         """Train to the end; returns the summary. ``on_chunk(carry, chunks_done)`` is called after
         every chunk (``chunks_done`` counts from the start of the run, resumed or not).
 
@@ -213,16 +292,60 @@ class Run:
         second one stops at once (the last checkpoint stays). ``resume`` continues from the latest
         readable checkpoint of this run folder (results identical to an uninterrupted run).
         ``time_limit`` (seconds of training): stop at the first chunk boundary past it; the logs
-        then hold the episodes every learner has completed (``stopped_by_time_limit`` in the summary)."""
+        then hold the episodes every learner has completed (``stopped_by_time_limit`` in the summary).
+        ``on_nonfinite``: what a learner's non-finite update does: "stop" the run at the next chunk
+        boundary (:class:`NonFiniteError` after the logs are written) or "drop" that learner (it is
+        frozen, its outcome marked "diverged", the others train on). Either way the logs keep every
+        learner's completed episodes.
+
+        The run folder is locked (``<run dir>/.lock``) while training; a second process training
+        into it gets a one-line :class:`wfjax.rundir.RunFolderError`."""
+        if on_nonfinite not in ("stop", "drop"):
+            raise ValueError(f"on_nonfinite must be stop or drop, got {on_nonfinite!r}")
+        self.lock.acquire()
+        try:
+            return self._train(progress, carry, on_chunk, checkpoint, resume, time_limit, on_nonfinite)
+        finally:
+            self.lock.release()
+
+    def _live(self, L) -> np.ndarray:
+        """Real learners whose updates stayed finite."""
+        return np.asarray(L.bad_episode)[: self.n] < 0
+
+    def _done(self, L, on_nonfinite: str) -> bool:
+        """Training is over: every learner finished (or, with "drop", finished or diverged); with
+        "stop", also as soon as any learner diverged."""
+        ep, live = np.asarray(L.episode)[: self.n], self._live(L)
+        if on_nonfinite == "stop":
+            return bool((~live).any() or (ep >= self.loop.episodes).all())
+        return bool(((ep >= self.loop.episodes) | ~live).all())
+
+    def _slowest(self, L) -> int:
+        """Episodes done by the slowest learner that has not diverged (all learners if none is left)."""
+        ep, live = np.asarray(L.episode)[: self.n], self._live(L)
+        return int(ep[live].min() if live.any() else ep.min())
+
+    def _diverged(self, L, which=None) -> list[dict]:
+        """learner, setting, seed index and 1-based episode of every diverged learner (or of ``which``)."""
+        bad = np.asarray(L.bad_episode)[: self.n]
+        table = self.learner_table()
+        which = np.flatnonzero(bad >= 0) if which is None else which
+        return [{"learner": int(s), "setting": table[s]["setting"], "seed_index": table[s]["seed_index"],
+                 "episode": int(bad[s]) + 1} for s in which]
+
+    def _train(self, progress, carry, on_chunk, checkpoint, resume, time_limit, on_nonfinite) -> dict:
         import signal
         import sys
         import threading
 
         from .checkpoint import TrainingInterrupted
 
+        from .checkpoint import clean_tmp
+
         ckpt = dict(checkpoint) if checkpoint is not None else None
         ckpts = None
         chunks = 0
+        clean_tmp(self.dir)  # the lock is held: tmp folders are left by killed saves
         if ckpt is not None or resume:
             keep = (ckpt or {}).get("keep", 3)
             ckpts = self.checkpoints(keep=keep, create=not resume)
@@ -235,12 +358,13 @@ class Run:
         self.write_start()
         carry = self.init() if carry is None else carry
         E = self.loop.episodes
-        finished = (np.asarray(carry[0].bad_episode) >= 0).any() or (np.asarray(carry[0].episode) >= E).all()
+        finished = self._done(carry[0], on_nonfinite)
         compiled, compile_s = (None, 0.0) if finished else self.compile(carry)  # resumed a finished run
         every_eps = int((ckpt or {}).get("every_episodes") or 0)
         every_chunks = int((ckpt or {}).get("every_chunks") or 0)
         chunks0 = chunks
-        ep0 = int(sharding.to_host(carry[0].episode)[: self.n].min())
+        ep0 = self._slowest(carry[0])
+        dropped = set(np.flatnonzero(~self._live(carry[0])).tolist())
         saved = {"step": chunks if resume else None, "next_ep": (ep0 // every_eps + 1) * every_eps if every_eps else None}
 
         def save(reason):
@@ -272,17 +396,22 @@ class Run:
         done_eps = ep0
         at_boundary = True
         try:
-            L = carry[0]
-            ep, bad = np.asarray(L.episode), np.asarray(L.bad_episode)
-            while not ((bad >= 0).any() or (ep >= E).all()):
+            while not self._done(carry[0], on_nonfinite):
                 at_boundary = False
                 carry = compiled(carry)
                 chunks += 1
                 at_boundary = True
                 L, rec = carry
                 ep = np.asarray(L.episode)
-                bad = np.asarray(L.bad_episode)
-                lo = int(ep[: self.n].min())
+                lo = self._slowest(L)
+                if on_nonfinite == "drop":
+                    new = [s for s in np.flatnonzero(~self._live(L)) if s not in dropped]
+                    if new:
+                        dropped.update(int(s) for s in new)
+                        d = self._diverged(L, new)[0]
+                        print(f"warning: {len(new)} learner(s) dropped after a non-finite update (first: learner "
+                              f"{d['learner']}, setting {d['setting']}, seed index {d['seed_index']}, episode "
+                              f"{d['episode']}); the others train on (on_nonfinite=drop)", file=sys.stderr)
                 if bar is not None:
                     bar.update(lo - done_eps)
                     done_eps = lo
@@ -323,8 +452,10 @@ class Run:
         if bar is not None:
             bar.close()
         L, rec = carry
+        live = self._live(L)
+        stopped = on_nonfinite == "stop" and not live.all()
         if ckpts is not None:
-            save("nonfinite" if (np.asarray(L.bad_episode) >= 0).any() else "final")
+            save("nonfinite" if stopped else "final")
         steps = int(np.asarray(L.env_steps).sum()) - steps0
         extra = {"compile_s": round(compile_s, 3), "train_wall_s": round(wall, 3),
                  "total_wall_s": round(wall + compile_s, 3), "env_steps": steps,
@@ -335,18 +466,21 @@ class Run:
         if ckpts is not None:
             extra["checkpoints"] = ckpts.steps()
         self.carry = carry
-        done = int(np.asarray(L.episode)[: self.n].min())
-        if done < E and not (np.asarray(L.bad_episode) >= 0).any():
+        done = self._slowest(L)
+        extra["on_nonfinite"] = on_nonfinite
+        if done < E and not stopped:
             extra.update(stopped_by_time_limit=True, episodes_completed=done)
-        summary = self.write_logs(rec, extra, episodes=max(done, 1) if done < E else None)
+        if live.all():
+            summary = self.write_logs(rec, extra, episodes=max(done, 1) if done < E else None)
+        else:
+            extra["diverged_learners"] = self._diverged(L)
+            summary = self.write_logs(rec, extra, counts=np.asarray(L.episode)[: self.n], diverged=~live)
         if self.resolved["task"]["name"] == "nav":
             self.nav_figure(L.params)
-        bad = np.asarray(L.bad_episode)
-        if (bad >= 0).any():
-            s = int(np.argmax(bad >= 0))
-            row = self.learner_table()[s]
+        if stopped:
+            d = self._diverged(L)[0]
             raise NonFiniteError(
-                f"learner {s} (setting {row['setting']}, seed index {row['seed_index']}) produced a non-finite "
-                f"update in episode {int(bad[s]) + 1}; "
-                f"run stopped, logs up to then are in {self.dir}")
+                f"learner {d['learner']} (setting {d['setting']}, seed index {d['seed_index']}) produced a non-finite "
+                f"update in episode {d['episode']}; run stopped, the logs keep every learner's completed episodes in "
+                f"{self.dir} (on_nonfinite=drop trains the other learners on)")
         return summary

@@ -32,8 +32,9 @@ OUTCOME_TIMEOUT = 1  # ended by the time limit (truncation: bootstrap from V(x')
 OUTCOME_SUCCESS = 2  # ended in a goal state (maze: goal disc)
 OUTCOME_FAILURE = 3  # ended in a failure state (maze: left the map; humanoid: fall / reward floor)
 OUTCOME_INVALID = 4  # ended because the simulation produced NaN/inf
+OUTCOME_DIVERGED = 5  # (logs only) the learner's update became non-finite in this episode; it was not played on
 
-OUTCOME_NAMES = ("running", "timeout", "success", "failure", "invalid")
+OUTCOME_NAMES = ("running", "timeout", "success", "failure", "invalid", "diverged")
 
 
 class EpisodeFlags(NamedTuple):

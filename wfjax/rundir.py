@@ -1,0 +1,100 @@
+"""Run folders that cannot be clobbered: a valid name, no reuse without ``overwrite=true``, and an
+exclusive lock for the lifetime of the process that trains into it.
+
+``name=`` is one path component (not empty, no ``/``, not ``.`` or ``..``), so a run never lands in
+``out/`` itself or outside it. An existing, non-empty run folder is refused (continue it with
+``resume=`` or pick another name) unless ``overwrite=true``, which clears it once the lock is held.
+The lock is ``fcntl.flock`` on ``<run dir>/.lock`` (released by the kernel when the process ends,
+``kill -9`` included); the file holds the holder's pid, which a second run names in its error.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+from .checkpoint import CheckpointError
+
+LOCK_FILE = ".lock"
+
+
+class RunFolderError(CheckpointError):
+    """A run folder cannot be used: taken, locked by another process or not writable (one line)."""
+
+
+def check_name(name) -> str:
+    """``name`` as a single path component; else a one-line ValueError."""
+    text = str(name)
+    if not text.strip():
+        raise ValueError("name= must not be empty (leave it unset for <task>-<method>-<timestamp>)")
+    if "/" in text or os.sep in text or "\0" in text or text in (".", ".."):
+        raise ValueError(f"name={text!r} must be one folder name inside out= (no '/', not '.' or '..')")
+    return text
+
+
+def _os_error(e: OSError) -> str:
+    return e.strerror or type(e).__name__
+
+
+def is_taken(run_dir: Path) -> bool:
+    """A run folder exists and holds something other than a stale lock file."""
+    run_dir = Path(run_dir)
+    return run_dir.is_dir() and any(p.name != LOCK_FILE for p in run_dir.iterdir())
+
+
+def refuse_existing(run_dir: Path) -> None:
+    """One-line RunFolderError for an existing run folder (``overwrite=false``)."""
+    run_dir = Path(run_dir)
+    if run_dir.exists() and not run_dir.is_dir():
+        raise RunFolderError(f"{run_dir} exists and is not a folder; pick another name= or out=")
+    if is_taken(run_dir):
+        raise RunFolderError(f"run folder {run_dir} already exists; continue it with resume={run_dir}, "
+                             "pick another name=, or pass overwrite=true to replace it")
+
+
+class RunLock:
+    """Exclusive ``flock`` on ``<run dir>/.lock`` (creates the folder); ``release`` or process exit frees it."""
+
+    def __init__(self, run_dir: Path):
+        self.dir = Path(run_dir)
+        self.path = self.dir / LOCK_FILE
+        self.fd: int | None = None
+
+    def acquire(self) -> "RunLock":
+        import fcntl
+
+        if self.fd is not None:
+            return self
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise RunFolderError(f"cannot write the run folder {self.dir}: {_os_error(e)}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.read(fd, 64).decode(errors="replace").strip() or "unknown"
+            os.close(fd)
+            raise RunFolderError(f"run folder {self.dir} is in use by another run (pid {holder}); wait for it "
+                                 "to finish or pick another name=") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self.fd = fd
+        return self
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # closing the descriptor drops the flock
+            self.fd = None
+
+
+def clear(run_dir: Path) -> None:
+    """Remove everything in a run folder except the lock file (``overwrite=true``, lock held)."""
+    for p in Path(run_dir).iterdir():
+        if p.name == LOCK_FILE:
+            continue
+        try:
+            shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        except OSError as e:
+            raise RunFolderError(f"overwrite=true: cannot remove {p}: {_os_error(e)}") from None
