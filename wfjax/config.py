@@ -102,6 +102,8 @@ def cd_matrix(env) -> np.ndarray:
 
 def make_basis(task: dict, bf_override, root: Path | None = None) -> tuple[ngnet.NGnet, dict]:
     """The task's basis-function set (or a .dat file) and a description of where it came from."""
+    if bf_override is not None and bf_override != "" and not isinstance(bf_override, str):
+        raise ConfigError(f"bf must be a path to a .dat file or null, got {bf_override!r}")
     if bf_override:
         path = Path(bf_override)
         if not path.is_absolute() and root is not None and not path.exists():
