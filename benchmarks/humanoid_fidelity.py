@@ -75,7 +75,7 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--out", type=Path, default=Path("results/humanoid_fidelity"))
     a = p.parse_args(argv)
-    names = a.settings.split(",")
+    names = [n for n in a.settings.split(",") if n]  # --settings "": only redraw the table
     unknown = [n for n in names if n not in SETTINGS]
     if unknown:
         sys.exit(f"error: unknown settings {unknown}; choose from {', '.join(SETTINGS)}")
@@ -91,7 +91,7 @@ def main(argv=None) -> int:
             print(f"{name}: skipped ({REF_BF} not found)")
             continue
         returns, lengths, wall = run_setting(a.task, ov, a.seeds, a.episodes)
-        row = {"overrides": ov, **stats(returns), "mean_length_steps": round(float(lengths.mean()), 1),
+        row = {"overrides": ov, "command": "python " + " ".join(sys.argv), **stats(returns), "mean_length_steps": round(float(lengths.mean()), 1),
                "wall_s": round(wall, 1), "returns": returns.round(4).tolist()}
         result["settings"][name] = row
         print(name, json.dumps({k: v for k, v in row.items() if k != "returns"}), flush=True)
