@@ -66,7 +66,7 @@ RUNS = {
     "s8-async-2x2": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false",
                       "loop.decide_fraction=0.25", "loop.decide_passes=2"], count_contention),
     "s8-async-mb": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false", "loop.microbatch=3"], None),
-    "nan": (SMALL + ["+task.env.step_cost=nan"], None),
+    "nan": (SMALL + ["task.env.step_cost=nan"], None),
     **{f"opt-{o}": (SMALL + [f"loop.{o}=true"], None) for o in OPTIONS},
 }
 
@@ -232,7 +232,7 @@ def test_nonfinite_update_raises_naming_learner_and_episode(trained):
 def test_nonfinite_update_cli_exit_code(tmp_path, xla_cache):
     env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(xla_cache),
                JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
-    p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), *SMALL, "+task.env.step_cost=nan",
+    p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), *SMALL, "task.env.step_cost=nan",
                         "progress=false", f"out={tmp_path}", "name=nanrun"], capture_output=True, text=True, env=env,
                        cwd=REPO, timeout=300)
     assert p.returncode == 3, (p.returncode, p.stderr[-6000:])

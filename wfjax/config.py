@@ -105,13 +105,22 @@ HUMANOID_ENV = {"gains": str, "physics_dt": float, "iterations": int, "ls_iterat
                 "armature": float, "max_time": float}
 
 
-def _humanoid_env_options(opts: dict) -> dict:
-    """task.env of a humanoid task, each value checked for its type (one-line errors naming the key)."""
-    unknown = sorted(set(opts) - set(HUMANOID_ENV))
+NAV_ENV = {"start": "point", "goal": "point", "goal_radius": float, "max_power": float, "wind1": float,
+           "wind2": float, "step_cost": float, "exit_penalty": float, "goal_reward": float, "max_time": float,
+           "walls": bool}
+
+
+def _as_point(key: str, v) -> tuple[float, float]:
+    return tuple(as_float(key, x) for x in as_list(key, v, 2))
+
+
+def _env_options(opts: dict, types: dict) -> dict:
+    """task.env of a task, each value checked for its type (one-line errors naming the key)."""
+    unknown = sorted(set(opts) - set(types))
     if unknown:
-        raise ConfigError(f"unknown task.env key {unknown[0]!r}; valid keys: {', '.join(HUMANOID_ENV)}")
-    conv = {float: as_float, int: as_int, bool: as_bool, str: as_str}
-    return {k: None if v is None else conv[HUMANOID_ENV[k]](f"task.env.{k}", v) for k, v in opts.items()}
+        raise ConfigError(f"unknown task.env key {unknown[0]!r}; valid keys: {', '.join(types)}")
+    conv = {float: as_float, int: as_int, bool: as_bool, str: as_str, "point": _as_point}
+    return {k: None if v is None else conv[types[k]](f"task.env.{k}", v) for k, v in opts.items()}
 
 
 def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
@@ -121,11 +130,11 @@ def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
     if name == "nav":
         from .envs.nav import Navigation
 
-        return Navigation(**kwargs)
+        return Navigation(**_env_options(kwargs, NAV_ENV))
     if name in ("crawl", "jump"):
         from .envs.humanoid import Humanoid
 
-        kwargs = _humanoid_env_options(kwargs)
+        kwargs = {k: v for k, v in _env_options(kwargs, HUMANOID_ENV).items() if v is not None or k == "max_time"}
         try:
             return Humanoid(task=name, physics=physics, physics_threads=physics_threads, **kwargs)
         except (TypeError, ValueError) as e:
