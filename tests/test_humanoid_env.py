@@ -429,3 +429,30 @@ def test_c_state_round_trips_bit_exactly_and_threads_do_not_change_results():
         row = env.engine.row(jax.tree.map(lambda a: a[0], s.phys))
         np.testing.assert_array_equal(row[1:1 + env.mj_model.nq].astype(np.float32), np.asarray(s.phys.qpos[0]))
     np.testing.assert_array_equal(out[1], out[2])
+
+
+def test_ffi_handler_and_callback_are_bit_identical():
+    """The XLA FFI handler (the CPU default) and the pure_callback path (its fallback, and the path
+    under a GPU backend) run the same C calls: identical states, rewards and flags, also at an
+    invalid (NaN) command."""
+    from wfjax.envs import mj_ffi
+
+    if not mj_ffi.available():
+        pytest.skip("no C++ compiler: the FFI handler cannot be built here")
+    env = Humanoid(task="jump", physics="mujoco")
+    keys = jax.random.split(jax.random.PRNGKey(0), 3)
+    out = {}
+    for ffi in (True, False):
+        env.engine.ffi = ffi
+        s = jax.vmap(env.reset)(keys)
+        step = jax.jit(jax.vmap(env.step))
+        rewards = []
+        for k in range(40):
+            u = jnp.stack([jnp.asarray(_jump_script(k * 0.01 + 0.1 * i)) for i in range(3)])
+            u = u.at[2].set(jnp.nan) if k == 30 else u
+            s, r, _, _ = step(s, u)
+            rewards.append(np.asarray(r))
+        out[ffi] = np.asarray(s.phys.words), np.array(rewards), np.asarray(s.invalid)
+    for a, b in zip(out[True], out[False]):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(out[True][2], [False, False, True])

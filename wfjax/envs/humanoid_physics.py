@@ -7,9 +7,11 @@ substep, what the shared task code needs — the raw floor contact of each link 
 coupling, the filter, rewards, termination and resets are written once, in the env.
 
 * :class:`MjxPhysics` — MuJoCo MJX: pure JAX, traced into the compiled loop (accelerators).
-* :class:`MujocoPhysics` — C MuJoCo through ``mujoco.batch.Batch``: the whole batch of learners is
-  advanced by one ``jax.pure_callback`` per control step (the ``n_sub`` substeps of every learner in
-  one threaded call), from inside the same compiled loop (CPUs).
+* :class:`MujocoPhysics` — C MuJoCo's threaded batch (``mujoco.batch``): the whole batch of learners
+  is advanced by one call per control step (the ``n_sub`` substeps of every learner in one threaded
+  call) from inside the same compiled loop (CPUs): an XLA FFI handler around the C batch API
+  (:mod:`wfjax.envs.mj_ffi`, built on first use) or, where it cannot be built, a ``jax.pure_callback``
+  doing the same through ``mujoco.batch.Batch`` (bit-identical results).
 
 The C engine's state stays in the JAX carry: the float64 ``mjSTATE_INTEGRATION`` row of each learner
 (time, qpos, qvel, act, warm-start, ctrl, …, as ``mj_getState`` writes it) held bit-exactly as pairs
@@ -37,6 +39,7 @@ import mujoco
 import numpy as np
 
 from wfjax.envs import humanoid_model as hm
+from wfjax.envs import mj_ffi
 
 PHYSICS = ("auto", "mujoco", "mjx")
 
@@ -197,9 +200,12 @@ class MujocoPhysics:
     name = "mujoco"
     cpu_microbatch = 0  # one callback for the whole batch
 
-    def __init__(self, mj_model: mujoco.MjModel, n_sub: int, threads: int = 0):
+    def __init__(self, mj_model: mujoco.MjModel, n_sub: int, threads: int = 0, ffi: bool | None = None):
         self.n_sub = n_sub
         self.threads = int(threads) or default_threads()
+        # the XLA FFI handler (no Python in the step) where it builds and JAX runs on the CPU; else
+        # the pure_callback (also the path of physics=mujoco under a GPU backend: physics on the host)
+        self.ffi = (jax.default_backend() == "cpu" and mj_ffi.available()) if ffi is None else bool(ffi)
         self.model = mj_model  # with hm.load_mj_model(..., floor_sensors=True)
         if mj_model.nsensordata != hm.N_LINKS:
             raise ValueError("MujocoPhysics needs the model of hm.load_mj_model(cfg, floor_sensors=True)")
@@ -241,8 +247,13 @@ class MujocoPhysics:
         f32, u32 = jnp.float32, jnp.uint32
         packed = jnp.concatenate([p.words, jax.lax.bitcast_convert_type(ctrl.astype(f32), u32)])
         sizes = self._out_sizes()
-        out = jax.pure_callback(self._host_advance, jax.ShapeDtypeStruct((sum(sizes),), u32), packed,
-                                vmap_method="broadcast_all")
+        shape = jax.ShapeDtypeStruct((sum(sizes),), u32)
+        if self.ffi:
+            out = jax.ffi.ffi_call(mj_ffi.TARGET, shape, vmap_method="broadcast_all")(
+                packed, model=np.int64(self.model._address), nsub=np.int64(self.n_sub),
+                nthread=np.int64(self.threads))
+        else:
+            out = jax.pure_callback(self._host_advance, shape, packed, vmap_method="broadcast_all")
         words, rest = out[:sizes[0]], jax.lax.bitcast_convert_type(out[sizes[0]:], f32)
         raw, z, vxy, qpos, qvel, ok = jnp.split(rest, np.cumsum(sizes[1:-1]))
         n = self.n_sub
