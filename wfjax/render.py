@@ -82,9 +82,11 @@ def gl_backend(backend: str | None = None) -> str:
 
 
 def render_frames(model, qpos: np.ndarray, width: int = 480, height: int = 360, track_body: int = 1,
-                  distance: float = 1.4, azimuth: float = 120.0, elevation: float = -20.0,
+                  distance: float = 0.65, azimuth: float = 130.0, elevation: float = -12.0,
                   backend: str | None = None) -> np.ndarray:
-    """RGB frames (T, height, width, 3) uint8 of a C MuJoCo ``model`` at the positions ``qpos`` (T, nq)."""
+    """RGB frames (T, height, width, 3) uint8 of a C MuJoCo ``model`` at the positions ``qpos`` (T, nq),
+    seen by a camera that follows the torso (``track_body``) at ``distance`` metres, so that the
+    0.35 m robot fills most of the frame whether it stands, crawls or jumps."""
     import mujoco
 
     gl_backend(backend)
