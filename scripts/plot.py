@@ -16,9 +16,12 @@ if __name__ == "__main__":
     ap.add_argument("--title", default="")
     ap.add_argument("--zoom-from", type=float, default=0.5, help="fraction of the run where the zoom starts; <0: no zoom")
     ap.add_argument("--linear-x", action="store_true", help="linear episode axis (default: log)")
+    ap.add_argument("--ci", action="store_true", help="95%% confidence band of the mean over learners")
+    ap.add_argument("--smooth", type=int, default=1, help="average each learner's returns over N episodes first")
     a = ap.parse_args()
     try:
-        overlay_runs(a.runs, a.out, a.title, None if a.zoom_from < 0 else a.zoom_from, not a.linear_x)
+        overlay_runs(a.runs, a.out, a.title, None if a.zoom_from < 0 else a.zoom_from, not a.linear_x,
+                     ci=a.ci, smooth=a.smooth)
     except (OSError, ValueError) as e:  # missing runs, unwritable --out
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

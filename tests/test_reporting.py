@@ -2,6 +2,8 @@
 
 import json
 
+import numpy as np
+
 from wfjax.reporting import quarters_table
 
 
@@ -18,3 +20,21 @@ def test_quarters_table_from_a_run_folder(tmp_path):
     _write(run / "outcomes.csv", [(3, 3), (3, 1), (1, 3), (1, 3)])  # last episode: one timeout (1) of two
     row = quarters_table(tmp_path, ["r:DCOB"]).splitlines()[2]
     assert row == "| DCOB | 4 | -3.000 → 4.000 | -1.50 / 0.25 | 50 % | 812 |"
+
+
+def test_ci_band_is_the_t_interval_of_the_smoothed_mean():
+    """Against a float64 hand computation: trailing means over 3 episodes, then mean ± t(0.975, 9)·s/√10."""
+    from wfjax.reporting import ci_band, smooth_returns
+
+    rng = np.random.default_rng(0)
+    r = rng.normal(size=(10, 8))
+    s = smooth_returns(r, 3)
+    np.testing.assert_allclose(s[:, 0], r[:, 0])
+    np.testing.assert_allclose(s[:, 1], r[:, :2].mean(1))
+    np.testing.assert_allclose(s[:, 5], r[:, 3:6].mean(1))
+    mean, lo, hi = ci_band(r, 3)
+    ref = np.array([[r[i, max(0, t - 2):t + 1].mean() for t in range(8)] for i in range(10)])
+    half = 2.262 * ref.std(axis=0, ddof=1) / np.sqrt(10)
+    np.testing.assert_allclose(mean, ref.mean(0))
+    np.testing.assert_allclose(hi - mean, half, rtol=1e-3)
+    np.testing.assert_allclose(mean - lo, half, rtol=1e-3)

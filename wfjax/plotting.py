@@ -35,14 +35,17 @@ def learning_curve(returns: np.ndarray, path, title: str = "", log_x: bool = Tru
 
 
 def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: float | None = 0.5,
-            log_x: bool = True):
+            log_x: bool = True, bands: dict[str, tuple[np.ndarray, np.ndarray]] | None = None):
     """Fig. 3 / Fig. 5: mean return per episode of several runs; with ``zoom_from`` a second panel
-    zooms on the converged part (episodes after that fraction of the run)."""
+    zooms on the converged part (episodes after that fraction of the run); ``bands`` (label → (low,
+    high)) are drawn shaded around their curves."""
     panels = 2 if zoom_from is not None else 1
     fig, axes = plt.subplots(1, panels, figsize=(6 * panels, 3.8), squeeze=False)
     for label, mean in curves.items():
         ep = np.arange(1, len(mean) + 1)
-        axes[0, 0].plot(ep, mean, lw=1, label=label)
+        line, = axes[0, 0].plot(ep, mean, lw=1, label=label)
+        if bands and label in bands:
+            axes[0, 0].fill_between(ep, *bands[label], color=line.get_color(), alpha=0.2, lw=0)
         if panels == 2:
             s = int(len(mean) * zoom_from)
             axes[0, 1].plot(ep[s:], mean[s:], lw=1, label=label)

@@ -29,17 +29,53 @@ def load_run(run_dir) -> dict:
             "summary": json.loads((d / "summary.json").read_text()), "returns": read_table(d / "returns.csv")}
 
 
-def overlay_runs(specs: list[str], out, title: str = "", zoom_from: float | None = 0.5, log_x: bool = True):
-    """Overlay the mean-return curves of ``RUN_DIR[:LABEL]`` specs into ``out``."""
-    curves = {}
+# two-sided 97.5 % quantiles of Student's t for 1..30 degrees of freedom (normal beyond)
+T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def smooth_returns(returns: np.ndarray, window: int) -> np.ndarray:
+    """Each learner's returns (learners, episodes) averaged over a trailing window of ``window``
+    episodes (the first ones over what exists); window 1: unchanged."""
+    if window <= 1:
+        return np.asarray(returns, np.float64)
+    r = np.asarray(returns, np.float64)
+    c = np.cumsum(r, axis=1)
+    out = c.copy()
+    out[:, window:] = c[:, window:] - c[:, :-window]
+    n = np.minimum(np.arange(1, r.shape[1] + 1), window)
+    return out / n
+
+
+def ci_band(returns: np.ndarray, window: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean, low, high) per episode: the mean over learners and its 95 % confidence interval
+    (Student's t, n − 1 degrees of freedom), after :func:`smooth_returns`."""
+    r = smooth_returns(returns, window)
+    n = r.shape[0]
+    mean = r.mean(axis=0)
+    if n < 2:
+        return mean, mean, mean
+    half = (T975[n - 2] if n - 1 <= len(T975) else 1.96) * r.std(axis=0, ddof=1) / np.sqrt(n)
+    return mean, mean - half, mean + half
+
+
+def overlay_runs(specs: list[str], out, title: str = "", zoom_from: float | None = 0.5, log_x: bool = True,
+                 ci: bool = False, smooth: int = 1):
+    """Overlay the mean-return curves of ``RUN_DIR[:LABEL]`` specs into ``out``; with ``ci`` each curve
+    gets its 95 % confidence band over learners, curves averaged over ``smooth`` episodes first."""
+    curves, bands = {}, {}
     for spec in specs:
         path, _, label = spec.partition(":")
         run = load_run(path)
         m = run["config"]["method"]
         label = label or (m["name"] if m["name"] != "wf" else f"WF-{m['wires']}")
         r = run["returns"]
-        curves[label] = np.nanmean(r, axis=0) if np.isnan(r).any() else r.mean(axis=0)
-    plotting.overlay(curves, out, title, zoom_from, log_x)
+        if ci or smooth > 1:
+            curves[label], lo, hi = ci_band(r[:, ~np.isnan(r).any(axis=0)], smooth)
+            bands[label] = (lo, hi)
+        else:
+            curves[label] = np.nanmean(r, axis=0) if np.isnan(r).any() else r.mean(axis=0)
+    plotting.overlay(curves, out, title, zoom_from, log_x, bands=bands if ci else None)
 
 
 def table(root, specs: list[str]) -> str:
