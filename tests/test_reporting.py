@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from wfjax.reporting import quarters_table
 
@@ -38,3 +39,16 @@ def test_ci_band_is_the_t_interval_of_the_smoothed_mean():
     np.testing.assert_allclose(mean, ref.mean(0))
     np.testing.assert_allclose(hi - mean, half, rtol=1e-3)
     np.testing.assert_allclose(mean - lo, half, rtol=1e-3)
+
+
+def test_welch_interval_against_a_hand_computation():
+    from wfjax.reporting import welch
+
+    a = np.array([1.0, 2.0, 3.0, 4.0])
+    b = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5])
+    va, vb = a.var(ddof=1) / 4, b.var(ddof=1) / 6
+    dof = (va + vb) ** 2 / (va**2 / 3 + vb**2 / 5)  # 5.09
+    d, lo, hi = welch(a, b)
+    assert d == pytest.approx(1.25) and 5 < dof < 6
+    t = 2.571 + (dof - 5) * (2.447 - 2.571)
+    assert hi - d == pytest.approx(t * np.sqrt(va + vb), rel=1e-6) and d - lo == pytest.approx(hi - d)

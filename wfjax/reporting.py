@@ -117,10 +117,61 @@ def quarters_table(root, specs: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _t975(dof: float) -> float:
+    """Student's t 97.5 % quantile for (possibly fractional) degrees of freedom (table, normal beyond 30)."""
+    if dof >= len(T975):
+        return 1.96
+    lo = int(max(1, np.floor(dof)))
+    hi = min(lo + 1, len(T975))
+    w = dof - lo
+    return float((1 - w) * T975[lo - 1] + w * T975[hi - 1])
+
+
+def final_window(returns: np.ndarray, episodes: int, fraction: float = 0.1) -> np.ndarray:
+    """Per learner: the mean return over the last ``fraction`` of the first ``episodes`` episodes."""
+    k = max(1, int(round(episodes * fraction)))
+    return np.asarray(returns, np.float64)[:, episodes - k:episodes].mean(axis=1)
+
+
+def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+    """(mean(a) − mean(b), low, high): the difference of means with its 95 % Welch interval."""
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    dof = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1)) if va + vb > 0 else 1e9
+    d, half = a.mean() - b.mean(), _t975(dof) * np.sqrt(va + vb)
+    return float(d), float(d - half), float(d + half)
+
+
+def claims_table(root, specs: list[str], reference: str = "DCOB") -> str:
+    """§VI-C claims at equal episodes: every run's final-window return (last 10 % of the episodes that
+    every run has completed; mean ± 95 % CI over learners) and its difference from ``reference`` (label)
+    with the Welch 95 % interval; "lower"/"higher" only where the interval excludes 0."""
+    runs = {}
+    for spec in specs:
+        name, _, label = spec.partition(":")
+        runs[label or name] = load_run(Path(root) / name)["returns"]
+    E = min(r.shape[1] for r in runs.values())
+    finals = {k: final_window(r, E) for k, r in runs.items()}
+    ref = finals[reference]
+    lines = [f"Final window: episodes {E - max(1, int(round(E * 0.1))) + 1}–{E} of every learner.", "",
+             f"| method | final-window return, mean [95 % CI] | difference from {reference} [95 % Welch CI] | verdict |",
+             "|---|---|---|---|"]
+    for k, f in finals.items():
+        n = len(f)
+        half = _t975(n - 1) * f.std(ddof=1) / np.sqrt(n) if n > 1 else 0.0
+        if k == reference:
+            lines.append(f"| {k} | {f.mean():.3f} [{f.mean() - half:.3f}, {f.mean() + half:.3f}] | — | — |")
+            continue
+        d, lo, hi = welch(f, ref)
+        verdict = "lower" if hi < 0 else "higher" if lo > 0 else "not distinguishable"
+        lines.append(f"| {k} | {f.mean():.3f} [{f.mean() - half:.3f}, {f.mean() + half:.3f}] | "
+                     f"{d:+.3f} [{lo:+.3f}, {hi:+.3f}] | {verdict} |")
+    return "\n".join(lines) + "\n"
+
+
 if __name__ == "__main__":
     import sys
 
     args = sys.argv[1:]
-    fn = quarters_table if args[:1] == ["--quarters"] else table
-    args = args[1:] if fn is quarters_table else args
+    fn = {"--quarters": quarters_table, "--claims": claims_table}.get(args[0], table) if args else table
+    args = args[1:] if fn is not table else args
     print(fn(args[0], args[1:]), end="")
