@@ -23,6 +23,8 @@ CASES = {
     "nav_wfdcob": ["task=nav", "method=wfdcob", "seeds=6", "episodes=60", "loop.sync_actions=false"],
     "nav_wf": ["task=nav", "method=wf", "seeds=4", "episodes=30"],
     "jump_wfdcob": ["task=jump", "method=wfdcob", "seeds=3", "episodes=4", "chunk=100"],
+    "jump_dcob": ["task=jump", "method=dcob", "seeds=3", "episodes=30", "chunk=200"],
+    "jump_wf50": ["task=jump", "method=wf", "method.wires=50", "seeds=3", "episodes=20", "chunk=200"],
     "nav_sbu": ["task=nav", "method=wfdcob", "seeds=4", "episodes=40", "loop.select_before_update=true",
                 "loop.sync_actions=false"],
 }
