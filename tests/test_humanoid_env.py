@@ -429,3 +429,53 @@ def test_c_state_round_trips_bit_exactly_and_threads_do_not_change_results():
         row = env.engine.row(jax.tree.map(lambda a: a[0], s.phys))
         np.testing.assert_array_equal(row[1:1 + env.mj_model.nq].astype(np.float32), np.asarray(s.phys.qpos[0]))
     np.testing.assert_array_equal(out[1], out[2])
+
+
+def test_free_joint_linear_velocity_is_the_torso_com_world_velocity():
+    """The crawl reward's vx (ref. §3.1: L0 COM, world frame) is qvel[0] of the free joint: MuJoCo gives
+    the world velocity of the body frame origin, and L0's origin is its COM. Hand-derived check with a
+    spinning torso: a finite difference of the COM position equals qvel[0:3]; an off-COM point would
+    add ω × r."""
+    m = hm.load_mj_model(hm.PhysicsConfig())
+    d = hm.standing_data(m)
+    d.qpos[2] += 0.5
+    d.qvel[:6] = [0.3, -0.2, 0.1, 1.0, 2.0, -1.5]
+    mujoco.mj_forward(m, d)
+    np.testing.assert_array_equal(d.xipos[1], d.xpos[1])  # L0: COM = frame origin
+    h = 1e-7
+    q = d.qpos.copy()
+    mujoco.mj_integratePos(m, q, d.qvel, h)
+    d2 = mujoco.MjData(m)
+    d2.qpos[:] = q
+    mujoco.mj_kinematics(m, d2)
+    np.testing.assert_allclose((d2.xipos[1] - d.xipos[1]) / h, [0.3, -0.2, 0.1], atol=1e-5)
+
+
+def test_contact_options_reach_every_contact_and_large_friction_needs_the_elliptic_cone():
+    """friction / solref go to every geom and explicit pair; collide_all drops the pair list and lets
+    the link geoms collide (parent-child filter = ODE's jointed-pair exclusion); with μ = 10 the
+    pyramidal cone cannot hold the standing robot up (it sinks ~0.2 m in 1 s), the elliptic can."""
+    cfg = hm.PhysicsConfig(friction=10.0, contact_timeconst=0.002, contact_dampratio=0.8)
+    m = hm.load_mj_model(cfg)
+    assert m.npair == 11
+    np.testing.assert_array_equal(m.geom_friction[:, 0], 10.0)
+    np.testing.assert_array_equal(m.pair_friction[:, 0], 10.0)
+    np.testing.assert_allclose(m.pair_solref, [[0.002, 0.8]] * 11)
+    np.testing.assert_allclose(m.geom_solref, [[0.002, 0.8]] * m.ngeom)
+    m_all = hm.load_mj_model(hm.PhysicsConfig(collide_all=True))
+    assert m_all.npair == 0 and (m_all.geom_conaffinity == 1).all()
+    d = hm.standing_data(m_all)
+    assert {m_all.geom(c.geom1).name for c in d.contact[:d.ncon]} == {"floor"}  # no overlap at the start
+
+    def sink(**kw):
+        c = hm.PhysicsConfig(**kw)
+        mm = hm.load_mj_model(c)
+        dd = hm.standing_data(mm)
+        for _ in range(int(1.0 / c.dt)):
+            mujoco.mj_step(mm, dd)
+        return hm.INIT_Z - dd.qpos[2]
+
+    assert sink(friction=10.0) > 0.1
+    assert sink(friction=100.0, cone="elliptic") < 1e-4
+    with pytest.raises(ValueError, match="cone must be"):
+        hm.load_mj_model(hm.PhysicsConfig(cone="round"))

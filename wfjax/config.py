@@ -102,7 +102,9 @@ def physics_options(cfg: dict) -> tuple[str, int]:
 
 
 HUMANOID_ENV = {"gains": str, "physics_dt": float, "iterations": int, "ls_iterations": int, "self_collision": bool,
-                "armature": float, "max_time": float}
+                "armature": float, "max_time": float, "friction": float, "contact_timeconst": float,
+                "contact_dampratio": float, "noslip_iterations": int, "cone": str,
+                "collide_all": bool}
 
 
 def _humanoid_env_options(opts: dict) -> dict:

@@ -82,6 +82,12 @@ class Humanoid:
       self_collision: keep the MJCF's self-collision pair list.
       max_time: episode time limit [s] (default: 20 s crawl, 5 s jump).
       armature: rotor inertia added to every hinge [kg·m²] (reference: 0; default 1e-4, see the study).
+      friction, contact_timeconst, contact_dampratio: sliding friction and solref of every contact
+        (None: the MJCF's 2, 0.005 s, 1); noslip_iterations: MuJoCo's no-slip solver (0: off); cone: friction
+        cone, "pyramidal" (MJCF) or "elliptic" (needed for a large friction: a pyramid of slope μ ≫ 1
+        barely holds the robot up and it sinks through the floor);
+        collide_all: every non-jointed link pair collides (ODE, ref. §1.6) instead of the MJCF's
+        pair list (crawl fidelity study, results/humanoid_fidelity).
       physics: "auto" (C MuJoCo on the CPU backend, MJX otherwise), "mujoco" or "mjx".
       physics_threads: C MuJoCo worker threads (0: one per usable core); results do not depend on it.
     The object is hashable by identity and holds the engine; close over it (do not pass it to jit).
@@ -101,6 +107,12 @@ class Humanoid:
         self_collision: bool = True,
         armature: float = 1e-4,
         max_time: float | None = None,
+        friction: float | None = None,
+        contact_timeconst: float | None = None,
+        contact_dampratio: float | None = None,
+        noslip_iterations: int = 0,
+        cone: str = "pyramidal",
+        collide_all: bool = False,
         physics: str = "auto",
         physics_threads: int = 0,
     ):
@@ -115,6 +127,12 @@ class Humanoid:
             ls_iterations=ls_iterations,
             self_collision=self_collision,
             armature=armature,
+            friction=friction,
+            contact_timeconst=contact_timeconst,
+            contact_dampratio=contact_dampratio,
+            noslip_iterations=noslip_iterations,
+            cone=cone,
+            collide_all=collide_all,
         )
         self.n_sub = self.config.n_sub
         self.dt = self.config.dt

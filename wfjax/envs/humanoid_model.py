@@ -74,6 +74,15 @@ class PhysicsConfig:
     # rotor inertia added to every hinge [kg·m²]: lets a 1 ms step reproduce a 0.1 ms one with the
     # damping-dominated paper gains, while changing the 0.1 ms behaviour by < 0.01 rad (study).
     armature: float = 1e-4
+    # contact options of the crawl fidelity study (results/humanoid_fidelity; None: the MJCF's values).
+    # ODE (ref. §1.6): mu = ∞ (no slip), k = 1e6 N/m and c = 800 N·s/m per contact point, all
+    # non-jointed link pairs collide.
+    friction: float | None = None  # sliding friction of every contact (MJCF: 2)
+    contact_timeconst: float | None = None  # solref[0] of every contact [s] (MJCF: 0.005)
+    contact_dampratio: float | None = None  # solref[1] of every contact (MJCF: 1)
+    noslip_iterations: int = 0  # MuJoCo's no-slip post-solver (removes the soft constraints' creep)
+    cone: str = "pyramidal"  # friction cone (MJCF: pyramidal; a large friction needs "elliptic")
+    collide_all: bool = False  # every non-jointed link pair collides (ODE) instead of the MJCF's pairs
 
     @property
     def n_sub(self) -> int:
@@ -96,9 +105,10 @@ def load_mj_model(cfg: PhysicsConfig, floor_sensors: bool = False) -> mujoco.MjM
     if cfg.gains not in GAINS:
         raise ValueError(f"gains must be one of {sorted(GAINS)}, got {cfg.gains!r}")
     spec = mujoco.MjSpec.from_file(asset_path())
-    if not cfg.self_collision:
+    if not cfg.self_collision or cfg.collide_all:
         for p in list(spec.pairs):
             spec.delete(p)
+    _contact_options(spec, cfg)
     if floor_sensors:
         _add_floor_sensors(spec)
     m = spec.compile()
@@ -112,8 +122,38 @@ def load_mj_model(cfg: PhysicsConfig, floor_sensors: bool = False) -> mujoco.MjM
     m.actuator_biasprm[:, :3] = np.array([0.0, -kp, -kd])
     m.actuator_forcerange[:] = np.array([-umax, umax])
     m.dof_armature[6:] = cfg.armature
+    m.opt.noslip_iterations = cfg.noslip_iterations
+    cones = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+    if cfg.cone not in cones:
+        raise ValueError(f"cone must be one of {sorted(cones)}, got {cfg.cone!r}")
+    m.opt.cone = cones[cfg.cone]
     mujoco.mj_setConst(m, mujoco.MjData(m))
     return m
+
+
+def _contact_options(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
+    """friction / contact_timeconst / contact_dampratio on every geom and explicit pair (a pair does
+    not inherit its geoms' values); collide_all: link geoms collide with each other (MuJoCo's
+    parent-child filter then excludes exactly the jointed pairs, as ODE's, ref. §1.6)."""
+    if cfg.friction is not None and cfg.friction <= 0:
+        raise ValueError(f"friction must be > 0, got {cfg.friction}")
+    if cfg.contact_timeconst is not None and cfg.contact_timeconst <= 0:
+        raise ValueError(f"contact_timeconst must be > 0 seconds, got {cfg.contact_timeconst}")
+    if cfg.contact_dampratio is not None and cfg.contact_dampratio <= 0:
+        raise ValueError(f"contact_dampratio must be > 0, got {cfg.contact_dampratio}")
+    if cfg.noslip_iterations < 0:
+        raise ValueError(f"noslip_iterations must be >= 0, got {cfg.noslip_iterations}")
+    for el in list(spec.geoms) + list(spec.pairs):
+        if cfg.friction is not None:
+            el.friction[0] = cfg.friction
+        if cfg.contact_timeconst is not None:
+            el.solref[0] = cfg.contact_timeconst
+        if cfg.contact_dampratio is not None:
+            el.solref[1] = cfg.contact_dampratio
+    if cfg.collide_all:
+        for g in spec.geoms:
+            if g.name != "floor":
+                g.conaffinity = 1
 
 
 def _add_floor_sensors(spec: mujoco.MjSpec) -> None:
