@@ -337,6 +337,30 @@ def test_dcob_begin_uses_centre_and_cd():
     assert np.dot(c0 - CP @ x, MU_Q[4] - CP @ x) > 0
 
 
+def test_dcob_state_abbreviation_distance_and_hold_first():
+    """abbreviate_distance="state": d = ||μ_k − x|| over the whole state (the reference crawl DCOB's
+    quirk); hold_first: the first command is the current position, then q^d(j δt)."""
+    x = np.array([0.9, 0.7, -0.9], np.float32)
+    q_now = jnp.asarray(CP @ x)
+    i = 4 * 3 + 1
+    for ad in ("joints", "state"):
+        aset = dcob(abbreviate_distance=ad)
+        phi = aset.features(jnp.asarray(x))
+        exe = aset.begin(aset.init_params(jax.random.PRNGKey(0)), i, q_now, phi, jnp.asarray(x))
+        T = 0.3 * np.abs(MU_Q[4] - CP @ x).max()
+        dn_x = float(np.asarray(phi, np.float64) @ np_dn("l2", "eig"))
+        d = np.linalg.norm(np.asarray(NET.mu[4], np.float64) - x) if ad == "state" else np.linalg.norm(MU_Q[4] - CP @ x)
+        assert int(exe.n) in expected_steps(T, dn_x, d, DT, 200)[1]
+    with pytest.raises(ValueError, match="needs the state x"):
+        dcob(abbreviate_distance="state").begin(None, i, q_now, phi)
+    aset = dcob(hold_first=True)
+    exe = aset.begin(aset.init_params(jax.random.PRNGKey(0)), i, q_now, phi)
+    np.testing.assert_allclose(np.asarray(aset.command(exe, q_now)), CP @ x, atol=1e-6)
+    later = aset.command(exe.replace(j=jnp.int32(2)), q_now)
+    ref = dcob().command(exe.replace(j=jnp.int32(1)), q_now)
+    np.testing.assert_allclose(np.asarray(later), np.asarray(ref), atol=1e-7)
+
+
 # ----------------------------------------------------------------------------------------------
 # Plain wire-fitting
 

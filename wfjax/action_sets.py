@@ -63,6 +63,9 @@ class ActionSetBase:
     norm: str = "l2"
     dn_floor: str = "eig"
     abbreviate: bool = True
+    # the reference's trajectory generator commands q^d(t_n + j δt), j = 0, 1, ...: the first command
+    # of every action is the current position (reference_algorithms §1.4); False: q^d(t_n + (j+1) δt)
+    hold_first: bool = False
 
     # -- derived constants -------------------------------------------------------------------
     @property
@@ -94,11 +97,13 @@ class ActionSetBase:
         return Q, self.grad_tree(dq, phi, rest)
 
     # -- execution ---------------------------------------------------------------------------
-    def _trajectory(self, q_now, qf, dqf, T, phi) -> Execution:
-        """Generating + abbreviating steps of §III-B for a cubic from q_now to (qf, dqf, 0)."""
+    def _trajectory(self, q_now, qf, dqf, T, phi, d=None) -> Execution:
+        """Generating + abbreviating steps of §III-B for a cubic from q_now to (qf, dqf, 0); ``d``: the
+        abbreviation distance (default ||qf − q_now||)."""
         if self.abbreviate:
-            T_n = trajectory.abbreviated(T, trajectory.feature_weighted_dn(phi, jnp.asarray(self.dn)),
-                                         trajectory.distance(qf, q_now, self.norm))
+            if d is None:
+                d = trajectory.distance(qf, q_now, self.norm)
+            T_n = trajectory.abbreviated(T, trajectory.feature_weighted_dn(phi, jnp.asarray(self.dn)), d)
         else:
             T_n = T
         n = trajectory.num_steps(T_n, self.dt, self.max_action_steps)
@@ -107,7 +112,7 @@ class ActionSetBase:
 
     def command(self, exe: Execution, q_now):
         """Following step: q^d(t_n + (j+1)δt) on the cubic (eq. 9), clamped at T_f."""
-        t = (exe.j + 1).astype(jnp.float32) * self.dt
+        t = (exe.j + (0 if self.hold_first else 1)).astype(jnp.float32) * self.dt
         return trajectory.cubic(exe.q0, exe.qf, exe.dqf, jnp.zeros_like(exe.qf), exe.T, t)
 
 
@@ -116,6 +121,10 @@ class DCOB(ActionSetBase):
     """Discrete DCOB (§III-B): actions a = (k, g_ℓ), index a = k·|I| + ℓ, linear Q(x,a) = θ_a·φ(x)."""
 
     intervals: tuple[float, ...] = (0.3,)
+    # abbreviation distance d: "joints" ||C_p(μ_k) − C_p(x)|| (paper, reference DCOB-Q) or "state"
+    # ||μ_k − x|| over the whole state (the reference's crawl DCOB, MDCOB1 with SetTargetByState:
+    # reference_humanoid §5 quirk; needs x in ``begin``)
+    abbreviate_distance: str = "joints"
 
     @property
     def n_choices(self) -> int:
@@ -142,12 +151,17 @@ class DCOB(ActionSetBase):
     def project(self, theta):
         return theta
 
-    def begin(self, theta, i, q_now, phi) -> Execution:
+    def begin(self, theta, i, q_now, phi, x=None) -> Execution:
         k, l = i // len(self.intervals), i % len(self.intervals)
         g = jnp.asarray(self.intervals, jnp.float32)[l]
         qf = jnp.asarray(self.centres_q)[k]
         T = g * trajectory.interval_unit(qf, q_now)
-        return self._trajectory(q_now, qf, jnp.asarray(self.centres_dq)[k], T, phi)
+        d = None
+        if self.abbreviate_distance == "state":
+            if x is None:
+                raise ValueError("DCOB(abbreviate_distance='state').begin needs the state x")
+            d = trajectory.distance(jnp.asarray(self.net.mu, jnp.float32)[k], x, self.norm)
+        return self._trajectory(q_now, qf, jnp.asarray(self.centres_dq)[k], T, phi, d)
 
 
 class _WireFittingValues:
@@ -216,7 +230,7 @@ class WFDCOB(_WireFittingValues, ActionSetBase):
         q = c + diff * scale[:, None]
         return wirefit.Wires(params.theta, jnp.concatenate([g[:, None], q], axis=1))
 
-    def begin(self, params, i, q_now, phi) -> Execution:
+    def begin(self, params, i, q_now, phi, x=None) -> Execution:
         g, qf = params.U[i, 0], params.U[i, 1:]
         ref = jnp.asarray(self.centres_q)[jnp.asarray(self._bf)[i]] if self.interval_unit_from == "centre" else qf
         T = g * trajectory.interval_unit(ref, q_now)
@@ -267,7 +281,7 @@ class WireFitting(_WireFittingValues, ActionSetBase):
         lo, hi = self._box()
         return wirefit.Wires(params.theta, jnp.clip(params.U, lo, hi))
 
-    def begin(self, params, i, q_now, phi) -> Execution:
+    def begin(self, params, i, q_now, phi, x=None) -> Execution:
         n = jnp.int32(max(1, round(self.T_wf / self.dt)))
         z = jnp.zeros_like(q_now)
         return Execution(q0=z, qf=z, dqf=z, T=jnp.float32(0.0), offset=self.to_control(params.U[i]), n=n,

@@ -223,14 +223,18 @@ def build(cfg: dict):
             raise ConfigError(f"method.norm must be l2 or max, got {norm!r}")
         if floor not in ("eig", "std", "none"):
             raise ConfigError(f"method.dn_floor must be eig, std or none, got {floor!r}")
-        geo.update(norm=norm, dn_floor=floor, abbreviate=as_bool("method.abbreviate", method.get("abbreviate", True)))
-        resolved_method.update(norm=norm, dn_floor=floor, abbreviate=geo["abbreviate"])
+        geo.update(norm=norm, dn_floor=floor, abbreviate=as_bool("method.abbreviate", method.get("abbreviate", True)),
+                   hold_first=as_bool("method.hold_first", method.get("hold_first", False)))
+        resolved_method.update(norm=norm, dn_floor=floor, abbreviate=geo["abbreviate"], hold_first=geo["hold_first"])
     if mname == "dcob":
         intervals = tuple(as_float("method.intervals", g) for g in as_list("method.intervals", _pick("intervals", method, per)))
         if not intervals or min(intervals) <= 0:
             raise ConfigError(f"method.intervals must be a non-empty list of positive factors, got {list(intervals)}")
-        aset = DCOB(**geo, intervals=intervals)
-        resolved_method.update(intervals=list(intervals))
+        ad = method.get("abbreviate_distance", "joints")
+        if ad not in ("joints", "state"):
+            raise ConfigError(f"method.abbreviate_distance must be joints or state, got {ad!r}")
+        aset = DCOB(**geo, intervals=intervals, abbreviate_distance=ad)
+        resolved_method.update(intervals=list(intervals), abbreviate_distance=ad)
     elif mname == "wfdcob":
         ranges = tuple(tuple(as_float("method.interval_ranges", x) for x in as_list("method.interval_ranges", r, 2))
                        for r in as_list("method.interval_ranges", _pick("interval_ranges", method, per)))

@@ -36,7 +36,7 @@ def make_rollout(env, aset, max_steps: int, tau=None, record=None):
         phi = aset.features(x)
         q = aset.choice_values(params, phi)
         i = jnp.argmax(q).astype(jnp.int32) if tau is None else boltzmann(key, q, tau)
-        return aset.begin(params, i, env.cp(x), phi)
+        return aset.begin(params, i, env.cp(x), phi, x)
 
     def step(params, s: Rollout):
         key, k = jax.random.split(s.key)

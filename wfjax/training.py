@@ -146,7 +146,7 @@ class Trainer:
         i = boltzmann(key, q, decayed(h.tau0, h.tau_decay, h.tau_min, episode))
         u = self.aset.control(params, i)
         q_sa, dq, rest = self.aset.value_factors(params, q, i, u)
-        return i, u, q_sa, jnp.max(q), self.aset.begin(params, i, self.env.cp(x), phi), (dq, rest)
+        return i, u, q_sa, jnp.max(q), self.aset.begin(params, i, self.env.cp(x), phi, x), (dq, rest)
 
     def _first_action(self, L: LearnerState, x, key, episode) -> LearnerState:
         """Learner-side start of an episode at observation x: zero trace, counters, first choice.
@@ -177,7 +177,7 @@ class Trainer:
             params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key, env=env0,
             x=x0, phi=phi0, choice=i32(0), u=self.aset.control(params, i32(0)),
             q_sel=f32(0), v_sel=f32(0), g_dq=dq0, g_rest=rest0,
-            exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0), R=f32(0),
+            exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0, x0), R=f32(0),
             waiting=jnp.bool_(False), ep_over=jnp.bool_(False), episode=i32(0), ep_return=f32(0),
             ep_steps=i32(0), bad_episode=i32(-1), env_steps=i32(0))
         E = self.loop.episodes

@@ -11,3 +11,4 @@ dn_floor: eig
 interval_unit_from: centre   # centre: T_f = g * dCp(x, mu_k) (paper); target: g * |q_trg - Cp x|_inf (reference)
 project_norm: null           # norm of the eq. 13 ball (null: method.norm); the reference code always uses l2
 abbreviate: true
+hold_first: false   # true: the first command of each action is the current position (reference trajectory generator)
