@@ -241,7 +241,7 @@ def build(cfg: dict):
         intervals = tuple(as_float("method.intervals", g) for g in as_list("method.intervals", _pick("intervals", method, per)))
         if not intervals or min(intervals) <= 0:
             raise ConfigError(f"method.intervals must be a non-empty list of positive factors, got {list(intervals)}")
-        ad = method.get("abbreviate_distance", "joints")
+        ad = _pick("abbreviate_distance", method, per, default="joints")
         if ad not in ("joints", "state"):
             raise ConfigError(f"method.abbreviate_distance must be joints or state, got {ad!r}")
         aset = DCOB(**geo, intervals=intervals, abbreviate_distance=ad)

@@ -6,5 +6,5 @@ grad_clip: .inf     # C_maxgrad of eq. 17 (off for the linear DCOB)
 norm: l2            # norm of the abbreviation distance and d_n (l2 = paper; max = reference maze)
 dn_floor: eig       # footnote 1: eig = max eigenvalue of Sigma^Q (paper), std = its sqrt (reference)
 abbreviate: true
-abbreviate_distance: joints  # joints ||C_p(mu) - C_p(x)|| (paper, reference DCOB-Q) or state ||mu - x|| (reference crawl DCOB, MDCOB1)
+abbreviate_distance: null  # null: task default (joints; crawl: state). joints ||C_p(mu) - C_p(x)|| (paper, reference DCOB-Q) or state ||mu - x|| (reference crawl DCOB, MDCOB1)
 hold_first: false   # true: the first command of each action is the current position (reference trajectory generator)

@@ -13,11 +13,11 @@ env:               # wfjax.envs.humanoid.Humanoid options (task.env.<key>=...)
   ls_iterations: 6
   self_collision: true
   armature: 1.0e-4   # rotor inertia added to every hinge [kg m^2]
-  friction: null           # sliding friction of every contact (null: the MJCF's 2; ODE reference: infinite)
+  friction: 100            # sliding friction of every contact (ODE reference: infinite, no slip; null: the MJCF's 2)
   contact_timeconst: null  # solref[0] of every contact [s] (null: 0.005; ODE: k 1e6 N/m, c 800 N s/m per point)
   contact_dampratio: null  # solref[1] (null: 1)
   noslip_iterations: 0     # MuJoCo no-slip solver iterations (0: off)
-  cone: pyramidal          # friction cone: pyramidal or elliptic (a large friction needs elliptic)
+  cone: elliptic           # friction cone: elliptic or pyramidal (a large friction needs elliptic)
   collide_all: false       # all non-jointed link pairs collide (ODE reference) instead of the MJCF pair list
   max_time: null     # episode time limit [s] (null: 20 crawl, 5 jump)
 learner: {alpha0: 0.3, alpha_decay: 0.002, alpha_min: 0.05, tau0: 5.0, tau_decay: 0.001}

@@ -77,11 +77,11 @@ class PhysicsConfig:
     # contact options of the crawl fidelity study (results/humanoid_fidelity; None: the MJCF's values).
     # ODE (ref. §1.6): mu = ∞ (no slip), k = 1e6 N/m and c = 800 N·s/m per contact point, all
     # non-jointed link pairs collide.
-    friction: float | None = None  # sliding friction of every contact (MJCF: 2)
+    friction: float | None = 100.0  # sliding friction of every contact (ODE reference: infinite; None: the MJCF's 2)
     contact_timeconst: float | None = None  # solref[0] of every contact [s] (MJCF: 0.005)
     contact_dampratio: float | None = None  # solref[1] of every contact (MJCF: 1)
     noslip_iterations: int = 0  # MuJoCo's no-slip post-solver (removes the soft constraints' creep)
-    cone: str = "pyramidal"  # friction cone (MJCF: pyramidal; a large friction needs "elliptic")
+    cone: str = "elliptic"  # friction cone (the MJCF: pyramidal; a large friction needs "elliptic")
     collide_all: bool = False  # every non-jointed link pair collides (ODE) instead of the MJCF's pairs
 
     @property
