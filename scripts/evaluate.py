@@ -1,9 +1,8 @@
 #!/usr/bin/env python
-"""Evaluate a run's checkpoint: ``python scripts/evaluate.py run=<run dir> [step=<chunk>|latest]
-[episodes=10] [boltzmann=true] [video=<learner>]`` (see wfjax/evaluate.py)."""
+"""``python scripts/evaluate.py ...`` = ``wfjax-evaluate ...`` (see wfjax/commands.py; ``--help`` for usage)."""
 import sys
 
-from wfjax.evaluate import main
+from wfjax.commands import evaluate
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(evaluate())

@@ -1,5 +1,5 @@
 """Command-line entry points (``scripts/train.py``): hydra-style ``key=value`` overrides composed
-with hydra's compose API over ``configs/``; every configuration error is one line, before any
+with hydra's compose API over ``wfjax/configs/``; every configuration error is one line, before any
 compilation."""
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ def parse_overrides(argv: list[str]) -> list[str]:
 
 
 def compose(argv: list[str]) -> dict:
-    """Compose configs/config.yaml with the overrides into a plain dict."""
+    """Compose wfjax/configs/config.yaml with the overrides into a plain dict."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.errors import HydraException

@@ -1,4 +1,4 @@
-"""From a composed config (``configs/``) to validated objects: env, action set, learner and loop.
+"""From a composed config (``wfjax/configs/``) to validated objects: env, action set, learner and loop.
 
 Precedence for every method/learner value: the command line / method file when not null, else the
 task's ``per_method`` default, else the task's ``learner`` default. All checks run before anything
@@ -21,7 +21,7 @@ from .action_sets import DCOB, WFDCOB, WireFitting
 from .learner import LearnerConfig
 from .training import LoopConfig
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"  # package data (also in a wheel)
 METHODS = ("dcob", "wfdcob", "wf")
 TASKS = ("nav", "crawl", "jump")
 

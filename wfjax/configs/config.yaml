@@ -1,4 +1,4 @@
-# wfjax run configuration. Values left null take the task's per-method default (configs/task/*.yaml),
+# wfjax run configuration. Values left null take the task's per-method default (wfjax/configs/task/*.yaml),
 # which follow the paper (§V, §VI) or, where the paper is silent, the reference implementation.
 defaults:
   - method: wfdcob

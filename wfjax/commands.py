@@ -1,0 +1,155 @@
+"""The console commands (``wfjax-train``, ``wfjax-evaluate``, ``wfjax-plot``, ``wfjax-bench``,
+``wfjax-make-basis`` in ``pyproject.toml``); ``scripts/*.py`` are thin wrappers around them.
+
+Nothing heavy is imported here: each command first applies the process-level settings that must
+precede JAX (``cpu_devices=``), then imports what it needs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+TRAIN_DOC = """Train DCOB / WF-DCOB / wire-fitting learners: ``wfjax-train method=wfdcob task=nav``
+(or ``python scripts/train.py ...``). Overrides are hydra-style ``key=value`` (see wfjax/configs/).
+Writes a run folder under ``out`` (runs/)."""
+
+EVALUATE_DOC = """Evaluate a run's checkpoint: ``wfjax-evaluate run=<run dir> [step=<chunk>|latest]
+[episodes=10] [boltzmann=true] [video=<learner>]`` (see wfjax/evaluate.py)."""
+
+PLOT_DOC = """Overlay learning curves of run folders (Fig. 3 / Fig. 5 style).
+
+    wfjax-plot --out results/nav/fig3.png --title "navigation" \\
+        runs/nav-dcob:DCOB runs/nav-wfdcob:WF-DCOB runs/nav-wf10:WF-10
+"""
+
+BENCH_DOC = """Training benchmarks.
+
+    wfjax-bench nav [--out results/bench/nav_cpu.json] [key=value ...]
+        25 seeds x 1000 episodes for DCOB, WF-DCOB and WF-10/20/40 on the maze (compile, wall,
+        env steps/s); extra key=value overrides apply to every case.
+    wfjax-bench throughput --task crawl --methods dcob,wfdcob --batches 1,25,256 \\
+        [--iterations 200] [--physics mjx,mujoco] [--out results/bench/crawl_cpu.json] [key=value ...]
+        trainer control steps/s next to the bare env's at each batch size (one chunk, compiled once):
+        the env replaying the trainer's own window (--baselines replay: overhead_vs_replay), holding
+        a standing pose (hold) or doing random motions (random); key=value overrides apply to every trainer.
+"""
+
+MAKE_BASIS_DOC = """Generate the humanoid basis-function sets (paper §VI-A) into wfjax/data/ with a JSON record of
+the command, seed and statistics next to each file.
+
+    wfjax-make-basis em --units 202 --seed 0 --dims full   # EM on random DCOB-style motions
+    wfjax-make-basis em --units 202 --seed 0          # the same on the joint angles only
+    wfjax-make-basis grid --units 300                  # deterministic space-filling set
+"""
+
+
+def _argv(argv: list[str] | None) -> list[str]:
+    return sys.argv[1:] if argv is None else list(argv)
+
+
+def _help(argv: list[str], doc: str) -> bool:
+    """Print ``doc`` for ``-h``/``--help`` (the key=value commands have no argparse)."""
+    if any(a in ("-h", "--help") for a in argv):
+        print(doc)
+        return True
+    return False
+
+
+def train(argv: list[str] | None = None) -> int:
+    """``wfjax-train key=value ...``: exit code 0, 2 (bad input), 3 (non-finite stop) or 130 (Ctrl-C)."""
+    argv = _argv(argv)
+    if _help(argv, TRAIN_DOC):
+        return 0
+    from .devices import configure_from_argv
+
+    configure_from_argv(argv)  # cpu_devices=N must reach XLA before JAX starts
+    from .cli import train_main
+
+    return train_main(argv)
+
+
+def evaluate(argv: list[str] | None = None) -> int:
+    """``wfjax-evaluate run=<run dir> ...``: a per-seed table and ``evaluation.json``."""
+    argv = _argv(argv)
+    if _help(argv, EVALUATE_DOC):
+        return 0
+    from .evaluate import main
+
+    return main(argv)
+
+
+def plot(argv: list[str] | None = None) -> int:
+    """``wfjax-plot --out fig.png RUN[:LABEL] ...``: overlaid learning curves (exit 2 on missing runs)."""
+    ap = argparse.ArgumentParser(prog="wfjax-plot", description=PLOT_DOC,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", nargs="+", help="RUN_DIR[:LABEL] (label defaults to the method name)")
+    ap.add_argument("--out", required=True, help="output PNG")
+    ap.add_argument("--title", default="")
+    ap.add_argument("--zoom-from", type=float, default=0.5, help="fraction of the run where the zoom starts; <0: no zoom")
+    ap.add_argument("--linear-x", action="store_true", help="linear episode axis (default: log)")
+    a = ap.parse_args(_argv(argv))
+    from .reporting import overlay_runs
+
+    try:
+        overlay_runs(a.runs, a.out, a.title, None if a.zoom_from < 0 else a.zoom_from, not a.linear_x)
+    except (OSError, ValueError) as e:  # missing runs, unwritable --out
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def bench(argv: list[str] | None = None) -> int:
+    """``wfjax-bench nav|throughput ...``: training benchmarks (see :data:`BENCH_DOC`)."""
+    argv = _argv(argv)
+    from .devices import configure_from_argv
+
+    configure_from_argv(argv)  # cpu_devices=N (an override) must reach XLA before JAX starts
+    from .bench import NAV_METHODS, bench_runs, bench_throughput
+
+    ap = argparse.ArgumentParser(prog="wfjax-bench", description=BENCH_DOC,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("suite", choices=["nav", "throughput"])
+    ap.add_argument("--methods", default=",".join(NAV_METHODS), help="comma list of " + ",".join(NAV_METHODS))
+    ap.add_argument("--task", default="nav", choices=["nav", "crawl", "jump"])
+    ap.add_argument("--batches", default="1,25,256")
+    ap.add_argument("--iterations", type=int, default=200, help="scan iterations per timed chunk")
+    ap.add_argument("--baselines", default="replay,hold",
+                    help="humanoid raw-env baselines: comma list of replay (the trainer's own window), hold, random")
+    ap.add_argument("--physics", default="auto", help="humanoid engines side by side: comma list of auto, mujoco, mjx")
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("overrides", nargs="*")
+    a = ap.parse_intermixed_args(argv)
+    if a.suite == "throughput":
+        bench_throughput(a.task, a.methods.split(","), [int(b) for b in a.batches.split(",")], a.iterations, a.out,
+                         a.overrides, tuple(a.baselines.split(",")), tuple(a.physics.split(",")))
+        return 0
+    unknown = [m for m in a.methods.split(",") if m not in NAV_METHODS]
+    if unknown:
+        print(f"error: unknown methods {unknown}; choose from {', '.join(NAV_METHODS)}", file=sys.stderr)
+        return 1
+    bench_runs({m: NAV_METHODS[m] for m in a.methods.split(",")}, a.overrides, a.out)
+    return 0
+
+
+def make_basis(argv: list[str] | None = None) -> int:
+    """``wfjax-make-basis em|grid|bubble ...``: a basis-function set and its JSON record."""
+    argv = _argv(argv)
+    ap = argparse.ArgumentParser(prog="wfjax-make-basis", description=MAKE_BASIS_DOC,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("kind", choices=["em", "grid", "bubble"])
+    ap.add_argument("--units", type=int, default=202)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--task", default="crawl", choices=["crawl", "jump"], help="env used to collect states (em)")
+    ap.add_argument("--robots", type=int, default=16)
+    ap.add_argument("--steps", type=int, default=4000, help="control steps per robot (em)")
+    ap.add_argument("--iters", type=int, default=100, help="EM iterations")
+    ap.add_argument("--dims", default="joints", choices=["joints", "pose", "full"],
+                    help="state dimensions the EM units cover: the 5 joint angles, + torso height and "
+                         "orientation, or the full 21-D state (see benchmarks/bf_dimension_study.py)")
+    ap.add_argument("--out", default=None, help="output .dat (default wfjax/data/humanoid_<kind><units>[_<dims>].dat)")
+    a = ap.parse_args(argv)
+    from .basis_cli import main
+
+    return main(a, ["make_basis.py", *argv])  # the record names the scripts/ command
