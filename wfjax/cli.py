@@ -97,8 +97,8 @@ def run_options(cfg: dict) -> dict:
         if not limit > 0:
             raise config_mod.ConfigError(f"time_limit_s must be > 0 (seconds) or null, got {limit}")
     cpu = cfg.get("cpu_devices")
-    if cpu is not None and config_mod.as_int("cpu_devices", cpu) < 1:
-        raise config_mod.ConfigError(f"cpu_devices must be a positive integer or null, got {cpu}")
+    if cpu is not None and cpu != "auto" and (isinstance(cpu, bool) or not isinstance(cpu, int) or cpu < 1):
+        raise config_mod.ConfigError(f"cpu_devices must be a positive integer, auto or null, got {cpu!r}")
     mode = cfg.get("on_nonfinite", "stop")
     if mode not in NONFINITE:
         raise config_mod.ConfigError(f"on_nonfinite must be stop or drop, got {mode!r}")

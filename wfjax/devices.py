@@ -4,7 +4,8 @@
 then sharded over them, e.g. both cores of a 2-core machine). Results are the same as with one
 device up to float32 rounding (the per-device batch shape changes how XLA vectorises reductions),
 which learning dynamics can amplify over hundreds of episodes; the default (1 device) is bitwise
-reproducible.
+reproducible. ``cpu_devices=auto`` takes the number of cores this process may run on (results are
+then deterministic for a given core count, but differ between machines with different counts).
 """
 
 from __future__ import annotations
@@ -13,17 +14,28 @@ import os
 import re
 
 
+def core_count() -> int:
+    """Cores this process may run on (its CPU affinity), at least 1."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:  # no sched_getaffinity (macOS)
+        return os.cpu_count() or 1
+
+
 def configure_from_argv(argv: list[str]) -> None:
-    """Apply ``cpu_devices=N`` from the overrides to XLA_FLAGS (before JAX is imported)."""
+    """Apply ``cpu_devices=N`` (or ``auto``: :func:`core_count`) from the overrides to XLA_FLAGS
+    (before JAX is imported)."""
     for arg in argv:
         if arg.startswith("cpu_devices="):
             value = arg.split("=", 1)[1]
             if value in ("null", "None", ""):
                 return
+            if value == "auto":
+                value = str(core_count())
             if not value.isdigit() or int(value) < 1:
                 import sys
 
-                print(f"error: cpu_devices must be a positive integer, got {value!r}", file=sys.stderr)
+                print(f"error: cpu_devices must be a positive integer or auto, got {value!r}", file=sys.stderr)
                 raise SystemExit(2)
             flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
             os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={value}".strip()

@@ -38,7 +38,8 @@ sweep:             # lists expand into a grid x seeds trained as one batch, e.g.
 physics: auto      # humanoid physics engine: auto (C MuJoCo when JAX's backend is the CPU, else MJX), mujoco, mjx
 physics_threads: null  # C MuJoCo worker threads (null: all cores); results do not depend on it
 devices: null      # shard the learner axis over this many local devices (null: all); see README
-cpu_devices: null  # split the CPU into this many XLA devices (scripts/train.py; results equal up to float32 rounding)
+cpu_devices: null  # split the CPU into this many XLA devices, or auto (= the core count); scripts/train.py and
+                   # wfjax-train only; results equal up to float32 rounding, deterministic for a given count
 pad: true          # pad the batch to a multiple of the device count (false: reject uneven batches)
 
 checkpoint:        # orbax checkpoints of the whole carry in <run dir>/checkpoints (at chunk boundaries)
