@@ -194,6 +194,19 @@ def with_sharding(abstract, sharding):
     return jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=sharding), abstract)
 
 
+def _import_orbax():
+    import orbax.checkpoint as ocp
+
+    return ocp
+
+
+def preload() -> None:
+    """Start importing orbax in a background thread (see :mod:`wfjax.preload`)."""
+    from . import preload as _preload
+
+    _preload.start("orbax", _import_orbax)
+
+
 class Checkpoints:
     """The orbax ``CheckpointManager`` of a run folder (``<run dir>/checkpoints``).
 
@@ -201,8 +214,10 @@ class Checkpoints:
     """
 
     def __init__(self, run_dir: Path | str, keep: int | None = 3, create: bool = True):
-        import orbax.checkpoint as ocp
+        from . import preload as _preload
 
+        _preload.wait("orbax")
+        ocp = _import_orbax()
         self.ocp = ocp
         self.run_dir = Path(run_dir)
         self.path = (self.run_dir / "checkpoints").absolute()

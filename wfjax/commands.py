@@ -2,7 +2,9 @@
 ``wfjax-make-basis`` in ``pyproject.toml``); ``scripts/*.py`` are thin wrappers around them.
 
 Nothing heavy is imported here: each command first applies the process-level settings that must
-precede JAX (``cpu_devices=``), then imports what it needs.
+precede JAX (``cpu_devices=``; for training and evaluation, the persistent compilation cache of
+:func:`wfjax.devices.configure_compile_cache`; not for the benchmarks, which time compilation),
+then imports what it needs.
 """
 
 from __future__ import annotations
@@ -62,9 +64,10 @@ def train(argv: list[str] | None = None) -> int:
     argv = _argv(argv)
     if _help(argv, TRAIN_DOC):
         return 0
-    from .devices import configure_from_argv
+    from .devices import configure_compile_cache, configure_from_argv
 
     configure_from_argv(argv)  # cpu_devices=N must reach XLA before JAX starts
+    configure_compile_cache()
     from .cli import train_main
 
     return train_main(argv)
@@ -75,6 +78,9 @@ def evaluate(argv: list[str] | None = None) -> int:
     argv = _argv(argv)
     if _help(argv, EVALUATE_DOC):
         return 0
+    from .devices import configure_compile_cache
+
+    configure_compile_cache()
     from .evaluate import main
 
     return main(argv)

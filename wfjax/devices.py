@@ -39,3 +39,13 @@ def configure_from_argv(argv: list[str]) -> None:
                 raise SystemExit(2)
             flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
             os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={value}".strip()
+
+
+def configure_compile_cache() -> None:
+    """Default JAX's persistent compilation cache to ``$XDG_CACHE_HOME/wfjax/xla`` (``~/.cache``),
+    every compilation included, so that a second run with the same shapes skips XLA compilation
+    (the cached executable is the one XLA would build: results are unchanged). An explicit
+    ``JAX_COMPILATION_CACHE_DIR`` wins; set it empty to switch the cache off."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(root, "wfjax", "xla"))
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")

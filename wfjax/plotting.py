@@ -1,19 +1,45 @@
 """Figures: learning curves (Fig. 3 / Fig. 5 style) and the maze map with basis functions and paths
-(Fig. 2 style). Matplotlib with the non-interactive Agg backend; files are written atomically."""
+(Fig. 2 style). Matplotlib with the non-interactive Agg backend; files are written atomically.
+
+Matplotlib (about a second to import) is imported on the first figure, not with this module;
+:func:`preload` imports it in a background thread while the caller does something else (compiling).
+"""
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from . import preload as _preload
+
+
+def preload() -> None:
+    """Start importing matplotlib (Agg) in a background thread; the first figure waits for it."""
+    _preload.start("matplotlib", _pyplot)
+
+
+@functools.cache
+def _pyplot():
+    """``matplotlib.pyplot`` with the Agg backend (imported once, on first use)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def pyplot():
+    """``matplotlib.pyplot`` (Agg), waiting for a running :func:`preload`."""
+    _preload.wait("matplotlib")
+    return _pyplot()
 
 
 def _save(fig, path):
+    plt = pyplot()
     path = Path(path)
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)
     fig.savefig(tmp, dpi=120, bbox_inches="tight")
@@ -23,6 +49,7 @@ def _save(fig, path):
 
 def learning_curve(returns: np.ndarray, path, title: str = "", log_x: bool = True):
     """Mean return over learners per episode, with the 10-90% band across learners."""
+    plt = pyplot()
     ep = np.arange(1, returns.shape[1] + 1)
     fig, ax = plt.subplots(figsize=(6, 3.6))
     ax.fill_between(ep, np.percentile(returns, 10, 0), np.percentile(returns, 90, 0), alpha=0.25, lw=0)
@@ -39,6 +66,7 @@ def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: flo
     """Fig. 3 / Fig. 5: mean return per episode of several runs; with ``zoom_from`` a second panel
     zooms on the converged part (episodes after that fraction of the run)."""
     panels = 2 if zoom_from is not None else 1
+    plt = pyplot()
     fig, axes = plt.subplots(1, panels, figsize=(6 * panels, 3.8), squeeze=False)
     for label, mean in curves.items():
         ep = np.arange(1, len(mean) + 1)
@@ -65,6 +93,7 @@ def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: flo
 
 def nav_map(path, env, net=None, paths: list[np.ndarray] | None = None, title: str = "navigation map"):
     """Fig. 2: walls, wind rings, start, goal, BF ellipses (1σ) and greedy paths."""
+    plt = pyplot()
     from matplotlib.patches import Circle, Ellipse
 
     fig, ax = plt.subplots(figsize=(5.2, 5.2))

@@ -144,7 +144,7 @@ def frame_strip(frames: np.ndarray, times: np.ndarray, path, count: int = 6, tit
     """PNG of ``count`` evenly spaced key frames labelled with their time."""
     from . import plotting
 
-    plt = plotting.plt
+    plt = plotting.pyplot()
     idx = np.unique(np.linspace(0, len(frames) - 1, count).round().astype(int))
     fig, axes = plt.subplots(1, len(idx), figsize=(2.6 * len(idx), 2.4), squeeze=False)
     for ax, i in zip(axes[0], idx):

@@ -338,18 +338,19 @@ class Run:
         import sys
         import threading
 
-        from .checkpoint import TrainingInterrupted
-
-        from .checkpoint import clean_tmp
+        from .checkpoint import TrainingInterrupted, clean_tmp
+        from .checkpoint import preload as preload_orbax
 
         ckpt = dict(checkpoint) if checkpoint is not None else None
         ckpts = None
         chunks = 0
         clean_tmp(self.dir)  # the lock is held: tmp folders are left by killed saves
+        plotting.preload()  # matplotlib and orbax import while the chunk compiles
         if ckpt is not None or resume:
+            preload_orbax()
             keep = (ckpt or {}).get("keep", 3)
-            ckpts = self.checkpoints(keep=keep, create=not resume)
         if resume:
+            ckpts = self.checkpoints(keep=keep, create=False)
             if carry is not None:
                 raise ValueError("train: pass either carry or resume=True, not both")
             carry, meta, chunks = self.restore(checkpoints=ckpts)
@@ -360,6 +361,8 @@ class Run:
         E = self.loop.episodes
         finished = self._done(carry[0], on_nonfinite)
         compiled, compile_s = (None, 0.0) if finished else self.compile(carry)  # resumed a finished run
+        if ckpt is not None and not resume:
+            ckpts = self.checkpoints(keep=keep, create=True)
         every_eps = int((ckpt or {}).get("every_episodes") or 0)
         every_chunks = int((ckpt or {}).get("every_chunks") or 0)
         chunks0 = chunks

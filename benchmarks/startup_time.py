@@ -1,0 +1,121 @@
+"""Wall time of ``python scripts/train.py [overrides]`` end to end, broken down by phase.
+
+    python benchmarks/startup_time.py [--repeat 3] [--cache warm|cold|off] [--json out.json] [key=value ...]
+
+Each repeat starts a fresh interpreter (a child process) that times, around the functions doing
+the work, the phases: interpreter start (python and ``site``, up to the first line of the child),
+config (compose + validate + build the env/action set/learner), init (the initial carry), compile,
+training (the compiled chunks), checkpoint saves, logs (CSVs, summary.json), figures (curve.png,
+greedy rollouts and map.png) and imports (everything else: module imports on the way, mostly). The
+total is measured from outside. The child writes its run folder into a temporary directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+CHILD = r"""
+import json, sys, time
+t_first = time.perf_counter()
+from collections import defaultdict
+spent = defaultdict(float)
+
+def timed(owner, name, phase):
+    fn = getattr(owner, name)
+    def wrapper(*a, **k):
+        t = time.perf_counter()
+        try:
+            return fn(*a, **k)
+        finally:
+            spent[phase] += time.perf_counter() - t
+    setattr(owner, name, wrapper)
+
+argv = json.loads(sys.argv[1])
+import wfjax.devices as dev
+dev.configure_from_argv(argv)
+if hasattr(dev, "configure_compile_cache"):  # what wfjax-train / scripts/train.py do
+    dev.configure_compile_cache()
+t_imp = time.perf_counter()
+import wfjax.cli as cli, wfjax.run as run, wfjax.checkpoint as ck
+spent["imports (eager, before config)"] += time.perf_counter() - t_imp
+timed(cli, "configure", "config")
+timed(run.Run, "init", "init")
+timed(run.Run, "compile", "compile")
+timed(run.Run, "write_logs", "logs + curve.png")
+timed(run.Run, "nav_figure", "greedy rollouts + map.png")
+_save = ck.Checkpoints.save
+def save(self, step, carry, meta):
+    t = time.perf_counter()
+    try:
+        return _save(self, step, carry, meta)
+    finally:
+        spent["checkpoint"] += time.perf_counter() - t
+        if meta.get("reason") == "periodic":  # inside the summary's train_wall_s
+            spent["periodic checkpoints (in training)"] += time.perf_counter() - t
+ck.Checkpoints.save = save
+timed(ck.Checkpoints, "__init__", "checkpoint")
+rc = cli.train_main(argv)
+total_in = time.perf_counter() - t_first
+summary = json.loads(open(sys.argv[2]).read())
+spent["training (chunks)"] = summary["train_wall_s"] - spent.pop("periodic checkpoints (in training)", 0.0)
+print("PHASES " + json.dumps({"rc": rc, "in_child": total_in, "phases": dict(spent)}))
+"""
+
+
+def once(overrides: list[str], cache: str) -> dict:
+    """One fresh-interpreter run: {"total", "interpreter start", phase: seconds, "imports and other"}.
+    ``cache``: the persistent compilation cache folder ("" = off)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        argv = [*overrides, f"out={tmp}", "name=startup", "progress=false"]
+        env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=cache)
+        t = time.perf_counter()
+        p = subprocess.run([sys.executable, "-c", CHILD, json.dumps(argv), f"{tmp}/startup/summary.json"],
+                           capture_output=True, text=True, cwd=REPO, env=env)
+        total = time.perf_counter() - t
+    line = next((ln for ln in p.stdout.splitlines() if ln.startswith("PHASES ")), None)
+    if p.returncode != 0 or line is None:
+        raise SystemExit(f"child failed (exit {p.returncode}):\n{p.stdout}\n{p.stderr}")
+    got = json.loads(line[len("PHASES "):])
+    phases = got["phases"]
+    # the summary's training time is inside train_main: the rest of train_main is imports and glue
+    out = {"total": total, "interpreter start": total - got["in_child"], **phases}
+    out["imports and other"] = total - sum(v for k, v in out.items() if k != "total")
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--cache", choices=["cold", "warm", "off"], default="warm",
+                    help="persistent compilation cache: empty before every run (cold), filled by an untimed "
+                         "first run (warm, a second `python scripts/train.py`), or off")
+    ap.add_argument("overrides", nargs="*")
+    a = ap.parse_intermixed_args()
+    with tempfile.TemporaryDirectory() as cache_root:
+        if a.cache == "warm":
+            once(a.overrides, cache_root)
+        runs = [once(a.overrides, "" if a.cache == "off" else
+                     cache_root if a.cache == "warm" else tempfile.mkdtemp(dir=cache_root))
+                for _ in range(a.repeat)]
+    keys = list(runs[0])
+    med = {k: statistics.median(r.get(k, 0.0) for r in runs) for k in keys}
+    for k in keys:
+        print(f"{k:>34}: {med[k]:6.2f} s  (" + ", ".join(f"{r.get(k, 0.0):.2f}" for r in runs) + ")")
+    if a.json:
+        a.json.write_text(json.dumps({"overrides": a.overrides, "cache": a.cache, "median": med, "runs": runs},
+                                     indent=1))
+
+
+if __name__ == "__main__":
+    main()

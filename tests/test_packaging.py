@@ -1,0 +1,86 @@
+"""Packaging and start-up: the configs are package data, the console commands exist and start
+without JAX, heavy modules are imported where they are needed (the wheel itself is built, installed
+and trained from another directory by ``.ci/wheel_check``)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def python(code: str, **env) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO,
+                          env=dict(os.environ, **env))
+
+
+def test_configs_are_package_data():
+    from wfjax import config
+
+    pkg = REPO / "wfjax"
+    assert config.CONFIG_DIR == pkg / "configs" and (config.CONFIG_DIR / "config.yaml").is_file()
+    patterns = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["wfjax"]
+    yamls = {p.relative_to(pkg) for p in config.CONFIG_DIR.rglob("*.yaml")}
+    covered = {p.relative_to(pkg) for pat in patterns for p in pkg.glob(pat)}
+    assert yamls and yamls <= covered, yamls - covered
+    assert not (REPO / "configs").exists()
+
+
+def test_console_commands_point_at_functions():
+    from wfjax import commands
+
+    scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
+    assert set(scripts) == {"wfjax-train", "wfjax-evaluate", "wfjax-plot", "wfjax-bench", "wfjax-make-basis"}
+    for target in scripts.values():
+        module, name = target.split(":")
+        assert module == "wfjax.commands" and callable(getattr(commands, name))
+    for script in ("train", "evaluate", "plot", "bench", "make_basis"):  # the thin wrappers
+        assert f"from wfjax.commands import {script}" in (REPO / "scripts" / f"{script}.py").read_text()
+
+
+def test_help_needs_no_jax():
+    p = python("import sys; from wfjax.commands import train, evaluate; "
+               "assert train(['--help']) == 0 and evaluate(['-h']) == 0; "
+               "assert 'jax' not in sys.modules, 'jax imported'")
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "key=value" in p.stdout
+
+
+def test_heavy_modules_imported_where_needed():
+    p = python("import sys; import wfjax.cli, wfjax.run, wfjax.checkpoint, wfjax.plotting, wfjax.evaluate; "
+               "heavy = [m for m in ('matplotlib', 'orbax', 'mujoco', 'hydra') if m in sys.modules]; "
+               "assert not heavy, heavy")
+    assert p.returncode == 0, p.stderr[-2000:]
+
+
+@pytest.mark.parametrize("value,count", [("3", "3"), ("auto", None)])
+def test_cpu_devices_flag(value, count):
+    from wfjax.devices import core_count
+
+    p = python(f"import os; from wfjax.devices import configure_from_argv; configure_from_argv(['cpu_devices={value}']); "
+               "print(os.environ['XLA_FLAGS'])", XLA_FLAGS="--xla_force_host_platform_device_count=7")
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == [f"--xla_force_host_platform_device_count={count or core_count()}"]
+
+
+def test_compile_cache_default_and_override(tmp_path):
+    code = "import os; from wfjax.devices import configure_compile_cache; configure_compile_cache(); " \
+           "print(os.environ['JAX_COMPILATION_CACHE_DIR'])"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO,
+                       env=dict(env, XDG_CACHE_HOME=str(tmp_path)))
+    assert p.stdout.strip() == str(tmp_path / "wfjax" / "xla")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO,
+                       env=dict(env, JAX_COMPILATION_CACHE_DIR="/elsewhere"))
+    assert p.stdout.strip() == "/elsewhere"
+
+
+def test_run_sh_usage():
+    p = subprocess.run([str(REPO / "run.sh"), "nonsense"], capture_output=True, text=True)
+    assert p.returncode == 2 and "./run.sh train" in p.stderr
