@@ -12,5 +12,8 @@ bench)
   B() { python3 scripts/bench.py throughput "$@" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"; }
   B --task jump --methods dcob,wfdcob --batches 40,160,640 --physics mujoco --iterations 200 --out "$OUT/jump_cpu16.json"
   B --task crawl --methods dcob,wfdcob --batches 40,160,640 --physics mujoco --iterations 200 --out "$OUT/crawl_cpu16.json"
+  # physics=mujoco under JAX's GPU backend: the callback path, physics on the host
+  ( unset JAX_PLATFORMS; python3 scripts/train.py task=jump physics=mujoco seeds=4 episodes=10 progress=false \
+      out=/tmp/r name=g checkpoint.enabled=false 2>&1 | grep -v warp | tail -3 | tee "$OUT/gpu_backend_mujoco.txt" )
   ;;
 esac
