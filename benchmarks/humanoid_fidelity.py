@@ -32,7 +32,8 @@ REFERENCE = {  # the reference implementation's DCOB agents (issue 13)
     "crawl": {"first20_mean": -38.6, "all_positive": 0.058, "best": 42.7},
 }
 SETTINGS = {
-    "defaults": [],  # reference gains, the project's 300-unit bubble set (decided by this study)
+    "defaults": [],  # reference gains, bubble300, no-slip floor; crawl DCOB: full-state abbreviation
+    "defaults_round1": ["task.env.friction=null", "task.env.cone=pyramidal"],  # + crawl: method.abbreviate_distance=joints
     "old_defaults": ["task.env.gains=paper", "bf=wfjax/data/humanoid_em202_full.dat"],  # before 2026-12-15
     "ref_gains_em202": ["task.env.gains=reference", "bf=wfjax/data/humanoid_em202_full.dat"],
     "ref_gains_ref_bf": ["task.env.gains=reference", f"bf={REF_BF}"],
