@@ -502,7 +502,7 @@ def test_contact_options_reach_every_contact_and_large_friction_needs_the_ellipt
             mujoco.mj_step(mm, dd)
         return hm.INIT_Z - dd.qpos[2]
 
-    assert sink(friction=10.0) > 0.1
+    assert sink(friction=10.0, cone="pyramidal") > 0.1
     assert sink(friction=100.0, cone="elliptic") < 1e-4
     with pytest.raises(ValueError, match="cone must be"):
         hm.load_mj_model(hm.PhysicsConfig(cone="round"))
