@@ -119,3 +119,12 @@ def test_each_cpu_device_steps_its_own_block(tmp_path, bf):
                        env=env, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     np.testing.assert_array_equal(np.load(tmp_path / "sharded.npy"), np.load(tmp_path / "single.npy"))
+
+
+def test_null_env_option_means_the_mjcf_value_not_the_task_default():
+    """task.env.friction=null restores the MJCF's friction (the round-1 defaults), it is not dropped."""
+    env, *_ = build(compose(["task=crawl", "method=dcob", "task.env.friction=null", "task.env.cone=pyramidal"]))
+    assert env.config.friction is None and env.config.cone == "pyramidal"
+    assert float(env.mj_model.geom_friction[1, 0]) == 2.0
+    env, *_ = build(compose(["task=crawl", "method=dcob"]))
+    assert env.config.friction == 100.0 and float(env.mj_model.geom_friction[1, 0]) == 100.0

@@ -136,7 +136,7 @@ def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
     if name in ("crawl", "jump"):
         from .envs.humanoid import Humanoid
 
-        kwargs = {k: v for k, v in _env_options(kwargs, HUMANOID_ENV).items() if v is not None or k == "max_time"}
+        kwargs = _env_options(kwargs, HUMANOID_ENV)  # null passes through: "the MJCF's value" / "task default"
         try:
             return Humanoid(task=name, physics=physics, physics_threads=physics_threads, **kwargs)
         except (TypeError, ValueError) as e:

@@ -236,7 +236,7 @@ class MujocoPhysics:
     # -- the callback ---------------------------------------------------------------------------
     # One uint32 array in (state words ‖ PD targets as float32 bits) and one out (new state words ‖
     # the float32 bits of raw contacts, heights, velocities, final qpos, qvel and the ok flag): each
-    # argument and result of a pure_callback costs a conversion, ~15 µs on the CPU.
+    # argument and result of a pure_callback costs a conversion.
     def _out_sizes(self) -> tuple[int, ...]:
         n = self.n_sub
         return (2 * self.nstate, n * hm.N_LINKS, n, 2 * n, self.nq, self.nv, 1)

@@ -1,8 +1,8 @@
 """Build and register the XLA FFI handler of the C MuJoCo engine (``mj_ffi.cc``).
 
 The handler runs a control step of the whole batch inside XLA's CPU runtime, without Python, where
-the ``pure_callback`` path costs about 100 µs of callback machinery per control step (a third of a
-one-learner control step; results are bit-identical between the two, tested). It is compiled once
+the ``pure_callback`` path adds its callback machinery to every control step
+(``benchmarks/ffi_vs_callback.py``; results are bit-identical between the two, tested). It is compiled once
 per source / JAX / MuJoCo version with the system's C++ compiler against the XLA FFI headers that
 jaxlib ships (``jax.ffi.include_dir()``) and the ``libmujoco`` of the installed wheel, into
 ``$WFJAX_CACHE`` (default ``~/.cache/wfjax``); the build takes about 10 s. Without a compiler the
