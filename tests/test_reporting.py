@@ -52,3 +52,28 @@ def test_welch_interval_against_a_hand_computation():
     assert d == pytest.approx(1.25) and 5 < dof < 6
     t = 2.571 + (dof - 5) * (2.447 - 2.571)
     assert hi - d == pytest.approx(t * np.sqrt(va + vb), rel=1e-6) and d - lo == pytest.approx(hi - d)
+
+
+def _run(root, name, rows):
+    d = root / name
+    d.mkdir()
+    (d / "config.yaml").write_text("method: {name: dcob}\n")
+    (d / "summary.json").write_text("{}")
+    _write(d / "returns.csv", rows)
+
+
+def test_claims_cli_compares_with_the_named_reference(tmp_path, capsys):
+    """10 episodes: the final window is episode 10 alone; B − A per learner = (2 − 1, 5 − 3)."""
+    from wfjax.reporting import main
+
+    _run(tmp_path, "a", [(0, 0)] * 9 + [(1, 3)])
+    _run(tmp_path, "b", [(0, 0)] * 9 + [(2, 5)])
+    main(["--claims", "--reference", "A", str(tmp_path), "a:A", "b:B"])
+    out = capsys.readouterr().out
+    assert "Final window: episodes 10–10" in out and "difference from A" in out
+    row = [line for line in out.splitlines() if line.startswith("| B |")][0]
+    assert row.split("|")[3].strip().startswith("+1.500")
+    with pytest.raises(SystemExit):
+        main(["--claims", "--reference", "C", str(tmp_path), "a:A", "b:B"])  # no run labelled C
+    with pytest.raises(SystemExit):
+        main(["--quarters", "--reference", "A", str(tmp_path), "a:A"])  # --reference needs --claims

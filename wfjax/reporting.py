@@ -168,10 +168,29 @@ def claims_table(root, specs: list[str], reference: str = "DCOB") -> str:
     return "\n".join(lines) + "\n"
 
 
-if __name__ == "__main__":
-    import sys
+def main(argv: list[str] | None = None) -> None:
+    """``python -m wfjax.reporting [--quarters | --claims [--reference LABEL]] ROOT RUN[:LABEL] ...``:
+    a Markdown table on standard output (default: the run summaries, :func:`table`)."""
+    import argparse
 
-    args = sys.argv[1:]
-    fn = {"--quarters": quarters_table, "--claims": claims_table}.get(args[0], table) if args else table
-    args = args[1:] if fn is not table else args
-    print(fn(args[0], args[1:]), end="")
+    ap = argparse.ArgumentParser(prog="python -m wfjax.reporting", description=main.__doc__)
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--quarters", action="store_true", help="first/last-quarter returns (quarters_table)")
+    mode.add_argument("--claims", action="store_true", help="final-window returns and differences (claims_table)")
+    ap.add_argument("--reference", default="DCOB", help="--claims: the label the others are compared with")
+    ap.add_argument("root", type=Path)
+    ap.add_argument("specs", nargs="+", metavar="RUN[:LABEL]")
+    a = ap.parse_args(argv)
+    if a.reference != "DCOB" and not a.claims:
+        ap.error("--reference only applies to --claims")
+    if a.claims:
+        labels = [s.partition(":")[2] or s.partition(":")[0] for s in a.specs]
+        if a.reference not in labels:
+            ap.error(f"--reference {a.reference!r} is none of the runs' labels: {', '.join(labels)}")
+        print(claims_table(a.root, a.specs, a.reference), end="")
+    else:
+        print((quarters_table if a.quarters else table)(a.root, a.specs), end="")
+
+
+if __name__ == "__main__":
+    main()
