@@ -6,6 +6,7 @@
 # bit-identical), so the curves grow over several sittings; then it redraws the figure and the tables.
 #   bash results/fig5_long.sh TASK S [P] [METHODS]   # P runs side by side (default 2), each with
 #                                                    # physics_threads = cores / P; METHODS default all four
+#   bash results/fig5_long.sh TASK 0                 # S = 0: no training, only the figure and tables
 set -euo pipefail
 cd "$(dirname "$0")/.."
 task=$1; S=$2; P=${3:-2}; methods=${4:-dcob wfdcob wf50 wf100}
@@ -24,7 +25,7 @@ one() {
   fi
 }
 running=0
-for m in $methods; do
+[ "$S" -gt 0 ] && for m in $methods; do
   one "$m" & running=$((running + 1))
   if [ $running -ge "$P" ]; then wait -n; running=$((running - 1)); fi
 done
@@ -34,4 +35,5 @@ present=$(for m in dcob:DCOB wfdcob:WF-DCOB wf50:WF-50 wf100:WF-100; do [ -f "$o
 python scripts/plot.py --out "$out/$fig.png" --linear-x --ci --smooth 50 --title "$task: mean return over 10 seeds, 50-episode average, 95 % CI (C MuJoCo, reference gains, bubble300)" $present
 specs=$(for p in $present; do echo "${p#$out/}"; done)
 python -m wfjax.reporting --quarters "$out" $specs > "$out/table.md"
-python -m wfjax.reporting --claims "$out" $specs > "$out/claims.md"
+{ python -m wfjax.reporting --claims "$out" $specs; echo
+  python -m wfjax.reporting --claims --reference WF-DCOB "$out" $specs; } > "$out/claims.md"

@@ -77,3 +77,15 @@ def test_claims_cli_compares_with_the_named_reference(tmp_path, capsys):
         main(["--claims", "--reference", "C", str(tmp_path), "a:A", "b:B"])  # no run labelled C
     with pytest.raises(SystemExit):
         main(["--quarters", "--reference", "A", str(tmp_path), "a:A"])  # --reference needs --claims
+
+
+def test_two_panel_overlay_puts_the_title_above_both_panels(monkeypatch, tmp_path):
+    from wfjax import plotting
+
+    seen = {}
+    monkeypatch.setattr(plotting, "_save", lambda fig, path: seen.update(fig=fig))
+    curves = {"A": np.linspace(-1, 0, 20), "B": np.linspace(-2, -1, 20)}
+    plotting.overlay(curves, tmp_path / "f.png", title="a long title", zoom_from=0.5, log_x=False)
+    fig = seen["fig"]
+    assert fig._suptitle.get_text() == "a long title"
+    assert [ax.get_title() for ax in fig.axes] == ["", "zoom on the converged part"]

@@ -79,7 +79,11 @@ def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: flo
             axes[0, 1].plot(ep[s:], mean[s:], lw=1, label=label)
     if log_x:
         axes[0, 0].set_xscale("log")
-    axes[0, 0].set(xlabel="episode", ylabel="mean return", title=title)
+    axes[0, 0].set(xlabel="episode", ylabel="mean return")
+    if panels == 2:  # above both panels, so a long title never runs into the zoom panel's
+        fig.suptitle(title, fontsize=10)
+    else:
+        axes[0, 0].set_title(title)
     axes[0, 0].legend(fontsize=8)
     if panels == 2:
         axes[0, 1].set(xlabel="episode", title="zoom on the converged part")
