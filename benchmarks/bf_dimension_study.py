@@ -19,7 +19,7 @@ Candidates (each fitted by EM on the states of the *training* robots, same seed 
   full21   — units on the full 21-D state
   grid300  — the committed deterministic 300-unit space-filling set (joint angles)
 
-    python benchmarks/bf_dimension_study.py --out results/bf_dimension
+    python -m benchmarks.bf_dimension_study --out results/bf_dimension
 """
 
 from __future__ import annotations
@@ -34,16 +34,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax import basis, ngnet  # noqa: E402
-from wfjax.basis_cli import DATA_DIR, JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM  # noqa: E402
-from wfjax.envs.humanoid import Humanoid  # noqa: E402
-from wfjax.run import atomic_write, machine  # noqa: E402
+from wfjax import basis, ngnet
+from wfjax.basis_cli import DATA_DIR
+from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
+from wfjax.envs.humanoid import Humanoid
+from wfjax.run import atomic_write, machine
 
 GROUPS = {"torso height": [0], "torso quaternion": [1, 2, 3, 4], "joint angles": list(range(5, 10)),
           "torso velocities": list(range(10, 16)), "joint rates": list(range(16, 21))}
 CANDIDATES = {"joints5": list(JOINT_DIMS), "pose10": list(range(10)),
-              "joints10": list(JOINT_DIMS) + list(range(16, 21)), "full21": list(range(STATE_DIM))}
+              "joints10": list(JOINT_DIMS) + list(range(16, 21)), "full21": list(range(OBS_DIM))}
 RIDGES = (1e-6, 1e-4, 1e-2, 1.0)
 
 
@@ -99,9 +99,9 @@ def main() -> None:
     xs_te, dn_te = basis.random_motions(env, k_te, a.robots, a.steps, **box)
     x0_tr, x1_tr = basis.transitions(xs_tr, dn_tr, a.horizon)
     x0_te, x1_te = basis.transitions(xs_te, dn_te, a.horizon)
-    em_states = xs_tr[:, ::4].reshape(-1, STATE_DIM)
+    em_states = xs_tr[:, ::4].reshape(-1, OBS_DIM)
     em_states = em_states[np.all(np.isfinite(em_states), axis=1)]
-    nets = {name: basis.fit_em(em_states, a.units, k_em, dims, STATE_DIM, iters=a.em_iters)[0]
+    nets = {name: basis.fit_em(em_states, a.units, k_em, dims, OBS_DIM, iters=a.em_iters)[0]
             for name, dims in CANDIDATES.items()}
     nets["grid300"] = ngnet.load_dat(DATA_DIR / "humanoid_grid300.dat")
     rows = {}

@@ -3,24 +3,22 @@ bounds how many learners fit a card: the carry of a small batch is traced (``Run
 the estimate ``scripts/train.py`` checks against the free memory before allocating) and its arrays
 counted.
 
-    python benchmarks/carry_memory.py --out results/bench/carry_memory.json
+    python -m benchmarks.carry_memory --out results/bench/carry_memory.json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from pathlib import Path
 
 import jax
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax.bench import command_line  # noqa: E402
-from wfjax.cli import compose  # noqa: E402
-from wfjax.run import Run, atomic_write, machine  # noqa: E402
+from benchmarks.bench import command_line
+from wfjax.cli import compose
+from wfjax.run import Run, atomic_write, machine
 
 
 def carry_bytes(overrides: list[str], batch: int) -> dict:

@@ -4,7 +4,7 @@ numbers behind the CPU trainer-overhead discussion in results/README.md).
 Times ``Trainer.decide`` for one learner (jit, 200 calls, includes dispatch) and its main pieces,
 and the number of control steps of every action at the standing start state.
 
-    python benchmarks/decision_cost.py --method wfdcob --out results/bench/decision_cost_cpu.json
+    python -m benchmarks.decision_cost --method wfdcob --out results/bench/decision_cost_cpu.json
 """
 
 from __future__ import annotations
@@ -20,10 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax.cli import compose  # noqa: E402
-from wfjax.run import Run, atomic_write, machine  # noqa: E402
-from wfjax.training import _flags  # noqa: E402
+from wfjax.cli import compose
+from wfjax.run import Run, atomic_write, machine
+from wfjax.training import episode_flags
 
 
 def ms_per_call(f, *args, n: int = 200) -> float:
@@ -48,7 +47,7 @@ def main() -> None:
         batch, _ = run.init()
     tr = run.trainer
     L = jax.tree.map(lambda v: v[0], batch.replace(env=None)).replace(waiting=jnp.bool_(True))
-    flags = jax.tree.map(lambda v: v[0], _flags(batch.env))
+    flags = jax.tree.map(lambda v: v[0], episode_flags(batch.env))
     rows = {"decide": ms_per_call(tr.decide, L, flags),
             "first_action": ms_per_call(lambda L: tr._first_action(L, L.x, L.key, 1), L),
             "features": ms_per_call(tr.aset.features, L.x),

@@ -2,7 +2,7 @@
 handler vs through ``jax.pure_callback`` (``WFJAX_MJ_FFI=0``); process CPU time, so other load on the
 machine inflates it less than wall time.
 
-    python benchmarks/ffi_vs_callback.py --batches 1,40 --out results/bench/ffi_vs_callback.json
+    python -m benchmarks.ffi_vs_callback --batches 1,40 --out results/bench/ffi_vs_callback.json
 """
 
 from __future__ import annotations

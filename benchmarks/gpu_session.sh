@@ -37,7 +37,7 @@ full)
   # 32768 learners hold 35 GB of theta + traces: no second carry for the replayed window, standing baseline only
   ( export XLA_PYTHON_CLIENT_MEM_FRACTION=0.95; B --task crawl --methods wfdcob,dcob --batches 32768 --iterations 30 \
     --baselines hold --out "$OUT/crawl_trainer_gpu_32768.json" )
-  python3 benchmarks/humanoid_env.py --batches 32768 --duration 2 --c-threads '' \
+  python3 -m benchmarks.humanoid_env --batches 32768 --duration 2 --c-threads '' \
     --out "$OUT/humanoid_env_gpu_32768.json" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"
   ;;
 rest)
@@ -54,15 +54,15 @@ bench|trainer)
     --out "$OUT/crawl_trainer_gpu_f025_p1.json"
   B --task nav --methods dcob,wfdcob --batches 4096,32768 --iterations 200 --out "$OUT/nav_trainer_gpu.json"
   B --task jump --methods wfdcob --batches 4096 --iterations 60 --out "$OUT/jump_trainer_gpu.json"
-  [ "$1" = bench ] && python3 benchmarks/humanoid_env.py --batches 4096,16384,65536 --duration 2 --c-threads '' \
+  [ "$1" = bench ] && python3 -m benchmarks.humanoid_env --batches 4096,16384,65536 --duration 2 --c-threads '' \
     --out "$OUT/humanoid_env_gpu.json" 2>&1 | grep -v warp | tee -a "$OUT/bench.log"
   ;;
 profile)
-  P() { python3 benchmarks/profile_chunk.py "$@" 2>&1 | grep -v warp | tee -a "$OUT/profile.log"; }
+  P() { python3 -m benchmarks.profile_chunk "$@" 2>&1 | grep -v warp | tee -a "$OUT/profile.log"; }
   P --task crawl --method wfdcob --batch 4096 --iterations 40 --top 60 --out "$OUT/profile_crawl_wfdcob_4096.json" --dump "$OUT"
   P --task crawl --method wfdcob --batch 4096 --iterations 40 --top 60 --out "$OUT/profile_crawl_wfdcob_4096_f0125.json" \
     loop.decide_fraction=0.125
-  python3 benchmarks/overhead_breakdown.py --task crawl --method wfdcob --batch 4096 --iterations 60 \
+  python3 -m benchmarks.overhead_breakdown --task crawl --method wfdcob --batch 4096 --iterations 60 \
     --out "$OUT/overhead_breakdown_gpu.json" 2>&1 | grep -v warp | tee -a "$OUT/profile.log"
   ;;
 sweep)

@@ -2,7 +2,7 @@
 τ → ∞ limit of the fidelity study's τ0 = 5 policy), one learner, per control step: torso height,
 pitch, forward velocity, reward, filtered contacts, the fall penalties and the action boundaries.
 
-    python benchmarks/humanoid_crawl_trace.py --episodes 20 [override ...]
+    python -m benchmarks.humanoid_crawl_trace --episodes 20 [override ...]
 
 Prints one summary line per episode and an aggregate (time to the first torso/head contact, penalties
 per episode, return split into forward / sideward / fall parts, the links touching when the first

@@ -5,7 +5,7 @@ of 32, see wfjax.batching), each call = one 5 ms control step = ``n_sub`` physic
 active. C MuJoCo: ``mujoco.rollout`` of the same model (1 and 2 threads, one trajectory per thread
 chunk), controls held like the env's. Reports physics steps per second (and control steps/s).
 
-    python benchmarks/humanoid_env.py --batches 1,25,256,1024 --duration 5 \
+    python -m benchmarks.humanoid_env --batches 1,25,256,1024 --duration 5 \
         --out results/bench/humanoid_env_cpu.json
     # GPU (device tool):  --batches 25,1024,4096,16384,65536
 """
@@ -26,10 +26,9 @@ import mujoco
 import mujoco.rollout  # noqa: F401  (submodule)
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax.batching import auto_cap, chunk_size, microbatched  # noqa: E402
-from wfjax.envs import humanoid_model as hm  # noqa: E402
-from wfjax.envs.humanoid import Humanoid  # noqa: E402
+from wfjax.batching import auto_cap, chunk_size, microbatched
+from wfjax.envs import humanoid_model as hm
+from wfjax.envs.humanoid import Humanoid
 
 COMMAND = np.array([1.4, 0.4, 0.8, -1.2, 0.3], np.float32)  # lean-forward crawling pose
 

@@ -7,8 +7,8 @@ gains, contacts, rewards) and the action set (basis functions) rather than learn
 figures (its own DCOB agents; issue 13): jump, first 20 episodes mean −0.65, 30 % positive, best
 +1.36; crawl, first 20 episodes mean −38.6, 5.8 % positive episodes over 447, best +42.7.
 
-    python benchmarks/humanoid_fidelity.py --task jump --out results/humanoid_fidelity
-    python benchmarks/humanoid_fidelity.py --task crawl --settings ref_gains,ref_gains_ref_bf
+    python -m benchmarks.humanoid_fidelity --task jump --out results/humanoid_fidelity
+    python -m benchmarks.humanoid_fidelity --task crawl --settings ref_gains,ref_gains_ref_bf
 
 Settings are named override lists (SETTINGS); ``--seeds`` × ``--episodes`` episodes each (one batch
 of learners, ``physics=auto``). Writes ``<task>.json`` (per setting: the overrides, per-episode

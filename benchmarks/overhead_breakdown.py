@@ -1,9 +1,9 @@
 """Where the trainer's time goes beyond the bare env (per-step schedule): the full trainer, the
 trainer with the decision phase disabled (actions never end: following only), with every learner
 given a decision slot (``loop.decide_fraction=1``), and the bare env holding its pose or doing
-random DCOB-style motions (``wfjax.bench.raw_env_rate``).
+random DCOB-style motions (``benchmarks.bench.raw_env_rate``).
 
-    python benchmarks/overhead_breakdown.py --task jump --method wfdcob --batch 10 \
+    python -m benchmarks.overhead_breakdown --task jump --method wfdcob --batch 10 \
         --out results/bench/overhead_breakdown_cpu.json
 """
 
@@ -11,15 +11,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import jax.numpy as jnp
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax import training  # noqa: E402
-from wfjax.bench import raw_env_rate, trainer_rate  # noqa: E402
-from wfjax.run import atomic_write, machine  # noqa: E402
+from wfjax import training
+from benchmarks.bench import raw_env_rate, trainer_rate
+from wfjax.run import atomic_write, machine
 
 
 def main() -> None:

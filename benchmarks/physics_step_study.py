@@ -8,7 +8,7 @@ as the env (``wfjax.envs.humanoid_model.load_mj_model``); MJX reproduces C MuJoC
 ``tests/test_humanoid_env.py``), and C MuJoCo's ``implicitfast`` already ignores clamped actuators,
 like the env's MJX step.
 
-    python benchmarks/physics_step_study.py --out results/humanoid_physics_step
+    python -m benchmarks.physics_step_study --out results/humanoid_physics_step
 """
 
 from __future__ import annotations
@@ -24,8 +24,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax.envs import humanoid_model as hm  # noqa: E402
+from wfjax.envs import humanoid_model as hm
 
 CONTROL_DT = hm.CONTROL_DT
 

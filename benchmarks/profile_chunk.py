@@ -5,7 +5,7 @@ device kernel and maps each kernel to its HLO instruction in the compiled module
 names the Python source line that produced it. Prints and writes the time per source line (and per
 file), so trainer overhead can be read off directly (MJX lines = physics, wfjax lines = learning).
 
-    python benchmarks/profile_chunk.py --task crawl --method wfdcob --batch 4096 --iterations 40 \
+    python -m benchmarks.profile_chunk --task crawl --method wfdcob --batch 4096 --iterations 40 \
         --out results/bench/profile_crawl_wfdcob_4096.json [key=value ...]
 """
 
@@ -16,7 +16,6 @@ import collections
 import gzip
 import json
 import re
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,10 +23,9 @@ from pathlib import Path
 import jax
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax.bench import NAV_METHODS  # noqa: E402
-from wfjax.cli import compose  # noqa: E402
-from wfjax.run import Run, atomic_write, machine  # noqa: E402
+from benchmarks.bench import NAV_METHODS
+from wfjax.cli import compose
+from wfjax.run import Run, atomic_write, machine
 
 _INSTR = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+) = .*?metadata=\{([^}]*)\}")
 _FIELD = re.compile(r'(op_name|source_file|source_line|stack_frame_id)=(?:"([^"]*)"|(\d+))')

@@ -1,8 +1,8 @@
 """Per-learner episode returns of a few short runs (maze and jump, both schedules, a reference
 option), to check that a refactor leaves every learner's results bit-identical:
 
-    git checkout OLD && python benchmarks/results_fingerprint.py --out /tmp/old.npz
-    git checkout NEW && python benchmarks/results_fingerprint.py --out /tmp/new.npz --compare /tmp/old.npz
+    git checkout OLD && python -m benchmarks.results_fingerprint --out /tmp/old.npz
+    git checkout NEW && python -m benchmarks.results_fingerprint --out /tmp/new.npz --compare /tmp/old.npz
 """
 
 from __future__ import annotations
@@ -14,9 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from wfjax.cli import compose  # noqa: E402
-from wfjax.run import Run  # noqa: E402
+from wfjax.cli import compose
+from wfjax.run import Run
 
 CASES = {
     "nav_dcob": ["task=nav", "method=dcob", "seeds=6", "episodes=60"],

@@ -1,6 +1,6 @@
 """Wall time of ``python scripts/train.py [overrides]`` end to end, broken down by phase.
 
-    python benchmarks/startup_time.py [--repeat 3] [--cache warm|cold|off] [--json out.json] [key=value ...]
+    python -m benchmarks.startup_time [--repeat 3] [--cache warm|cold|off] [--json out.json] [key=value ...]
 
 Each repeat starts a fresh interpreter (a child process) that times, around the functions doing
 the work, the phases: interpreter start (python and ``site``, up to the first line of the child),

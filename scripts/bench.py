@@ -1,8 +1,11 @@
 #!/usr/bin/env python
-"""``python scripts/bench.py ...`` = ``wfjax-bench ...`` (see wfjax/commands.py; ``--help`` for usage)."""
+"""``python scripts/bench.py ...`` = ``python -m benchmarks.bench ...`` from the checkout root, run from any
+directory of a checkout (``--help`` for usage). The benchmarks are not installed with the package."""
 import sys
-
-from wfjax.commands import bench
+from pathlib import Path
 
 if __name__ == "__main__":
-    sys.exit(bench())
+    sys.path[0] = str(Path(__file__).resolve().parents[1])  # the checkout root in place of scripts/, as -m would
+    from benchmarks.bench import main
+
+    sys.exit(main())

@@ -5,16 +5,16 @@ different solver work)."""
 import jax
 import numpy as np
 
+from benchmarks.bench import record_window, replay
 from wfjax import basis, ngnet
-from wfjax.basis_cli import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM
-from wfjax.bench import record_window, replay
+from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.cli import compose
 from wfjax.run import Run
 
 
 def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
     bf = tmp_path / "bf4.dat"
-    ngnet.save_dat(basis.space_filling(4, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=3), bf)
+    ngnet.save_dat(basis.space_filling(4, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, lloyd_iters=3), bf)
     cfg = compose(["task=crawl", "method=wfdcob", "seeds=3", "episodes=50", f"bf={bf}", "task.env.max_time=0.1",
                    "loop.decide_fraction=0.34", "loop.decide_passes=1", f"out={tmp_path}", "name=r",
                    "progress=false"])
@@ -42,7 +42,7 @@ def test_throughput_json_records_command_machine_and_rows(tmp_path):
 
     import pytest
 
-    from wfjax.bench import bench_throughput
+    from benchmarks.bench import bench_throughput
 
     out = tmp_path / "b.json"
     res = bench_throughput("nav", ["dcob"], [2], 5, out)
@@ -50,6 +50,7 @@ def test_throughput_json_records_command_machine_and_rows(tmp_path):
     assert saved["rows"] == res["rows"] and saved["command"].startswith("python ") and "platform" in saved["machine"]
     (row,) = saved["rows"]
     assert row["batch"] == 2 and row["trainer_control_steps_per_s"] > 0 and row["raw_hold_control_steps_per_s"] > 0
+    assert row["physics"] is None and row["n_substeps"] == 1 and "overhead_vs_replay" not in row  # no engine
     assert row["overhead_vs_hold"] == pytest.approx(row["raw_hold_control_steps_per_s"]
                                                     / row["trainer_control_steps_per_s"] - 1, abs=1e-4)
     with pytest.raises(ValueError, match="unknown baselines"):

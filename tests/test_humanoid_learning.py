@@ -5,14 +5,14 @@ import numpy as np
 import pytest
 
 from wfjax import basis, ngnet
-from wfjax.basis_cli import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM
+from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.cli import compose
 from wfjax.run import Run
 
 
 @pytest.fixture(scope="module")
 def small_bf(tmp_path_factory):
-    net = basis.space_filling(6, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=5)
+    net = basis.space_filling(6, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, lloyd_iters=5)
     path = tmp_path_factory.mktemp("bf") / "bf6.dat"
     ngnet.save_dat(net, path)
     return path
@@ -42,12 +42,12 @@ def test_smoke_run(tmp_path, small_bf, task, method):
 
 
 def test_space_filling_is_deterministic_and_inside_the_box():
-    a = basis.space_filling(20, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=3)
-    b = basis.space_filling(20, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=3)
+    a = basis.space_filling(20, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, lloyd_iters=3)
+    b = basis.space_filling(20, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, lloyd_iters=3)
     assert np.array_equal(np.asarray(a.mu), np.asarray(b.mu))
     c = np.asarray(a.mu, np.float64)[:, list(JOINT_DIMS)]
     assert np.all(c >= np.asarray(JOINT_LOW) - 1e-6) and np.all(c <= np.asarray(JOINT_HIGH) + 1e-6)
-    other = [d for d in range(STATE_DIM) if d not in JOINT_DIMS]
+    other = [d for d in range(OBS_DIM) if d not in JOINT_DIMS]
     assert np.all(np.asarray(a.mu)[:, other] == 0)
     prec = np.asarray(a.prec, np.float64)
     assert np.allclose(prec[:, other, other], basis.UNUSED_PRECISION)
@@ -109,7 +109,7 @@ def test_default_humanoid_basis_is_the_bubble_set(task):
     from wfjax.config import build
 
     env, aset, *_ = build(compose([f"task={task}", "method=dcob"]))
-    assert aset.net.size == 300 and aset.n_choices == 900 and aset.net.dim == STATE_DIM
+    assert aset.net.size == 300 and aset.n_choices == 900 and aset.net.dim == OBS_DIM
     assert env.config.gains == "reference"
     record = json.loads((DATA_DIR / "humanoid_bubble300.json").read_text())
     assert record["dims"] == list(JOINT_DIMS) and record["seed"] == 0
@@ -118,13 +118,13 @@ def test_default_humanoid_basis_is_the_bubble_set(task):
     prec = np.asarray(aset.net.prec, np.float64)
     sigma = 1.0 / np.sqrt(prec[:, 5, 5])
     assert np.allclose(sigma, sigma[0]) and 0.45 < sigma[0] < 0.55  # isotropic, near the reference's 0.5165
-    other = [d for d in range(STATE_DIM) if d not in JOINT_DIMS]
+    other = [d for d in range(OBS_DIM) if d not in JOINT_DIMS]
     assert np.allclose(prec[:, other, other], basis.UNUSED_PRECISION)
 
 
 def test_bubbles_pack_the_box_uniformly_and_deterministically():
-    a = basis.bubbles(40, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, iters=100)
-    b = basis.bubbles(40, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, iters=100)
+    a = basis.bubbles(40, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, iters=100)
+    b = basis.bubbles(40, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, iters=100)
     assert np.array_equal(np.asarray(a.mu), np.asarray(b.mu))
     c = np.asarray(a.mu, np.float64)[:, list(JOINT_DIMS)]
     assert np.all(c >= np.asarray(JOINT_LOW) + 0.1 - 1e-6) and np.all(c <= np.asarray(JOINT_HIGH) - 0.1 + 1e-6)

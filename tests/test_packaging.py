@@ -36,12 +36,36 @@ def test_console_commands_point_at_functions():
     from wfjax import commands
 
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
-    assert set(scripts) == {"wfjax-train", "wfjax-evaluate", "wfjax-plot", "wfjax-bench", "wfjax-make-basis"}
+    assert set(scripts) == {"wfjax-train", "wfjax-evaluate", "wfjax-plot", "wfjax-make-basis"}
     for target in scripts.values():
         module, name = target.split(":")
         assert module == "wfjax.commands" and callable(getattr(commands, name))
-    for script in ("train", "evaluate", "plot", "bench", "make_basis"):  # the thin wrappers
+    for script in ("train", "evaluate", "plot", "make_basis"):  # the thin wrappers
         assert f"from wfjax.commands import {script}" in (REPO / "scripts" / f"{script}.py").read_text()
+
+
+def test_benchmarks_are_a_package_of_the_checkout_not_of_the_wheel():
+    from setuptools import find_packages
+
+    include = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]["find"]["include"]
+    packages = find_packages(REPO, include=include)
+    assert "wfjax.envs" in packages and not [p for p in packages if p.startswith("benchmarks")]
+    modules = sorted(p.stem for p in (REPO / "benchmarks").glob("*.py") if p.stem != "__init__")
+    assert "bench" in modules and "results_fingerprint" in modules and not (REPO / "wfjax" / "bench.py").exists()
+    assert not [m for m in modules if "sys.path" in (REPO / "benchmarks" / f"{m}.py").read_text()]
+    p = python("import importlib, sys; " + "; ".join(f"importlib.import_module('benchmarks.{m}')" for m in modules)
+               + "; assert sys.modules['benchmarks.bench'].main")  # as `python -m benchmarks.X` from the root
+    assert p.returncode == 0, p.stderr[-2000:]
+
+
+def test_bench_script_runs_from_any_directory_of_a_checkout(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the checkout, not an installed copy
+    p = subprocess.run([sys.executable, str(REPO / "scripts" / "bench.py"), "throughput", "--task", "walk"],
+                       capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert p.returncode == 2 and "invalid choice: 'walk'" in p.stderr and "'nav', 'crawl', 'jump'" in p.stderr, p.stderr
+    p = subprocess.run([sys.executable, "-m", "benchmarks.bench", "nav", "--methods", "dcob,wf7"],
+                       capture_output=True, text=True, cwd=REPO, env=env)
+    assert p.returncode == 1 and "unknown methods ['wf7']" in p.stderr, p.stderr
 
 
 def test_help_needs_no_jax():

@@ -9,7 +9,7 @@ import pytest
 
 from wfjax import basis, ngnet
 from wfjax import checkpoint as ck
-from wfjax.basis_cli import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM
+from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.cli import compose, train_main
 from wfjax.config import ConfigError, build
 from wfjax.run import Run
@@ -20,7 +20,7 @@ TABLES = ("returns.csv", "lengths.csv", "outcomes.csv")
 @pytest.fixture(scope="module")
 def bf(tmp_path_factory):
     path = tmp_path_factory.mktemp("bf") / "bf6.dat"
-    ngnet.save_dat(basis.space_filling(6, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=3), path)
+    ngnet.save_dat(basis.space_filling(6, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, lloyd_iters=3), path)
     return path
 
 

@@ -11,20 +11,16 @@ import jax
 import numpy as np
 
 from . import basis, ngnet
+from .envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from .run import atomic_write
 
-# Joint-angle box of C_p = (J1, J3, J8, J9, J10) in radians (reference_humanoid.md §1.3 limits).
-JOINT_LOW = (-np.pi / 2, -np.pi / 2, -np.pi / 2, -0.78 * np.pi, -np.pi)
-JOINT_HIGH = (0.99 * np.pi, np.pi / 2, np.pi / 2, np.pi / 18, np.pi)
-JOINT_DIMS = (5, 6, 7, 8, 9)
-STATE_DIM = 21
 # state dimensions an EM set may cover (benchmarks/bf_dimension_study.py compares them)
-EM_DIMS = {"joints": JOINT_DIMS, "pose": tuple(range(10)), "full": tuple(range(STATE_DIM))}
+EM_DIMS = {"joints": JOINT_DIMS, "pose": tuple(range(10)), "full": tuple(range(OBS_DIM))}
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
 
 def stats(net: ngnet.NGnet) -> dict:
-    cp = np.eye(STATE_DIM)[list(JOINT_DIMS)]
+    cp = np.eye(OBS_DIM)[list(JOINT_DIMS)]
     dn = ngnet.nearest_distances(net, cp, "l2", "none")
     c = np.asarray(net.mu)[:, list(JOINT_DIMS)]
     return {"units": net.size, "nearest_distance_min": float(dn.min()), "nearest_distance_median": float(np.median(dn)),
@@ -60,9 +56,9 @@ def generate(a, argv) -> int:
     record = {"command": "python scripts/make_basis.py " + " ".join(argv[1:]), "kind": a.kind, "seed": a.seed,
               "dims": list(dims), "joint_box": [list(JOINT_LOW), list(JOINT_HIGH)]}
     if a.kind == "grid":
-        net = basis.space_filling(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM)
+        net = basis.space_filling(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM)
     elif a.kind == "bubble":
-        net = basis.bubbles(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, seed=a.seed)
+        net = basis.bubbles(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, seed=a.seed)
     else:
         from .envs.humanoid import Humanoid
 
@@ -70,7 +66,7 @@ def generate(a, argv) -> int:
         key = jax.random.PRNGKey(a.seed)
         k_collect, k_em = jax.random.split(key)
         data = basis.collect_states(env, k_collect, a.robots, a.steps, low=JOINT_LOW, high=JOINT_HIGH)
-        net, log = basis.fit_em(data, a.units, k_em, dims, STATE_DIM, iters=a.iters)
+        net, log = basis.fit_em(data, a.units, k_em, dims, OBS_DIM, iters=a.iters)
         record.update(task=a.task, robots=a.robots, control_steps=a.steps, states=int(data.shape[0]),
                       em_iterations=a.iters, log_likelihood_first_last=[log["log_likelihood"][0], log["log_likelihood"][-1]],
                       smallest_weight=float(min(log["weights"])))

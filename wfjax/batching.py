@@ -15,8 +15,8 @@ import jax
 
 def auto_cap(env) -> int:
     """The micro-batch size ``loop.microbatch=auto`` picks: the env's ``cpu_microbatch`` on the CPU
-    backend (the MJX humanoid: 32), 0 (off) elsewhere and for envs without one."""
-    return int(getattr(env, "cpu_microbatch", 0)) if jax.default_backend() == "cpu" else 0
+    backend (the MJX humanoid: 32; 0 for the maze), 0 (off) elsewhere."""
+    return int(env.cpu_microbatch) if jax.default_backend() == "cpu" else 0
 
 
 def chunk_size(batch: int, cap: int) -> int:

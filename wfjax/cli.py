@@ -289,7 +289,7 @@ def train_main(argv: list[str] | None = None) -> int:
         run.lock.release()
     print(f"run folder: {run.dir}")
     goal = (f"learners ever reaching the goal {summary['fraction_learners_ever_success']:.2f}, "
-            if run.env.name == "nav" else "")  # the humanoid tasks have no goal state
+            if run.env.capabilities.goal_state else "")
     print(f"final mean return {summary['final_mean_return']:.4f} (last {summary['final_window']} episodes), "
           f"{goal}compile {summary['compile_s']:.1f} s, train {summary['train_wall_s']:.1f} s, "
           f"{summary['env_steps_per_s']:.3g} env steps/s")

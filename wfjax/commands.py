@@ -1,17 +1,16 @@
-"""The console commands (``wfjax-train``, ``wfjax-evaluate``, ``wfjax-plot``, ``wfjax-bench``,
-``wfjax-make-basis`` in ``pyproject.toml``); ``scripts/*.py`` are thin wrappers around them.
+"""The console commands (``wfjax-train``, ``wfjax-evaluate``, ``wfjax-plot``, ``wfjax-make-basis``
+in ``pyproject.toml``); ``scripts/*.py`` are thin wrappers around them (``scripts/bench.py`` wraps
+``benchmarks.bench`` of the checkout instead: the benchmarks are not installed).
 
 Nothing heavy is imported here: each command first applies the process-level settings that must
 precede JAX (``cpu_devices=``; for training and evaluation, the persistent compilation cache of
-:func:`wfjax.devices.configure_compile_cache`; not for the benchmarks, which time compilation),
-then imports what it needs.
+:func:`wfjax.devices.configure_compile_cache`), then imports what it needs.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 TRAIN_DOC = """Train DCOB / WF-DCOB / wire-fitting learners: ``wfjax-train method=wfdcob task=nav``
 (or ``python scripts/train.py ...``). Overrides are hydra-style ``key=value`` (see wfjax/configs/).
@@ -24,18 +23,6 @@ PLOT_DOC = """Overlay learning curves of run folders (Fig. 3 / Fig. 5 style).
 
     wfjax-plot --out results/nav/fig3.png --title "navigation" \\
         runs/nav-dcob:DCOB runs/nav-wfdcob:WF-DCOB runs/nav-wf10:WF-10
-"""
-
-BENCH_DOC = """Training benchmarks.
-
-    wfjax-bench nav [--out results/bench/nav_cpu.json] [key=value ...]
-        25 seeds x 1000 episodes for DCOB, WF-DCOB and WF-10/20/40 on the maze (compile, wall,
-        env steps/s); extra key=value overrides apply to every case.
-    wfjax-bench throughput --task crawl --methods dcob,wfdcob --batches 1,25,256 \\
-        [--iterations 200] [--physics mjx,mujoco] [--out results/bench/crawl_cpu.json] [key=value ...]
-        trainer control steps/s next to the bare env's at each batch size (one chunk, compiled once):
-        the env replaying the trainer's own window (--baselines replay: overhead_vs_replay), holding
-        a standing pose (hold) or doing random motions (random); key=value overrides apply to every trainer.
 """
 
 MAKE_BASIS_DOC = """Generate the humanoid basis-function sets (paper §VI-A) into wfjax/data/ with a JSON record of
@@ -106,39 +93,6 @@ def plot(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as e:  # missing runs, unwritable --out
         print(f"error: {e}", file=sys.stderr)
         return 2
-    return 0
-
-
-def bench(argv: list[str] | None = None) -> int:
-    """``wfjax-bench nav|throughput ...``: training benchmarks (see :data:`BENCH_DOC`)."""
-    argv = _argv(argv)
-    from .devices import configure_from_argv
-
-    configure_from_argv(argv)  # cpu_devices=N (an override) must reach XLA before JAX starts
-    from .bench import NAV_METHODS, bench_runs, bench_throughput
-
-    ap = argparse.ArgumentParser(prog="wfjax-bench", description=BENCH_DOC,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("suite", choices=["nav", "throughput"])
-    ap.add_argument("--methods", default=",".join(NAV_METHODS), help="comma list of " + ",".join(NAV_METHODS))
-    ap.add_argument("--task", default="nav", choices=["nav", "crawl", "jump"])
-    ap.add_argument("--batches", default="1,25,256")
-    ap.add_argument("--iterations", type=int, default=200, help="scan iterations per timed chunk")
-    ap.add_argument("--baselines", default="replay,hold",
-                    help="humanoid raw-env baselines: comma list of replay (the trainer's own window), hold, random")
-    ap.add_argument("--physics", default="auto", help="humanoid engines side by side: comma list of auto, mujoco, mjx")
-    ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("overrides", nargs="*")
-    a = ap.parse_intermixed_args(argv)
-    if a.suite == "throughput":
-        bench_throughput(a.task, a.methods.split(","), [int(b) for b in a.batches.split(",")], a.iterations, a.out,
-                         a.overrides, tuple(a.baselines.split(",")), tuple(a.physics.split(",")))
-        return 0
-    unknown = [m for m in a.methods.split(",") if m not in NAV_METHODS]
-    if unknown:
-        print(f"error: unknown methods {unknown}; choose from {', '.join(NAV_METHODS)}", file=sys.stderr)
-        return 1
-    bench_runs({m: NAV_METHODS[m] for m in a.methods.split(",")}, a.overrides, a.out)
     return 0
 
 

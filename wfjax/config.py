@@ -18,12 +18,12 @@ import numpy as np
 from . import ngnet
 from .batching import auto_cap
 from .action_sets import DCOB, WFDCOB, WireFitting
+from .envs import TASKS, build_env
 from .learner import LearnerConfig
 from .training import LoopConfig
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"  # package data (also in a wheel)
 METHODS = ("dcob", "wfdcob", "wf")
-TASKS = ("nav", "crawl", "jump")
 
 
 class ConfigError(ValueError):
@@ -111,6 +111,8 @@ NAV_ENV = {"start": "point", "goal": "point", "goal_radius": float, "max_power":
            "wind2": float, "step_cost": float, "exit_penalty": float, "goal_reward": float, "max_time": float,
            "walls": bool}
 
+ENV_OPTIONS = {"nav": NAV_ENV, "crawl": HUMANOID_ENV, "jump": HUMANOID_ENV}  # task -> task.env keys and types
+
 
 def _as_point(key: str, v) -> tuple[float, float]:
     return tuple(as_float(key, x) for x in as_list(key, v, 2))
@@ -126,22 +128,16 @@ def _env_options(opts: dict, types: dict) -> dict:
 
 
 def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
-    """The task's env; ``physics``/``physics_threads`` choose the humanoid's engine (the maze has none)."""
+    """The task's env (:func:`wfjax.envs.build_env`); ``physics``/``physics_threads`` choose the humanoid's
+    engine (the maze has none)."""
     name = task["name"]
-    kwargs = dict(task.get("env") or {})
-    if name == "nav":
-        from .envs.nav import Navigation
-
-        return Navigation(**_env_options(kwargs, NAV_ENV))
-    if name in ("crawl", "jump"):
-        from .envs.humanoid import Humanoid
-
-        kwargs = _env_options(kwargs, HUMANOID_ENV)  # null passes through: "the MJCF's value" / "task default"
-        try:
-            return Humanoid(task=name, physics=physics, physics_threads=physics_threads, **kwargs)
-        except (TypeError, ValueError) as e:
-            raise ConfigError(f"task.env: {e}") from None
-    raise ConfigError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
+    if not isinstance(name, str) or name not in TASKS:
+        raise ConfigError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
+    kwargs = _env_options(dict(task.get("env") or {}), ENV_OPTIONS[name])  # null passes through: "the MJCF's value" / "task default"
+    try:
+        return build_env(name, physics, physics_threads, **kwargs)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"task.env: {e}") from None
 
 
 def cd_matrix(env) -> np.ndarray:
@@ -308,7 +304,7 @@ def build(cfg: dict):
         "learner": {k: float(v) for k, v in lvals.items()}, "sweep": sweep,
         "devices": None if devices is None else int(devices), "pad": as_bool("pad", cfg.get("pad", True)),
         "cpu_devices": cfg.get("cpu_devices"),
-        "physics": getattr(env, "physics", None), "physics_threads": cfg.get("physics_threads"),
+        "physics": env.physics if env.capabilities.physics_engine else None, "physics_threads": cfg.get("physics_threads"),
         "loop": {k: getattr(loop, k) for k in ("sync_actions", "finish_action", "bootstrap_terminal",
                                                "select_before_update", "decide_fraction", "decide_passes", "microbatch")},
     }

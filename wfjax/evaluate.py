@@ -141,8 +141,8 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
     carry, meta, step = run.restore(int(step) if named else None)
     L = _host(carry[0], run.n)
     table = run.learner_table()
-    nav = run.resolved["task"]["name"] == "nav"
-    if video is not None and (nav or not hasattr(run.env, "mj_model")):
+    nav = run.env.capabilities.draws_map
+    if video is not None and not run.env.capabilities.renders_video:
         raise EvaluationError("video= is for the humanoid tasks; the maze gets eval-map.png")
     if video is not None and video >= run.n:
         raise EvaluationError(f"video={video}: the run has learners 0..{run.n - 1}")
@@ -163,7 +163,7 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
     paths = qpos = None
     for name, taus in policies.items():
         greedy = name == "greedy"
-        rec = run.env.qpos if greedy and video is not None and hasattr(run.env, "mj_model") else None
+        rec = run.env.qpos if greedy and video is not None else None
         out = policy_rollouts(run, L.params, keys, taus, steps_max, paths=nav and greedy and pictures, record=rec)
         ret, stp, oc = out[:3]
         if nav and greedy and pictures:

@@ -180,7 +180,7 @@ def render_learner(run, params, learner: int, video_path, strip_path, fps: int =
     import jax
 
     env = run.env
-    if not hasattr(env, "mj_model"):
+    if not env.capabilities.renders_video:
         raise RenderError(f"task {run.resolved['task']['name']} has no MuJoCo model to render")
     if qpos is not None:
         qpos, ret = np.asarray(qpos[0]), float(qpos[1])

@@ -478,7 +478,7 @@ class Run:
         else:
             extra["diverged_learners"] = self._diverged(L)
             summary = self.write_logs(rec, extra, counts=np.asarray(L.episode)[: self.n], diverged=~live)
-        if self.resolved["task"]["name"] == "nav":
+        if self.env.capabilities.draws_map:
             self.nav_figure(L.params)
         if stopped:
             d = self._diverged(L)[0]

@@ -118,6 +118,9 @@ def _flags(env_state) -> EpisodeFlags:
     return EpisodeFlags(terminal=env_state.terminal, outcome=env_state.outcome, invalid=env_state.invalid)
 
 
+episode_flags = _flags  # TEMPORARY (helper D, pre-merge): helper C renames _flags to episode_flags; drop this line
+
+
 def _episode_keys(key):
     """(the learner's next key, the new episode's env key, its first choice's key)."""
     key, k_ep = jax.random.split(key)

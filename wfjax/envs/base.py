@@ -19,11 +19,15 @@ Every task state carries the fields of :class:`EpisodeFlags` (as attributes of t
 ``terminal`` (the episode ended in a terminal state, so V(x') = 0 by default), ``outcome`` (the
 ``OUTCOME_*`` code of the episode so far) and ``invalid`` (the simulation produced a non-finite value;
 the episode is ended and the learner must not learn from it).
+
+What a task can do beyond this interface, it declares in its class attribute ``capabilities``
+(:class:`Capabilities`); callers branch on those, never on the task's name.
 """
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple, Protocol
+import dataclasses
+from typing import Any, ClassVar, NamedTuple, Protocol
 
 import jax
 
@@ -45,6 +49,16 @@ class EpisodeFlags(NamedTuple):
     invalid: jax.Array
 
 
+@dataclasses.dataclass(frozen=True)
+class Capabilities:
+    """What a task offers beyond :class:`Env` (a class attribute: known before an env is built)."""
+
+    goal_state: bool = False  # episodes can end in a goal state (OUTCOME_SUCCESS), e.g. the maze's goal disc
+    draws_map: bool = False  # x is a position on a 2-D map: greedy paths are drawn (map.png, eval-map.png)
+    renders_video: bool = False  # has a MuJoCo model ``mj_model`` and ``qpos(state)``: episodes render to video
+    physics_engine: bool = False  # steps a physics engine: ``physics`` (its name, chosen by ``physics=``), ``n_sub``
+
+
 class Env(Protocol):
     """Structural type of a task (see the module docstring)."""
 
@@ -53,6 +67,8 @@ class Env(Protocol):
     q_dim: int  # dimension of the trajectory space Q
     control_dt: float  # seconds per control step
     max_steps: int  # control steps per episode before the time limit
+    capabilities: ClassVar[Capabilities]
+    cpu_microbatch: int  # on the CPU, step at most this many learners at once (0: no limit; wfjax.batching)
 
     @property
     def cp_matrix(self) -> jax.Array: ...

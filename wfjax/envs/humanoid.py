@@ -21,7 +21,7 @@ both engines.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import chex
 import jax
@@ -31,6 +31,7 @@ import numpy as np
 from wfjax.envs import humanoid_model as hm
 from wfjax.envs import humanoid_physics as hp
 from wfjax.envs.base import (
+    Capabilities,
     OUTCOME_FAILURE,
     OUTCOME_INVALID,
     OUTCOME_RUNNING,
@@ -96,6 +97,7 @@ class Humanoid:
     q_dim: int = hm.Q_DIM
     obs_dim: int = hm.OBS_DIM
     control_dt: float = hm.CONTROL_DT
+    capabilities: ClassVar[Capabilities] = Capabilities(renders_video=True, physics_engine=True)
 
     def __init__(
         self,

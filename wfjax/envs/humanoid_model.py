@@ -29,6 +29,11 @@ START_SINK = 1e-7  # [m] the start is this much below the touching height (stand
 # (J9,J14), (J10,J15); all other joints are PD-held at 0.
 COUPLING = ((1, 4), (3, 6), (8, 13), (9, 14), (10, 15))
 LEFT_JOINTS = (1, 3, 8, 9, 10)  # the observed copies (ref. §2, state idx 5..9 and 16..20)
+JOINT_DIMS = (5, 6, 7, 8, 9)  # the state indices of their angles: C_p(x) = x[JOINT_DIMS] (eq. 27)
+# Joint-angle box of C_p = (J1, J3, J8, J9, J10) in radians (ref. §1.3 limits): where basis-function
+# centres (wfjax.basis_cli) and random motions (the benchmarks' raw-env workload) are placed.
+JOINT_LOW = (-np.pi / 2, -np.pi / 2, -np.pi / 2, -0.78 * np.pi, -np.pi)
+JOINT_HIGH = (0.99 * np.pi, np.pi / 2, np.pi / 2, np.pi / 18, np.pi)
 
 TORSO, HEAD = 0, 1
 FEET = (12, 17)
@@ -58,7 +63,7 @@ def coupling_matrix() -> np.ndarray:
 def cp_selection_matrix() -> np.ndarray:
     """The (5, 21) matrix Ĉ_p with C_p(x) = Ĉ_p x (eq. 27; paper footnote 1)."""
     c = np.zeros((Q_DIM, OBS_DIM), np.float32)
-    c[np.arange(Q_DIM), 5 + np.arange(Q_DIM)] = 1.0
+    c[np.arange(Q_DIM), JOINT_DIMS] = 1.0
     return c
 
 

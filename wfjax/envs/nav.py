@@ -13,13 +13,14 @@ Ctrl of eq. (21): the control input is q^d − x, so a command is the desired ne
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .base import OUTCOME_FAILURE, OUTCOME_RUNNING, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
+from .base import Capabilities, OUTCOME_FAILURE, OUTCOME_RUNNING, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
 
 # Wall segments (x1a, x2a, x1b, x2b) of the reference's map 0.
 WALLS = np.array(
@@ -108,6 +109,8 @@ class Navigation:
     name = "nav"
     obs_dim = 2
     q_dim = 2
+    capabilities: ClassVar[Capabilities] = Capabilities(goal_state=True, draws_map=True)
+    cpu_microbatch = 0  # no limit on the learners stepped at once (wfjax.batching)
 
     @property
     def max_steps(self) -> int:

@@ -1,7 +1,21 @@
-"""Benchmarks (not tests): compile time, wall time and env steps/s of full training runs."""
+"""Training benchmarks (not tests): compile time, wall time and env steps/s of full training runs,
+and the trainer's control steps/s next to the bare env's.
+
+    python -m benchmarks.bench nav [--out results/bench/nav_cpu.json] [key=value ...]
+        25 seeds x 1000 episodes for DCOB, WF-DCOB and WF-10/20/40 on the maze (compile, wall,
+        env steps/s); extra key=value overrides apply to every case.
+    python -m benchmarks.bench throughput --task crawl --methods dcob,wfdcob --batches 1,25,256 \\
+        [--iterations 200] [--physics mjx,mujoco] [--out results/bench/crawl_cpu.json] [key=value ...]
+        trainer control steps/s next to the bare env's at each batch size (one chunk, compiled once):
+        the env replaying the trainer's own window (--baselines replay: overhead_vs_replay), holding
+        a standing pose (hold) or doing random motions (random); key=value overrides apply to every trainer.
+
+``python scripts/bench.py ...`` is the same from any directory of a checkout.
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
 import shlex
 import sys
@@ -9,8 +23,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from .cli import compose
-from .run import Run, atomic_write, machine
+from wfjax.cli import compose
+from wfjax.devices import configure_from_argv
+from wfjax.envs import TASKS, env_class
+from wfjax.run import Run, atomic_write, machine
 
 NAV_METHODS = {"dcob": ["method=dcob"], "wfdcob": ["method=wfdcob"], "wf10": ["method=wf", "method.wires=10"],
                "wf20": ["method=wf", "method.wires=20"], "wf40": ["method=wf", "method.wires=40"]}
@@ -66,8 +82,8 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2, motion: 
     learner; MJX's solver work, and so its cost, depends on the motion)."""
     import jax
 
-    from .basis import motion_policy
-    from .batching import auto_cap, microbatched
+    from wfjax.basis import motion_policy
+    from wfjax.batching import auto_cap, microbatched
 
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
     states = jax.vmap(env.reset)(keys)
@@ -78,8 +94,9 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2, motion: 
                 return s, r
             return jax.lax.scan(step, state, None, length=control_steps)
     elif motion == "random":
-        from .basis_cli import JOINT_HIGH, JOINT_LOW
-        box = {"low": JOINT_LOW, "high": JOINT_HIGH} if env.q_dim == len(JOINT_LOW) else {}
+        from wfjax.envs import humanoid_model as hm
+
+        box = {"low": hm.JOINT_LOW, "high": hm.JOINT_HIGH} if env.q_dim == len(hm.JOINT_LOW) else {}
         start, mstep = motion_policy(env, **box)
         states = (states, jax.vmap(start)(states, keys), jax.vmap(lambda k: jax.random.fold_in(k, 1))(keys))
 
@@ -108,7 +125,7 @@ def record_window(trainer, carry, iterations: int):
     import jax
     import jax.numpy as jnp
 
-    from .batching import microbatched
+    from wfjax.batching import microbatched
 
     env = trainer.env
 
@@ -147,7 +164,7 @@ def replay_rate(env, env_state, window, microbatch: int, repeats: int = 2) -> di
     """Seconds of :func:`replay` over the batch (best of ``repeats`` after a compiling run)."""
     import jax
 
-    from .batching import microbatched
+    from wfjax.batching import microbatched
 
     fn = jax.jit(microbatched(jax.vmap(lambda s, w: replay(env, s, w)), microbatch))
     jax.block_until_ready(fn(env_state, window))
@@ -163,7 +180,7 @@ def replay_c_rate(env, env_state, window, repeats: int = 2) -> dict:
     import numpy as np
     from mujoco import batch as mjbatch
 
-    from .envs import humanoid_model as hm
+    from wfjax.envs import humanoid_model as hm
 
     eng = env.engine
     q, moved, reset = (np.asarray(a) for a in window)
@@ -232,7 +249,7 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
                 dt = min(dt, time.perf_counter() - t0)
             steps = int(np.asarray(c[0].env_steps).sum()) - s0
             rep = replay_rate(run.env, env0, window, run.trainer.loop.microbatch)
-            if getattr(run.env, "physics", None) == "mujoco":
+            if run.env.capabilities.physics_engine and run.env.physics == "mujoco":
                 c_rep = replay_c_rate(run.env, env0, window)
                 out |= {"replay_c_seconds": c_rep["seconds"],
                         "overhead_vs_raw_c": round((dt / steps) / (c_rep["seconds"] / c_rep["control_steps"]) - 1, 4)}
@@ -255,22 +272,22 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
     unknown = set(baselines) - {"replay", "hold", "random"}
     if unknown:
         raise ValueError(f"unknown baselines {sorted(unknown)}; choose from replay, hold, random")
+    has_engine = env_class(task).capabilities.physics_engine  # else one measurement, no physics= override
     rows = []
-    for b, engine in [(b, e) for e in (physics if task != "nav" else ("auto",)) for b in batches]:
+    for b, engine in [(b, e) for e in (physics if has_engine else ("auto",)) for b in batches]:
         raw = {}  # the env does not depend on the method: one raw measurement per batch and motion
         for m in methods:
             ov = [f"task={task}"] + NAV_METHODS.get(m, [f"method={m}"]) + list(overrides)
-            ov += [f"physics={engine}"] if task != "nav" else []
-            physics = task != "nav"
-            t = trainer_rate(ov, b, iterations, with_replay=physics and "replay" in baselines)
+            ov += [f"physics={engine}"] if has_engine else []
+            t = trainer_rate(ov, b, iterations, with_replay=has_engine and "replay" in baselines)
             env = t.pop("env")
-            n_sub = int(getattr(env, "n_sub", 1))
-            steps = iterations if physics else iterations * 10
-            for motion in [x for x in ("hold", "random") if x in baselines] if physics else ["hold"]:
+            n_sub = env.n_sub if has_engine else 1
+            steps = iterations if has_engine else iterations * 10
+            for motion in [x for x in ("hold", "random") if x in baselines] if has_engine else ["hold"]:
                 if motion not in raw:
                     raw[motion] = raw_env_rate(env, b, steps, motion=motion)["control_steps_per_s"]
             tr = t["control_steps_per_s"]
-            row = {"task": task, "method": m, "batch": b, "physics": getattr(env, "physics", None), "n_substeps": n_sub, "trainer_control_steps_per_s": tr,
+            row = {"task": task, "method": m, "batch": b, "physics": env.physics if has_engine else None, "n_substeps": n_sub, "trainer_control_steps_per_s": tr,
                    "trainer_physics_steps_per_s": round(tr * n_sub, 1), "trainer_compile_s": t["compile_s"]}
             for motion, rate in raw.items():
                 row |= {f"raw_{motion}_control_steps_per_s": rate, f"raw_{motion}_physics_steps_per_s": rate * n_sub,
@@ -289,3 +306,37 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(out, json.dumps(result, indent=1))
     return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m benchmarks.bench nav|throughput ...`` (see the module docstring). ``cpu_devices=N``
+    among the overrides reaches XLA first (importing this module does not start JAX's backends)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    configure_from_argv(argv)
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.bench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("suite", choices=["nav", "throughput"])
+    ap.add_argument("--methods", default=",".join(NAV_METHODS), help="comma list of " + ",".join(NAV_METHODS))
+    ap.add_argument("--task", default="nav", choices=list(TASKS))
+    ap.add_argument("--batches", default="1,25,256")
+    ap.add_argument("--iterations", type=int, default=200, help="scan iterations per timed chunk")
+    ap.add_argument("--baselines", default="replay,hold",
+                    help="humanoid raw-env baselines: comma list of replay (the trainer's own window), hold, random")
+    ap.add_argument("--physics", default="auto", help="humanoid engines side by side: comma list of auto, mujoco, mjx")
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("overrides", nargs="*")
+    a = ap.parse_intermixed_args(argv)
+    if a.suite == "throughput":
+        bench_throughput(a.task, a.methods.split(","), [int(b) for b in a.batches.split(",")], a.iterations, a.out,
+                         a.overrides, tuple(a.baselines.split(",")), tuple(a.physics.split(",")))
+        return 0
+    unknown = [m for m in a.methods.split(",") if m not in NAV_METHODS]
+    if unknown:
+        print(f"error: unknown methods {unknown}; choose from {', '.join(NAV_METHODS)}", file=sys.stderr)
+        return 1
+    bench_runs({m: NAV_METHODS[m] for m in a.methods.split(",")}, a.overrides, a.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
