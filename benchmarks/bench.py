@@ -33,8 +33,11 @@ NAV_METHODS = {"dcob": ["method=dcob"], "wfdcob": ["method=wfdcob"], "wf10": ["m
 
 
 def command_line() -> str:
-    """The command that made a result (stored next to its numbers)."""
-    return "python " + shlex.join(sys.argv)
+    """The command that made a result (stored next to its numbers): ``python -m benchmarks.<name> ...``
+    for a module run with ``-m``, else ``python <script> ...``."""
+    spec = getattr(sys.modules["__main__"], "__spec__", None)
+    head = ["-m", spec.name] if spec is not None and spec.name else sys.argv[:1]
+    return "python " + shlex.join(head + sys.argv[1:])
 
 
 def bench_runs(cases: dict[str, list[str]], extra: list[str], out: Path | None) -> dict:

@@ -2,10 +2,13 @@
 reproduce the trainer's own physical trajectory (otherwise ``overhead_vs_replay`` would compare
 different solver work)."""
 
+import sys
+import types
+
 import jax
 import numpy as np
 
-from benchmarks.bench import record_window, replay
+from benchmarks.bench import command_line, record_window, replay
 from wfjax import basis, ngnet
 from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.cli import compose
@@ -55,3 +58,13 @@ def test_throughput_json_records_command_machine_and_rows(tmp_path):
                                                     / row["trainer_control_steps_per_s"] - 1, abs=1e-4)
     with pytest.raises(ValueError, match="unknown baselines"):
         bench_throughput("nav", ["dcob"], [2], 5, None, baselines=("replay", "idle"))
+
+
+def test_command_line_names_a_module_run_with_m(monkeypatch):
+    main = types.ModuleType("__main__")
+    main.__spec__ = types.SimpleNamespace(name="benchmarks.carry_memory")
+    monkeypatch.setitem(sys.modules, "__main__", main)
+    monkeypatch.setattr(sys, "argv", ["/x/benchmarks/carry_memory.py", "--out", "a b.json"])
+    assert command_line() == "python -m benchmarks.carry_memory --out 'a b.json'"
+    main.__spec__ = None  # run as a script (python scripts/bench.py ...)
+    assert command_line() == "python /x/benchmarks/carry_memory.py --out 'a b.json'"
