@@ -2,19 +2,22 @@
 reproduce the trainer's own physical trajectory (otherwise ``overhead_vs_replay`` would compare
 different solver work)."""
 
+import sys
+import types
+
 import jax
 import numpy as np
 
+from benchmarks.bench import command_line, record_window, replay
 from wfjax import basis, ngnet
-from wfjax.basis_cli import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM
-from wfjax.bench import record_window, replay
+from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.cli import compose
 from wfjax.run import Run
 
 
 def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
     bf = tmp_path / "bf4.dat"
-    ngnet.save_dat(basis.space_filling(4, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, STATE_DIM, lloyd_iters=3), bf)
+    ngnet.save_dat(basis.space_filling(4, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, lloyd_iters=3), bf)
     cfg = compose(["task=crawl", "method=wfdcob", "seeds=3", "episodes=50", f"bf={bf}", "task.env.max_time=0.1",
                    "loop.decide_fraction=0.34", "loop.decide_passes=1", f"out={tmp_path}", "name=r",
                    "progress=false"])
@@ -42,7 +45,7 @@ def test_throughput_json_records_command_machine_and_rows(tmp_path):
 
     import pytest
 
-    from wfjax.bench import bench_throughput
+    from benchmarks.bench import bench_throughput
 
     out = tmp_path / "b.json"
     res = bench_throughput("nav", ["dcob"], [2], 5, out)
@@ -50,7 +53,18 @@ def test_throughput_json_records_command_machine_and_rows(tmp_path):
     assert saved["rows"] == res["rows"] and saved["command"].startswith("python ") and "platform" in saved["machine"]
     (row,) = saved["rows"]
     assert row["batch"] == 2 and row["trainer_control_steps_per_s"] > 0 and row["raw_hold_control_steps_per_s"] > 0
+    assert row["physics"] is None and row["n_substeps"] == 1 and "overhead_vs_replay" not in row  # no engine
     assert row["overhead_vs_hold"] == pytest.approx(row["raw_hold_control_steps_per_s"]
                                                     / row["trainer_control_steps_per_s"] - 1, abs=1e-4)
     with pytest.raises(ValueError, match="unknown baselines"):
         bench_throughput("nav", ["dcob"], [2], 5, None, baselines=("replay", "idle"))
+
+
+def test_command_line_names_a_module_run_with_m(monkeypatch):
+    main = types.ModuleType("__main__")
+    main.__spec__ = types.SimpleNamespace(name="benchmarks.carry_memory")
+    monkeypatch.setitem(sys.modules, "__main__", main)
+    monkeypatch.setattr(sys, "argv", ["/x/benchmarks/carry_memory.py", "--out", "a b.json"])
+    assert command_line() == "python -m benchmarks.carry_memory --out 'a b.json'"
+    main.__spec__ = None  # run as a script (python scripts/bench.py ...)
+    assert command_line() == "python /x/benchmarks/carry_memory.py --out 'a b.json'"
