@@ -35,7 +35,8 @@ def main(argv=None) -> int:
     from wfjax.envs import humanoid_model as hm
 
     cfg = compose(["task=crawl", "method=dcob", *a.overrides])
-    env, aset, *_ = build(cfg)
+    built = build(cfg)
+    env, aset = built.env, built.aset
     theta = aset.init_params(jax.random.PRNGKey(0))
     from wfjax import trajectory
 

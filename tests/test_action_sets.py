@@ -3,6 +3,7 @@ plain wire-fitting, checked against numpy re-derivations."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -14,6 +15,7 @@ from hypothesis import strategies as st
 
 from wfjax import ngnet, wirefit
 from wfjax.action_sets import DCOB, WFDCOB, WireFitting
+from wfjax.schema import DCOBConfig, WFConfig, WFDCOBConfig
 
 FAST = settings(max_examples=60, deadline=None)
 
@@ -53,16 +55,15 @@ def np_norm(v, norm):
     return float(np.sqrt(np.sum(v * v)) if norm == "l2" else np.max(np.abs(v)))
 
 
+GEOMETRY = dict(net=NET, cp_matrix=CP, cd_matrix=CD, dt=DT, max_action_steps=200)
+
+
 def wfdcob(**kw):
-    base = dict(net=NET, cp_matrix=CP, cd_matrix=CD, dt=DT, max_action_steps=200, interval_ranges=RANGES)
-    base.update(kw)
-    return WFDCOB(**base)
+    return WFDCOB.from_config(WFDCOBConfig(**{"interval_ranges": RANGES, **kw}), **GEOMETRY)
 
 
 def dcob(**kw):
-    base = dict(net=NET, cp_matrix=CP, cd_matrix=CD, dt=DT, max_action_steps=200, intervals=(0.2, 0.3, 0.4))
-    base.update(kw)
-    return DCOB(**base)
+    return DCOB.from_config(DCOBConfig(**{"intervals": (0.2, 0.3, 0.4), **kw}), **GEOMETRY)
 
 
 def expected_steps(T, dn_x, d, dt, max_steps, abbreviate=True):
@@ -366,10 +367,9 @@ def test_dcob_state_abbreviation_distance_and_hold_first():
 
 
 def wf(**kw):
-    base = dict(net=NET, cp_matrix=CP, cd_matrix=CD, dt=DT, max_action_steps=200, wires=20,
-                u_low=(-0.03, -0.02), u_high=(0.03, 0.05))
-    base.update(kw)
-    return WireFitting(**base)
+    """Plain wire-fitting on the asymmetric box [LO, HI] (from_config makes symmetric ones)."""
+    aset = WireFitting.from_config(WFConfig(**{"wires": 20, **kw}), **GEOMETRY)
+    return dataclasses.replace(aset, u_low=(-0.03, -0.02), u_high=(0.03, 0.05))
 
 
 LO, HI = np.array([-0.03, -0.02]), np.array([0.03, 0.05])

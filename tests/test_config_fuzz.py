@@ -49,5 +49,5 @@ def test_overrides_give_a_config_or_a_one_line_config_error(overrides):
         msg = str(e)
         assert msg and "\n" not in msg, repr(msg)
         return
-    assert run.n >= 1 and run.loop.episodes >= 1 and opts["on_nonfinite"] in ("stop", "drop")
+    assert run.n >= 1 and run.loop.episodes >= 1 and opts.on_nonfinite in ("stop", "drop")
     assert not run.dir.exists()

@@ -78,7 +78,12 @@ def test_rollout_records_match_observations(nav_run):
     (["run=/nonexistent/run"], "does not exist"),
     (["run=X", "episodes=0"], "episodes must be >= 1"),
     (["run=X", "boltzmann=maybe"], "true or false"),
-    (["run=X", "colour=red"], "unknown argument"),
+    (["run=X", "colour=red"], "unknown option 'colour'; valid keys at top level: boltzmann, episodes, fps, "
+                              "max_steps, pictures, run, seed, step, video, video_format"),
+    (["run=X", "episodes"], "arguments must be key=value overrides, got 'episodes'"),
+    (["run=X", "video_format=avi"], "video_format must be gif or mp4, got 'avi'"),
+    (["run=X", "step=-1"], "step must be >= 0, got -1"),
+    (["run=X", "max_steps=2.5"], "max_steps must be an integer or null, got 2.5"),
 ])
 def test_bad_arguments_are_one_line_errors(argv, msg, capsys):
     assert ev.main(argv) == 2

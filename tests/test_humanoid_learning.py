@@ -108,7 +108,8 @@ def test_default_humanoid_basis_is_the_bubble_set(task):
     from wfjax.basis_cli import DATA_DIR
     from wfjax.config import build
 
-    env, aset, *_ = build(compose([f"task={task}", "method=dcob"]))
+    c = build(compose([f"task={task}", "method=dcob"]))
+    env, aset = c.env, c.aset
     assert aset.net.size == 300 and aset.n_choices == 900 and aset.net.dim == STATE_DIM
     assert env.config.gains == "reference"
     record = json.loads((DATA_DIR / "humanoid_bubble300.json").read_text())

@@ -246,8 +246,8 @@ def test_schedule_from_hyper_matches_config():
 
 
 def test_config_validation():
-    LearnerConfig().validate()
+    LearnerConfig()
     for bad in (dict(gamma=1.0), dict(gamma=-0.1), dict(lam=1.5), dict(alpha0=0.0), dict(tau0=-1.0),
-                dict(alpha_decay=-0.1), dict(trace_max=0.0), dict(grad_clip=0.0)):
+                dict(alpha_decay=-0.1), dict(trace_max=0.0), dict(grad_clip=0.0), dict(gamma="x")):
         with pytest.raises(ValueError):
-            LearnerConfig(**bad).validate()
+            LearnerConfig(**bad)

@@ -75,8 +75,9 @@ def test_bad_physics_values_are_one_line_errors(override, words):
 
 
 def test_physics_auto_is_c_mujoco_on_the_cpu():
-    env, *_, resolved = build(compose(["task=crawl", "seeds=1"]))
-    assert env.physics == "mujoco" and resolved["physics"] == "mujoco" and env.cpu_microbatch == 0
+    c = build(compose(["task=crawl", "seeds=1"]))
+    env = c.env
+    assert env.physics == "mujoco" and c.resolved["physics"] == "mujoco" and env.cpu_microbatch == 0
 
 
 def test_sweep_with_the_c_backend(tmp_path, bf):
@@ -123,8 +124,8 @@ def test_each_cpu_device_steps_its_own_block(tmp_path, bf):
 
 def test_null_env_option_means_the_mjcf_value_not_the_task_default():
     """task.env.friction=null restores the MJCF's friction (the round-1 defaults), it is not dropped."""
-    env, *_ = build(compose(["task=crawl", "method=dcob", "task.env.friction=null", "task.env.cone=pyramidal"]))
+    env = build(compose(["task=crawl", "method=dcob", "task.env.friction=null", "task.env.cone=pyramidal"])).env
     assert env.config.friction is None and env.config.cone == "pyramidal"
     assert float(env.mj_model.geom_friction[1, 0]) == 2.0
-    env, *_ = build(compose(["task=crawl", "method=dcob"]))
+    env = build(compose(["task=crawl", "method=dcob"])).env
     assert env.config.friction == 100.0 and float(env.mj_model.geom_friction[1, 0]) == 100.0

@@ -283,7 +283,8 @@ def test_select_before_update_uses_the_gradient_of_the_choice():
 
     cfg = compose(["method=wfdcob", "loop.select_before_update=true", "method.grad_clip=100",
                    "method.project_norm=l2", "learner.tau0=0.1", "seeds=1", "episodes=5"])
-    env, aset, lcfg, loop, _ = config_mod.build(cfg)
+    c = config_mod.build(cfg)
+    env, aset, lcfg, loop = c.env, c.aset, c.learner, c.loop
     tr = Trainer(env, aset, lcfg, loop)
     L, _ = tr.init_learner(jax.random.PRNGKey(3))
     rng = np.random.default_rng(0)

@@ -32,6 +32,7 @@ import numpy as np
 
 from . import trajectory, wirefit
 from .ngnet import NGnet, features, nearest_distances
+from .schema import DCOBConfig, TrajectoryConfig, WFConfig, WFDCOBConfig
 
 
 @chex.dataclass
@@ -48,9 +49,11 @@ class Execution:
     j: jax.Array
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class ActionSetBase:
-    """Shared geometry: the NGnet, the env's C_p / C_d matrices and the control step.
+    """Shared geometry: the NGnet, the env's C_p / C_d matrices and the control step, and the
+    trajectory options of :class:`wfjax.schema.TrajectoryConfig` (no defaults here: an action set
+    is built from its config section by ``from_config``).
 
     Derived constants are cached as numpy arrays (never tracers), so they fold into the compiled loop.
     """
@@ -60,12 +63,19 @@ class ActionSetBase:
     cd_matrix: np.ndarray  # (Q, D)
     dt: float
     max_action_steps: int
-    norm: str = "l2"
-    dn_floor: str = "eig"
-    abbreviate: bool = True
+    norm: str
+    dn_floor: str
+    abbreviate: bool
     # the reference's trajectory generator commands q^d(t_n + j δt), j = 0, 1, ...: the first command
     # of every action is the current position (reference_algorithms §1.4); False: q^d(t_n + (j+1) δt)
-    hold_first: bool = False
+    hold_first: bool
+
+    @classmethod
+    def from_config(cls, cfg, **geometry):
+        """The action set of a method section (``cfg``: its wfjax.schema config; ``geometry``: net,
+        cp_matrix, cd_matrix, dt, max_action_steps); the learner's grad_clip / trace_max stay out."""
+        opts = {k: getattr(cfg, k) for k in cfg.keys() if k not in ("grad_clip", "trace_max")}
+        return cls(**geometry, **opts)
 
     # -- derived constants -------------------------------------------------------------------
     @property
@@ -116,15 +126,15 @@ class ActionSetBase:
         return trajectory.cubic(exe.q0, exe.qf, exe.dqf, jnp.zeros_like(exe.qf), exe.T, t)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class DCOB(ActionSetBase):
     """Discrete DCOB (§III-B): actions a = (k, g_ℓ), index a = k·|I| + ℓ, linear Q(x,a) = θ_a·φ(x)."""
 
-    intervals: tuple[float, ...] = (0.3,)
+    intervals: tuple[float, ...]
     # abbreviation distance d: "joints" ||C_p(μ_k) − C_p(x)|| (paper, reference DCOB-Q) or "state"
     # ||μ_k − x|| over the whole state (the reference's crawl DCOB, MDCOB1 with SetTargetByState:
     # reference_humanoid §5 quirk; needs x in ``begin``)
-    abbreviate_distance: str = "joints"
+    abbreviate_distance: str
 
     @property
     def n_choices(self) -> int:
@@ -180,18 +190,18 @@ class _WireFittingValues:
         return wirefit.Wires(dq[:, None] * phi[None, :], g_U)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class WFDCOB(_WireFittingValues, ActionSetBase):
     """WF-DCOB (§III-C): |K|·|I_R| wires, wire i = k·|I_R| + r tied to BF k and interval range r,
     U_i = (g_i, q_i^trg), executed through the DCOB trajectory with C_p(μ_k) → q_i^trg,
     C_d(μ_k) → 0 and T_f = g_i·δC_p(x_n, μ_k)."""
 
-    interval_ranges: tuple[tuple[float, float], ...] = ((0.1, 0.5),)
-    Fn: float = 1.0
-    C: float = 1e-3
-    eps: float = 1e-4
-    interval_unit_from: str = "centre"  # "centre" (paper: δC_p(x_n, μ_k)) or "target" (reference)
-    project_norm: str | None = None  # norm of the eq. (13) ball: None = ``norm``; "l2" (reference code)
+    interval_ranges: tuple[tuple[float, float], ...]
+    Fn: float
+    C: float
+    eps: float
+    interval_unit_from: str  # "centre" (paper: δC_p(x_n, μ_k)) or "target" (reference)
+    project_norm: str | None  # norm of the eq. (13) ball: None = ``norm``; "l2" (reference code)
 
     @property
     def n_choices(self) -> int:
@@ -237,7 +247,7 @@ class WFDCOB(_WireFittingValues, ActionSetBase):
         return self._trajectory(q_now, qf, jnp.zeros_like(qf), T, phi)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class WireFitting(_WireFittingValues, ActionSetBase):
     """Plain wire-fitting (§V-B, §VI-B): U_i drawn uniformly over the control box [u_low, u_high];
     the selected u is applied for T_WF seconds as q^d = C_p(x(t)) + u (eqs. 33-34).
@@ -248,13 +258,22 @@ class WireFitting(_WireFittingValues, ActionSetBase):
     ε and would blend all wires into one value. ``normalized=False`` uses the raw units.
     """
 
-    wires: int = 20
-    u_low: tuple[float, ...] = (-0.03, -0.03)
-    u_high: tuple[float, ...] = (0.03, 0.03)
-    T_wf: float = 0.1
-    C: float = 1e-3
-    eps: float = 1e-4
-    normalized: bool = True
+    wires: int
+    u_low: tuple[float, ...]
+    u_high: tuple[float, ...]
+    T_wf: float
+    C: float
+    eps: float
+    normalized: bool
+
+    @classmethod
+    def from_config(cls, cfg: WFConfig, **geometry):
+        """The control box is [−u_range, u_range] in every joint; plain wire-fitting follows no
+        trajectory, so the trajectory options are inert (:class:`TrajectoryConfig`'s)."""
+        half = (cfg.u_range,) * int(np.shape(geometry["cp_matrix"])[0])
+        inert = {k: getattr(TrajectoryConfig(), k) for k in TrajectoryConfig.keys()}
+        return cls(**geometry, **inert, wires=cfg.wires, u_low=tuple(-h for h in half), u_high=half, T_wf=cfg.T_wf,
+                   C=cfg.C, eps=cfg.eps, normalized=cfg.normalized)
 
     @property
     def n_choices(self) -> int:
@@ -289,3 +308,7 @@ class WireFitting(_WireFittingValues, ActionSetBase):
 
     def command(self, exe: Execution, q_now):
         return q_now + exe.offset
+
+
+# method name (wfjax.schema.METHODS) -> its action set
+ACTION_SETS = {DCOBConfig.name: DCOB, WFDCOBConfig.name: WFDCOB, WFConfig.name: WireFitting}

@@ -415,27 +415,3 @@ def load_config(run_dir: Path | str) -> dict:
     if not isinstance(cfg, dict) or "method" not in cfg or "task" not in cfg:
         raise CheckpointError(f"{path} is not a wfjax run config (no method/task)")
     return cfg
-
-
-def settings(block: dict | None) -> dict | None:
-    """Validated ``checkpoint:`` config block (None or enabled=false: no checkpoints)."""
-    if block is None:
-        return None
-    block = dict(block)
-    unknown = sorted(set(block) - {"enabled", "every_episodes", "every_chunks", "keep"})
-    if unknown:
-        raise CheckpointError(f"unknown checkpoint setting {unknown[0]!r}; choose from enabled, every_episodes, "
-                              "every_chunks, keep")
-    if not block.get("enabled", True):
-        return None
-    out = {}
-    for k in ("every_episodes", "every_chunks"):
-        v = block.get(k)
-        if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 0):
-            raise CheckpointError(f"checkpoint.{k} must be a non-negative integer or null, got {v!r}")
-        out[k] = int(v or 0)
-    keep = block.get("keep", 3)
-    if keep is not None and (not isinstance(keep, int) or isinstance(keep, bool) or keep < 1):
-        raise CheckpointError(f"checkpoint.keep must be a positive integer or null (keep all), got {keep!r}")
-    out["keep"] = keep
-    return out

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from . import config as config_mod
+from .schema import CheckpointConfig, Session
 
 
 def parse_overrides(argv: list[str]) -> list[str]:
@@ -26,8 +27,9 @@ def parse_overrides(argv: list[str]) -> list[str]:
     return list(argv)
 
 
-def compose(argv: list[str]) -> dict:
-    """Compose wfjax/configs/config.yaml with the overrides into a plain dict."""
+def compose(argv: list[str], config_name: str = "config") -> dict:
+    """Compose ``wfjax/configs/<config_name>.yaml`` (config: training, evaluate: scripts/evaluate.py)
+    with the overrides into a plain dict: one ``key=value`` grammar for every script."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.errors import HydraException
@@ -37,17 +39,17 @@ def compose(argv: list[str]) -> dict:
     overrides = parse_overrides(argv)
     try:
         with initialize_config_dir(config_dir=str(config_mod.CONFIG_DIR), version_base="1.3"):
-            cfg = hydra_compose(config_name="config", overrides=overrides)
+            cfg = hydra_compose(config_name=config_name, overrides=overrides)
     except (HydraException, OmegaConfBaseException) as e:
         first = str(e).strip().splitlines()[0]
         m = re.match(r"Could not override '([^']+)'", first)
         if m:
-            raise config_mod.ConfigError(unknown_key_message(m.group(1), overrides)) from None
+            raise config_mod.ConfigError(unknown_key_message(m.group(1), overrides, config_name)) from None
         raise config_mod.ConfigError(f"bad override: {first}") from None
     return OmegaConf.to_container(cfg, resolve=True)
 
 
-def unknown_key_message(key: str, overrides: list[str]) -> str:
+def unknown_key_message(key: str, overrides: list[str], config_name: str = "config") -> str:
     """'unknown option' with the keys that are valid at that level (for the chosen method/task)."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
@@ -55,7 +57,7 @@ def unknown_key_message(key: str, overrides: list[str]) -> str:
 
     groups = [o for o in overrides if o.split("=", 1)[0] in ("method", "task")]
     with initialize_config_dir(config_dir=str(config_mod.CONFIG_DIR), version_base="1.3"):
-        node = OmegaConf.to_container(hydra_compose(config_name="config", overrides=groups))
+        node = OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=groups))
     parts = key.split(".")
     for p in parts[:-1]:
         node = node.get(p) if isinstance(node, dict) else None
@@ -72,38 +74,25 @@ def run_dir_for(cfg: dict) -> Path:
     """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise)."""
     from .rundir import check_name
 
-    name = cfg.get("name")
+    session = Session.from_mapping(cfg)
+    name = session.name
     if name is None:
         name = f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}"
     try:
         name = check_name(name)
     except ValueError as e:
         raise config_mod.ConfigError(str(e)) from None
-    return Path(str(cfg.get("out") or "runs")) / name
+    return Path(session.out) / name
 
 
 # the only overrides that may change on resume (run-time settings, not part of the run's config.yaml)
 RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices", "on_nonfinite", "overwrite",
                "physics_threads")
-NONFINITE = ("stop", "drop")
 
 
-def run_options(cfg: dict) -> dict:
-    """The run-time settings of a composed config, validated (one-line ConfigError):
-    progress, time_limit_s (> 0 seconds or null), overwrite, on_nonfinite (stop or drop)."""
-    limit = cfg.get("time_limit_s")
-    if limit is not None:
-        limit = config_mod.as_float("time_limit_s", limit)
-        if not limit > 0:
-            raise config_mod.ConfigError(f"time_limit_s must be > 0 (seconds) or null, got {limit}")
-    cpu = cfg.get("cpu_devices")
-    if cpu is not None and cpu != "auto" and (isinstance(cpu, bool) or not isinstance(cpu, int) or cpu < 1):
-        raise config_mod.ConfigError(f"cpu_devices must be a positive integer, auto or null, got {cpu!r}")
-    mode = cfg.get("on_nonfinite", "stop")
-    if mode not in NONFINITE:
-        raise config_mod.ConfigError(f"on_nonfinite must be stop or drop, got {mode!r}")
-    return {"progress": config_mod.as_bool("progress", cfg.get("progress", True)), "time_limit": limit,
-            "overwrite": config_mod.as_bool("overwrite", cfg.get("overwrite", False)), "on_nonfinite": mode}
+def checkpoint_settings(cfg: dict) -> dict | None:
+    """The ``checkpoint:`` block as :meth:`wfjax.run.Run.train` takes it (None: off)."""
+    return CheckpointConfig.from_mapping(cfg.get("checkpoint")).settings()
 
 
 def _override_key(arg: str) -> str:
@@ -141,7 +130,7 @@ def _set(tree: dict, key: str, value) -> None:
 def _check_resume_target(resume_dir: Path, given: dict, keys: set) -> None:
     """``out=`` / ``name=`` given on resume must point at the run being resumed."""
     d = Path(resume_dir).resolve()
-    if "out" in keys and Path(str(given.get("out") or "runs")).resolve() != d.parent:
+    if "out" in keys and Path(Session.from_mapping(given).out).resolve() != d.parent:
         raise config_mod.ConfigError(f"resume={resume_dir}: out={given.get('out')} is not the folder holding "
                                      "the run being resumed")
     if "name" in keys and str(given.get("name")) != d.name:
@@ -171,13 +160,13 @@ def resume_run(argv: list[str], resume_dir: str):
         if key in ("out", "name"):
             continue
         if key in ("method", "task"):
-            want, have = given[key]["name"], run.resolved[key]["name"]
+            want, have = given[key]["name"], {"method": run.config.method.name, "task": run.config.task}[key]
             if want != have:
                 raise config_mod.ConfigError(f"resume={resume_dir}: {key}={want} but the run's {key} is {have} "
                                              f"(the {key} cannot change on resume)")
             continue
         _set(merged, key, _MISSING if a.startswith("~") else _get(given, key))
-    diff = config_diff(normalize(run.resolved), normalize(config_mod.build(merged)[4]))
+    diff = config_diff(normalize(run.resolved), normalize(config_mod.build(merged).resolved))
     diff.sort(key=lambda d: not any(d.startswith(k + ":") or d.startswith(k + ".") for k in keys))
     if diff:
         raise config_mod.ConfigError(
@@ -219,14 +208,13 @@ def configure(argv: list[str]):
     memory its carry needs; nothing is compiled or written. Every problem is a one-line ConfigError
     (the checkpoint settings', device, basis-file and memory errors included)."""
     from .checkpoint import CheckpointError
-    from .checkpoint import settings as checkpoint_settings
     from .run import Run
 
     try:
         cfg = compose(argv)
         run_dir = run_dir_for(cfg)
-        opts = run_options(cfg)
-        ckpt = checkpoint_settings(cfg.get("checkpoint"))
+        opts = Session.from_mapping(cfg)
+        ckpt = checkpoint_settings(cfg)
         run = Run(cfg, run_dir)
         run.check_memory()
     except config_mod.ConfigError:
@@ -239,17 +227,15 @@ def configure(argv: list[str]):
 def start(argv: list[str], resume: str | None):
     """(Run, run-time options, checkpoint settings) with the run folder locked; every problem is a
     one-line error before anything is compiled or written."""
-    from .checkpoint import settings as checkpoint_settings
-
     if resume is None:
         run, opts, ckpt = configure(argv)
-        prepare_run_dir(run, opts["overwrite"])
+        prepare_run_dir(run, opts.overwrite)
         return run, opts, ckpt
     if any(_top(a) == "overwrite" and a.split("=", 1)[1].lower() == "true" for a in argv):
         raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
     run, cfg = resume_run(argv, resume)
-    opts = run_options(cfg)
-    ckpt = checkpoint_settings(cfg.get("checkpoint"))
+    opts = Session.from_mapping(cfg)
+    ckpt = checkpoint_settings(cfg)
     run.check_memory()
     run.lock.acquire()
     return run, opts, ckpt
@@ -271,8 +257,8 @@ def train_main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
-        summary = run.train(progress=opts["progress"], checkpoint=ckpt, resume=resume is not None,
-                            time_limit=opts["time_limit"], on_nonfinite=opts["on_nonfinite"])
+        summary = run.train(progress=opts.progress, checkpoint=ckpt, resume=resume is not None,
+                            time_limit=opts.time_limit_s, on_nonfinite=opts.on_nonfinite)
     except NonFiniteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3

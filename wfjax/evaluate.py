@@ -22,63 +22,23 @@ import numpy as np
 
 from .checkpoint import CheckpointError
 from .envs.base import OUTCOME_FAILURE, OUTCOME_NAMES, OUTCOME_SUCCESS
-
-DEFAULTS = {"run": None, "step": "latest", "episodes": 10, "boltzmann": False, "seed": 0, "max_steps": None,
-            "video": None, "video_format": "gif", "fps": 50, "pictures": True}
+from .schema import EvalConfig
 
 
 class EvaluationError(CheckpointError):
     """Bad evaluation arguments (one-line message)."""
 
 
-def _bool(key, v: str) -> bool:
-    if v.lower() in ("true", "1", "yes", "on"):
-        return True
-    if v.lower() in ("false", "0", "no", "off"):
-        return False
-    raise EvaluationError(f"{key} must be true or false, got {v!r}")
+def parse_args(argv: list[str]) -> EvalConfig:
+    """``key=value`` arguments of ``scripts/evaluate.py`` (see the module docstring), in the grammar
+    of the training overrides (wfjax/configs/evaluate.yaml), checked by :class:`EvalConfig`."""
+    from .cli import compose
+    from .config import ConfigError
 
-
-def _int(key, v: str, lo: int, null_ok: bool = False):
-    if null_ok and v.lower() in ("null", "none", ""):
-        return None
     try:
-        n = int(v)
-    except ValueError:
-        raise EvaluationError(f"{key} must be an integer{' or null' if null_ok else ''}, got {v!r}") from None
-    if n < lo:
-        raise EvaluationError(f"{key} must be >= {lo}, got {n}")
-    return n
-
-
-def parse_args(argv: list[str]) -> dict:
-    """``key=value`` arguments of ``scripts/evaluate.py`` (see the module docstring)."""
-    args = dict(DEFAULTS)
-    for arg in argv:
-        if "=" not in arg or arg.startswith("="):
-            raise EvaluationError(f"arguments must be key=value, got {arg!r}")
-        k, v = arg.split("=", 1)
-        if k not in DEFAULTS:
-            raise EvaluationError(f"unknown argument {k!r}; choose from {', '.join(DEFAULTS)}")
-        if k == "run":
-            args[k] = v
-        elif k == "step":
-            args[k] = "latest" if v in ("latest", "", "null") else _int(k, v, 0)
-        elif k in ("episodes", "fps"):
-            args[k] = _int(k, v, 1)
-        elif k == "seed":
-            args[k] = _int(k, v, 0)
-        elif k in ("max_steps", "video"):
-            args[k] = _int(k, v, 1 if k == "max_steps" else 0, null_ok=True)
-        elif k in ("boltzmann", "pictures"):
-            args[k] = _bool(k, v)
-        elif k == "video_format":
-            if v not in ("gif", "mp4"):
-                raise EvaluationError(f"video_format must be gif or mp4, got {v!r}")
-            args[k] = v
-    if not args["run"]:
-        raise EvaluationError("missing run=<run dir>")
-    return args
+        return EvalConfig.from_mapping(compose(argv, config_name="evaluate"))
+    except ConfigError as e:
+        raise EvaluationError(str(e)) from None
 
 
 # -- roll-outs -------------------------------------------------------------------------------------
@@ -128,20 +88,22 @@ def _host(tree, n):
     return jax.tree.map(lambda a: to_host(a)[:n], tree)
 
 
-def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, seed: int = 0,
-             max_steps: int | None = None, pictures: bool = True, video: int | None = None,
-             video_format: str = "gif", fps: int = 50, write: bool = True) -> dict:
-    """Evaluate checkpoint ``step`` (None / "latest": the latest readable) of ``run_dir``; returns
-    the result written to ``evaluation[-<step>].json``."""
+def evaluate(run_dir, write: bool = True, **options) -> dict:
+    """Evaluate ``run_dir`` with the :class:`EvalConfig` ``options`` (step None / "latest": the
+    latest readable checkpoint); returns the result written to ``evaluation[-<step>].json``."""
     from .learner import decayed
     from .run import Run
 
+    o = EvalConfig(run=str(run_dir), **options)
+    step, episodes, boltzmann, seed, max_steps = o.step, o.episodes, o.boltzmann, o.seed, o.max_steps
+    pictures, video, video_format, fps = o.pictures, o.video, o.video_format, o.fps
+
     run = Run.from_dir(run_dir)
-    named = step not in (None, "latest")
+    named = step != "latest"
     carry, meta, step = run.restore(int(step) if named else None)
     L = _host(carry[0], run.n)
     table = run.learner_table()
-    nav = run.resolved["task"]["name"] == "nav"
+    nav = run.config.task == "nav"
     if video is not None and (nav or not hasattr(run.env, "mj_model")):
         raise EvaluationError("video= is for the humanoid tasks; the maze gets eval-map.png")
     if video is not None and video >= run.n:
@@ -153,7 +115,7 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
     keys = eval_keys(seed, run.n, episodes)
     steps_max = int(max_steps or run.env.max_steps)
     result = {"run": str(run.dir), "step": int(step), "checkpoint_reason": meta.get("reason"),
-              "task": run.resolved["task"]["name"], "method": run.resolved["method"]["name"],
+              "task": run.config.task, "method": run.config.method.name,
               "learners": run.n, "eval_episodes": episodes, "eval_seed": seed, "max_steps": steps_max,
               "episodes_trained": [int(e) for e in L.episode], "policies": {}}
     policies = {"greedy": None}
@@ -231,8 +193,7 @@ def main(argv: list[str] | None = None) -> int:
 
         check_gl_env()  # an invalid $MUJOCO_GL breaks ``import mujoco`` (the humanoid env) otherwise
         args = parse_args(argv)
-        run = args.pop("run")
-        result = evaluate(run, **args)
+        result = evaluate(args.run, **{k: getattr(args, k) for k in EvalConfig.keys() if k != "run"})
     except CheckpointError as e:  # EvaluationError, RenderError and checkpoint faults
         print(f"error: {e}", file=sys.stderr)
         return 2

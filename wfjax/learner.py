@@ -12,7 +12,6 @@ received while the action ran and γ is applied once per action.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import chex
@@ -20,33 +19,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-
-@dataclasses.dataclass(frozen=True)
-class LearnerConfig:
-    """Hyper-parameters of Peng's Q(λ) and the exploration schedule (all per episode N_eps)."""
-
-    gamma: float = 0.9
-    lam: float = 0.9
-    alpha0: float = 0.7
-    alpha_decay: float = 0.002
-    alpha_min: float = 0.0
-    tau0: float = 0.03
-    tau_decay: float = 0.001
-    tau_min: float = 1e-30
-    grad_clip: float = math.inf  # C_maxgrad of eq. (17); inf = off
-    trace_max: float = math.inf  # replacing-trace clip (DCOB: 1.0); inf = accumulating traces
-
-    def validate(self) -> None:
-        if not 0.0 <= self.gamma < 1.0:
-            raise ValueError(f"gamma must be in [0, 1), got {self.gamma}")
-        if not 0.0 <= self.lam <= 1.0:
-            raise ValueError(f"lambda must be in [0, 1], got {self.lam}")
-        for name in ("alpha0", "tau0", "grad_clip", "trace_max"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("alpha_decay", "tau_decay", "alpha_min", "tau_min"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+from .schema import LearnerConfig
 
 
 @chex.dataclass

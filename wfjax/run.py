@@ -98,15 +98,16 @@ class Run:
     """A configured training run (see module docstring)."""
 
     def __init__(self, cfg: dict, run_dir: Path):
-        self.env, self.aset, self.lcfg, self.loop, self.resolved = config_mod.build(cfg)
+        self.config = c = config_mod.build(cfg)
+        self.env, self.aset, self.lcfg, self.loop = c.env, c.aset, c.learner, c.loop
+        self.resolved = c.resolved  # written to config.yaml; its hash tags the checkpoints
         self.trainer = Trainer(self.env, self.aset, self.lcfg, self.loop)
         self.dir = Path(run_dir)
-        self.chunk = self.resolved["chunk"]
-        self.seeds = self.resolved["seeds"]
-        self.settings = sweep.grid(self.resolved.get("sweep") or {})
+        self.chunk = c.run.chunk
+        self.seeds = c.run.seeds
+        self.settings = sweep.grid(c.sweep)
         self.n = len(self.settings) * self.seeds  # real learners (setting-major: setting·seeds + seed)
-        self.mesh, self.n_padded = sharding.learner_mesh(self.n, self.resolved.get("devices"),
-                                                         self.resolved.get("pad", True))
+        self.mesh, self.n_padded = sharding.learner_mesh(self.n, c.run.devices, c.run.pad)
         self.lock = RunLock(self.dir)
 
     def carry_shapes(self, n: int | None = None):
@@ -138,7 +139,7 @@ class Run:
 
     def learner_table(self) -> list[dict]:
         """Learner index → (setting, seed index, hyper-parameters)."""
-        base = self.resolved["learner"]
+        base = self.lcfg.schedule()
         return [{"learner": i * self.seeds + s, "setting": i, "seed_index": s, **base, **st}
                 for i, st in enumerate(self.settings) for s in range(self.seeds)]
 
@@ -149,7 +150,7 @@ class Run:
         rows = table + [table[-1]] * pad
         hyp = Hyper(**{k: jnp.asarray([r[k] for r in rows], jnp.float32) for k in SWEEPABLE})
         seeds = jnp.asarray([r["seed_index"] for r in rows])
-        base = jax.random.PRNGKey(self.resolved["seed"])
+        base = jax.random.PRNGKey(self.config.run.seed)
         keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(seeds)
         padding = jnp.arange(self.n_padded) >= self.n
         init = jax.jit(jax.vmap(self.trainer.init_learner), out_shardings=sharding.spec(self.mesh))
@@ -200,7 +201,7 @@ class Run:
         write_table(self.dir / "outcomes.csv", oc, "%d", marked)
         common = max(int(shown[keep].min()), 1)
         returns, lengths, outcomes = (a[:, :common] for a in (returns, lengths, outcomes))
-        if len(self.settings) > 1 or self.resolved.get("sweep"):
+        if len(self.settings) > 1 or self.config.sweep:
             sweep.write_outputs(self.dir, self.settings, self.seeds, returns, lengths, outcomes, atomic_write,
                                 keep=keep)
         summary = metrics.summarize(returns[keep], lengths[keep], outcomes[keep])
@@ -209,9 +210,9 @@ class Run:
         summary.update(summary_extra)
         summary["outcome_codes"] = dict(enumerate(OUTCOME_NAMES))
         atomic_write(self.dir / "summary.json", json.dumps(summary, indent=1, default=float))
-        r = self.resolved
+        c = self.config
         plotting.learning_curve(returns[keep], self.dir / "curve.png",
-                                f"{r['method']['name']} on {r['task']['name']} ({int(keep.sum())} learners)")
+                                f"{c.method.name} on {c.task} ({int(keep.sum())} learners)")
         return summary
 
     def greedy_rollouts(self, params, max_steps: int | None = None, tau: float | None = None, key=None):
@@ -222,7 +223,7 @@ class Run:
         steps = max_steps or self.env.max_steps
         roll = make_rollout(self.env, self.aset, steps, tau)
         roll = jax.jit(microbatched(jax.vmap(roll), self.trainer.loop.microbatch))
-        keys = learner_keys(self.resolved["seed"] + 7919, self.n) if key is None else key
+        keys = learner_keys(self.config.run.seed + 7919, self.n) if key is None else key
         return jax.tree.map(np.asarray, roll(params, keys))[:4]
 
     def nav_figure(self, params, max_steps: int = 2000):
@@ -392,7 +393,7 @@ class Run:
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=E, initial=ep0, desc=f"{self.resolved['method']['name']}/{self.resolved['task']['name']}",
+            bar = tqdm(total=E, initial=ep0, desc=f"{self.config.method.name}/{self.config.task}",
                        unit="ep", dynamic_ncols=True)
         t0 = time.perf_counter()
         steps0 = int(np.asarray(carry[0].env_steps).sum())
@@ -478,7 +479,7 @@ class Run:
         else:
             extra["diverged_learners"] = self._diverged(L)
             summary = self.write_logs(rec, extra, counts=np.asarray(L.episode)[: self.n], diverged=~live)
-        if self.resolved["task"]["name"] == "nav":
+        if self.config.task == "nav":
             self.nav_figure(L.params)
         if stopped:
             d = self._diverged(L)[0]

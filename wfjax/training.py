@@ -34,7 +34,6 @@ so the stored values are stale by one update).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
@@ -46,18 +45,7 @@ from .action_sets import Execution
 from .batching import microbatched
 from .envs.base import OUTCOME_INVALID, EpisodeFlags
 from .learner import Hyper, LearnerConfig, boltzmann, clip_scale, decayed, hyper, q_lambda_update
-
-
-@dataclasses.dataclass(frozen=True)
-class LoopConfig:
-    episodes: int = 1000
-    sync_actions: bool = True
-    finish_action: bool = False
-    bootstrap_terminal: bool = False
-    select_before_update: bool = False
-    decide_fraction: float = 0.125  # per-step schedule: decision slots per pass, as a fraction of the batch
-    decide_passes: int = 0  # per-step schedule: passes of decision slots per control step (0: all due)
-    microbatch: int = 0  # run the learners in consecutive chunks of at most this many (0: one batch)
+from .schema import LoopConfig
 
 
 @chex.dataclass
@@ -222,7 +210,7 @@ class Trainer:
         grad = aset.grad_tree(dq * s, L.phi, jax.tree.map(lambda r: r * s, rest))
         h = L.hyper
         alpha = decayed(h.alpha0, h.alpha_decay, h.alpha_min, L.episode)
-        cfg = dataclasses.replace(lcfg, gamma=h.gamma, lam=h.lam)
+        cfg = lcfg.traced(gamma=h.gamma, lam=h.lam)
         target = L.R + h.gamma * v_next
         finite = jnp.isfinite(target - L.q_sel) & jnp.isfinite(target - L.v_sel) & jnp.isfinite(norm)
         update = due & ~flags.invalid & finite

@@ -1,5 +1,7 @@
-# wfjax run configuration. Values left null take the task's per-method default (wfjax/configs/task/*.yaml),
-# which follow the paper (§V, §VI) or, where the paper is silent, the reference implementation.
+# wfjax run configuration. The defaults live in wfjax/schema.py (tests/test_schema.py keeps the values
+# here equal to them). A null takes the task's value (wfjax/configs/task/*.yaml: its per_method entry,
+# then its own) where the task sets one, else the schema default; tasks follow the paper (§V, §VI) or,
+# where the paper is silent, the reference implementation.
 defaults:
   - method: wfdcob
   - task: nav
@@ -15,11 +17,11 @@ progress: true     # tqdm progress bar
 time_limit_s: null # stop training at the first chunk boundary after this many seconds (logs keep the completed episodes)
 bf: null           # basis functions: null = the task's default set, or a path to a .dat file
 
-learner:           # Peng's Q(lambda) (eq. 1) and exploration (eq. 18); null = task/method default
+learner:           # Peng's Q(lambda) (eq. 1) and exploration (eq. 18); null = the task's value (crawl, jump)
   gamma: 0.9
   lam: 0.9
   alpha0: null
-  alpha_decay: null
+  alpha_decay: 0.002
   alpha_min: null
   tau0: null
   tau_decay: null

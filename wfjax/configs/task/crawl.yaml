@@ -20,7 +20,7 @@ env:               # wfjax.envs.humanoid.Humanoid options (task.env.<key>=...)
   cone: elliptic           # friction cone: elliptic or pyramidal (a large friction needs elliptic)
   collide_all: false       # all non-jointed link pairs collide (ODE reference) instead of the MJCF pair list
   max_time: null     # episode time limit [s] (null: 20 crawl, 5 jump)
-learner: {alpha0: 0.3, alpha_decay: 0.002, alpha_min: 0.05, tau0: 5.0, tau_decay: 0.004}
+learner: {alpha0: 0.3, alpha_min: 0.05, tau0: 5.0, tau_decay: 0.004}  # alpha_decay 0.002: the schema default
 per_method:
   dcob: {intervals: [0.075, 0.1, 0.2], abbreviate_distance: state}  # the reference crawl agent's (results/humanoid_fidelity)
   wfdcob: {interval_ranges: [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]}

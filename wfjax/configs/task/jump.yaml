@@ -20,7 +20,7 @@ env:               # wfjax.envs.humanoid.Humanoid options (task.env.<key>=...)
   cone: elliptic           # friction cone: elliptic or pyramidal (a large friction needs elliptic)
   collide_all: false       # all non-jointed link pairs collide (ODE reference) instead of the MJCF pair list
   max_time: null     # episode time limit [s] (null: 20 crawl, 5 jump)
-learner: {alpha0: 0.3, alpha_decay: 0.002, alpha_min: 0.05, tau0: 5.0, tau_decay: 0.001}
+learner: {alpha0: 0.3, alpha_min: 0.05, tau0: 5.0}  # alpha_decay 0.002, tau_decay 0.001: the schema defaults
 per_method:
   dcob: {intervals: [0.075, 0.1, 0.2]}
   wfdcob: {interval_ranges: [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]}

@@ -1,0 +1,178 @@
+"""One source for every default (issue 15, item 5): the YAML files under wfjax/configs/ hold the keys
+hydra needs, with exactly the defaults of wfjax.schema; a YAML null is allowed only where a task file
+sets the value; task files set only what differs from the defaults; every section checks its values
+with one-line errors in ``__post_init__``."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+import yaml
+
+from wfjax import schema
+from wfjax.config import CONFIG_DIR, ConfigError, choices
+
+TOP = (schema.RunConfig, schema.Session)
+SECTIONS = {"learner": schema.LearnerConfig, "loop": schema.LoopConfig, "checkpoint": schema.CheckpointConfig}
+NOT_FROM_YAML = {"learner": ("grad_clip", "trace_max"), "loop": ("episodes",)}  # set from other sections
+
+
+def load(name: str) -> dict:
+    return yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
+
+
+TASKS = {t: load(f"task/{t}") for t in choices("task")}
+
+
+def default(cls, key):
+    f = {f.name: f for f in dataclasses.fields(cls)}[key]
+    assert f.default is not dataclasses.MISSING, f"{cls.__name__}.{key} has no default"
+    return f.default
+
+
+def same(a, b) -> bool:
+    """Equal as YAML reads them (tuples as lists, .inf as inf)."""
+    norm = (lambda v: [norm(x) for x in v] if isinstance(v, (list, tuple)) else v)
+    a, b = norm(a), norm(b)
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isinf(a) and a == b)
+
+
+def task_sets(where: str, key: str, method: str | None = None) -> list[str]:
+    """Tasks whose file sets ``key`` of section ``where`` (top, learner, loop or method)."""
+    out = []
+    for name, t in TASKS.items():
+        per = (t.get("per_method") or {})
+        blocks = {"top": [t], "loop": [t], "learner": [t.get("learner") or {}, *per.values()],
+                  "method": [per.get(method) or {}]}[where]
+        if any(b.get(key) is not None for b in blocks):
+            out.append(name)
+    return out
+
+
+def check_block(block: dict, cls, where: str, method: str | None = None, ignore=()) -> None:
+    """Every key of ``cls`` is in ``block`` with its default (null: only where a task sets it)."""
+    missing = set(cls.keys()) - set(block) - set(ignore)
+    assert not missing, f"{where}: keys of {cls.__name__} missing in the YAML: {sorted(missing)}"
+    for key in cls.keys():
+        if key in ignore:
+            continue
+        value, want = block[key], default(cls, key)
+        if value is None and want is not None:
+            assert task_sets(where, key, method), f"{where}.{key}: null in the YAML, but no task sets it " \
+                                                  f"(the default is {want!r})"
+        else:
+            assert same(value, want), f"{where}.{key}: YAML {value!r} != {cls.__name__} default {want!r}"
+
+
+def test_config_yaml_holds_the_schema_defaults():
+    cfg = load("config")
+    top = {k: v for k, v in cfg.items() if k not in ("defaults", "sweep", *SECTIONS)}
+    keys = {k for cls in TOP for k in cls.keys()}
+    assert set(top) == keys, f"top-level keys: YAML only {sorted(set(top) - keys)}, schema only {sorted(keys - set(top))}"
+    for cls in TOP:
+        check_block({k: top[k] for k in cls.keys()}, cls, "top")
+    for name, cls in SECTIONS.items():
+        ignore = NOT_FROM_YAML.get(name, ())
+        assert set(cfg[name]) == set(cls.keys()) - set(ignore), name
+        check_block(cfg[name], cls, name, ignore=ignore)
+    assert tuple(cfg["sweep"]) == schema.LearnerConfig.SWEEPABLE and all(v is None for v in cfg["sweep"].values())
+
+
+@pytest.mark.parametrize("method", choices("method"))
+def test_method_yaml_holds_the_schema_defaults(method):
+    block = load(f"method/{method}")
+    cls = schema.METHODS[block.pop("name")]
+    assert cls.name == method and set(block) == set(cls.keys()), sorted(set(block) ^ set(cls.keys()))
+    check_block(block, cls, "method", method)
+
+
+def test_evaluate_yaml_holds_the_schema_defaults():
+    block = load("evaluate")
+    assert set(block) == set(schema.EvalConfig.keys())
+    for key, value in block.items():
+        assert same(value, default(schema.EvalConfig, key)), key
+
+
+@pytest.mark.parametrize("task", list(TASKS))
+def test_task_files_only_override(task):
+    """A task's value that equals the default would be a second source for it."""
+    t = TASKS[task]
+    for key in ("seeds", "episodes", "chunk"):
+        if key in t:
+            assert t[key] != default(schema.RunConfig, key), f"{task}.{key} repeats the default"
+    if "sync_actions" in t:
+        assert t["sync_actions"] != default(schema.LoopConfig, "sync_actions"), f"{task}.sync_actions"
+    for key, value in (t.get("learner") or {}).items():
+        assert not same(value, default(schema.LearnerConfig, key)), f"{task}.learner.{key} repeats the default"
+    for method, per in (t.get("per_method") or {}).items():
+        cls = schema.METHODS[method]
+        for key, value in per.items():
+            owner = cls if key in cls.keys() else schema.LearnerConfig
+            assert not same(value, default(owner, key)), f"{task}.per_method.{method}.{key} repeats the default"
+
+
+def test_the_old_triple_defaults_are_one():
+    """decide_fraction and tau0 used to have 3 and 4 defaults; the YAML keeps the keys only."""
+    assert schema.LoopConfig(episodes=1).decide_fraction == 0.125 == load("config")["loop"]["decide_fraction"]
+    assert load("config")["learner"]["tau0"] is None and schema.LearnerConfig().tau0 == 0.03
+    assert "tau0" not in (TASKS["nav"].get("learner") or {})
+
+
+@pytest.mark.parametrize("cls, kw, words", [
+    (schema.LoopConfig, dict(episodes=1, decide_fraction=0), "loop.decide_fraction must be in (0, 1], got 0.0"),
+    (schema.LoopConfig, dict(episodes=1, microbatch="some"), "loop.microbatch must be an integer, got 'some'"),
+    (schema.LoopConfig, dict(episodes=1, microbatch=-2), "loop.microbatch must be >= 0 (0: off) or auto, got -2"),
+    (schema.RunConfig, dict(seeds=0), "seeds must be >= 1, got 0"),
+    (schema.RunConfig, dict(physics="gpu"), "physics must be one of auto, mujoco, mjx, got 'gpu'"),
+    (schema.RunConfig, dict(bf=1), "bf must be a path to a .dat file or null, got 1"),
+    (schema.LearnerConfig, dict(gamma="abc"), "learner.gamma must be a number, got 'abc'"),
+    (schema.LearnerConfig, dict(grad_clip=[1]), "method.grad_clip must be a number, got [1]"),
+    (schema.WFDCOBConfig, dict(interval_ranges=[[0.5, 0.1]]),
+     "method.interval_ranges: each range needs 0 < start <= end, got (0.5, 0.1)"),
+    (schema.WFConfig, dict(wires=0), "method.wires must be >= 1, got 0"),
+    (schema.Session, dict(time_limit_s=0), "time_limit_s must be > 0 (seconds) or null, got 0.0"),
+    (schema.Session, dict(cpu_devices=0), "cpu_devices must be a positive integer, auto or null, got 0"),
+    (schema.CheckpointConfig, dict(keep=0), "checkpoint.keep must be a positive integer or null (keep all), got 0"),
+    (schema.EvalConfig, dict(episodes=2), "missing run=<run dir>"),
+    (schema.EvalConfig, dict(run="r", video_format="avi"), "video_format must be gif or mp4, got 'avi'"),
+])
+def test_sections_check_their_values_in_post_init(cls, kw, words):
+    with pytest.raises(ConfigError) as e:
+        cls(**kw)
+    assert str(e.value) == words
+
+
+def test_sections_are_frozen_and_convert():
+    loop = schema.LoopConfig(episodes=3)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        loop.episodes = 4
+    assert schema.LearnerConfig(tau0=".inf").tau0 == math.inf
+    assert schema.WFDCOBConfig(interval_ranges=[[0.1, 0.2]]).interval_ranges == ((0.1, 0.2),)
+    assert schema.CheckpointConfig(every_chunks=None).every_chunks == 0
+
+
+def test_layers_take_the_first_value_that_is_not_null():
+    got = schema.LearnerConfig.layered({"tau0": None, "gamma": 0.5}, {"tau0": 0.1}, {"tau0": 5.0, "alpha0": 0.3})
+    assert (got.gamma, got.tau0, got.alpha0, got.lam) == (0.5, 0.1, 0.3, 0.9)
+    with pytest.raises(ConfigError, match="unknown method 'x'; choose one of dcob, wfdcob, wf"):
+        schema.method_config("x", {})
+
+
+@pytest.mark.parametrize("method, aset_type", [("dcob", "DCOB"), ("wfdcob", "WFDCOB"), ("wf", "WireFitting")])
+def test_build_gives_a_typed_config_and_the_method_builds_its_action_set(method, aset_type):
+    from wfjax.action_sets import ACTION_SETS
+    from wfjax.cli import compose
+    from wfjax.config import build
+
+    c = build(compose([f"method={method}", "learner.alpha0=0.5"]))
+    assert isinstance(c.method, schema.METHODS[method]) and type(c.aset).__name__ == aset_type
+    assert type(c.aset) is ACTION_SETS[method]
+    assert c.learner.alpha0 == 0.5 and c.learner.grad_clip == c.method.grad_clip and c.loop.episodes == c.run.episodes
+    assert c.loop.microbatch == 0  # auto: off for the maze
+    assert c.resolved["method"] == {"name": method, **c.method.as_dict()} and c.resolved["learner"]["alpha0"] == 0.5
+    if method == "wf":  # the nav wf learner's own tau0, a symmetric control box of half-width u_range
+        assert c.learner.tau0 == 0.1 and c.aset.u_low == (-0.03, -0.03) and c.aset.u_high == (0.03, 0.03)
+    else:
+        assert c.learner.tau0 == schema.LearnerConfig().tau0
