@@ -176,3 +176,9 @@ def test_build_gives_a_typed_config_and_the_method_builds_its_action_set(method,
         assert c.learner.tau0 == 0.1 and c.aset.u_low == (-0.03, -0.03) and c.aset.u_high == (0.03, 0.03)
     else:
         assert c.learner.tau0 == schema.LearnerConfig().tau0
+
+
+def test_every_method_has_a_yaml_a_section_and_an_action_set():
+    from wfjax.action_sets import ACTION_SETS
+
+    assert set(ACTION_SETS) == set(schema.METHODS) == set(choices("method"))
