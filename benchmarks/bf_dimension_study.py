@@ -38,7 +38,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from wfjax import basis, ngnet  # noqa: E402
 from wfjax.basis_cli import DATA_DIR, JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM  # noqa: E402
 from wfjax.envs.humanoid import Humanoid  # noqa: E402
-from wfjax.run import atomic_write, machine  # noqa: E402
+from wfjax.run import machine  # noqa: E402
+from wfjax.runfiles import atomic_write  # noqa: E402
 
 GROUPS = {"torso height": [0], "torso quaternion": [1, 2, 3, 4], "joint angles": list(range(5, 10)),
           "torso velocities": list(range(10, 16)), "joint rates": list(range(16, 21))}

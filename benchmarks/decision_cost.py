@@ -22,7 +22,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from wfjax.cli import compose  # noqa: E402
-from wfjax.run import Run, atomic_write, machine  # noqa: E402
+from wfjax.run import Run, machine  # noqa: E402
+from wfjax.runfiles import atomic_write  # noqa: E402
 from wfjax.training import _flags  # noqa: E402
 
 

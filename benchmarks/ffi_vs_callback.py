@@ -48,7 +48,8 @@ def main(argv=None) -> int:
                          "cpu_us_per_learner_control_step": round(float(out[1]), 1)})
             print(json.dumps(rows[-1]), flush=True)
     if a.out:
-        from wfjax.run import atomic_write, machine
+        from wfjax.run import machine
+        from wfjax.runfiles import atomic_write
 
         a.out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(a.out, json.dumps({"command": "python " + " ".join(sys.argv), "machine": machine(),

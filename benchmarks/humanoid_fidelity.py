@@ -115,7 +115,8 @@ def main(argv=None) -> int:
     unknown = [n for n in names if n not in SETTINGS]
     if unknown:
         sys.exit(f"error: unknown settings {unknown}; choose from {', '.join(SETTINGS)}")
-    from wfjax.run import atomic_write, machine
+    from wfjax.run import machine
+    from wfjax.runfiles import atomic_write
 
     path = a.out / f"{a.task}.json"
     result = json.loads(path.read_text()) if path.exists() else {"settings": {}}

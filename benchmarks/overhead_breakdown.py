@@ -19,7 +19,8 @@ import jax.numpy as jnp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from wfjax import training  # noqa: E402
 from wfjax.bench import raw_env_rate, trainer_rate  # noqa: E402
-from wfjax.run import atomic_write, machine  # noqa: E402
+from wfjax.run import machine  # noqa: E402
+from wfjax.runfiles import atomic_write  # noqa: E402
 
 
 def main() -> None:

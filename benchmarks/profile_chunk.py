@@ -27,7 +27,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from wfjax.bench import NAV_METHODS  # noqa: E402
 from wfjax.cli import compose  # noqa: E402
-from wfjax.run import Run, atomic_write, machine  # noqa: E402
+from wfjax.run import Run, machine  # noqa: E402
+from wfjax.runfiles import atomic_write  # noqa: E402
 
 _INSTR = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+) = .*?metadata=\{([^}]*)\}")
 _FIELD = re.compile(r'(op_name|source_file|source_line|stack_frame_id)=(?:"([^"]*)"|(\d+))')

@@ -77,6 +77,34 @@ def test_resumed_run_is_identical(runs):
         assert x.dtype == y.dtype and np.array_equal(np.asarray(x), np.asarray(y))
 
 
+def test_ctrl_c_writes_the_logs_of_the_completed_episodes(runs, tmp_path):
+    """A real SIGINT during chunk 20: the chunk finishes, checkpoint 20 is saved and the logs hold
+    the episodes every learner has completed (the uninterrupted run's first rows), the summary
+    saying stopped_by_interrupt; no map.png (no greedy rollouts after a Ctrl-C)."""
+    tmp, _, _ = runs
+    c = make_run(tmp_path, "c")
+
+    def hook(carry, chunks):
+        if chunks == 20:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(ck.TrainingInterrupted) as info:
+        c.train(progress=False, checkpoint=CKPT, on_chunk=hook)
+    assert info.value.step == 20
+    assert str(info.value) == (f"interrupted: checkpoint step 20 saved in {tmp_path / 'c' / 'checkpoints'}; "
+                               f"continue with python scripts/train.py resume={tmp_path / 'c'}")
+    _, meta, _ = c.restore(20)
+    done = meta["episodes_min"]
+    assert meta["reason"] == "interrupt" and 0 < done < 30
+    summary = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert summary["stopped_by_interrupt"] is True and "stopped_by_time_limit" not in summary
+    assert summary["episodes_completed"] == done and summary["chunks"] == 20 and summary["checkpoints"] == [20]
+    for name in TABLES:
+        rows = (tmp_path / "c" / name).read_text().splitlines()
+        assert rows == (tmp / "a" / name).read_text().splitlines()[: done + 1], name
+    assert (tmp_path / "c" / "curve.png").exists() and not (tmp_path / "c" / "map.png").exists()
+
+
 def test_checkpoint_holds_whole_carry_and_config(runs):
     tmp, a, _ = runs
     ckpts = a.checkpoints(create=False)

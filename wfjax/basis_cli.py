@@ -11,7 +11,7 @@ import jax
 import numpy as np
 
 from . import basis, ngnet
-from .run import atomic_write
+from .runfiles import atomic_write
 
 # Joint-angle box of C_p = (J1, J3, J8, J9, J10) in radians (reference_humanoid.md §1.3 limits).
 JOINT_LOW = (-np.pi / 2, -np.pi / 2, -np.pi / 2, -0.78 * np.pi, -np.pi)

@@ -10,7 +10,8 @@ import time
 from pathlib import Path
 
 from .cli import compose
-from .run import Run, atomic_write, machine
+from .run import Run, machine
+from .runfiles import atomic_write
 
 NAV_METHODS = {"dcob": ["method=dcob"], "wfdcob": ["method=wfdcob"], "wf10": ["method=wf", "method.wires=10"],
                "wf20": ["method=wf", "method.wires=20"], "wf40": ["method=wf", "method.wires=40"]}

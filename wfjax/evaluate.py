@@ -183,7 +183,7 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
                         "success_rate": float((oc == OUTCOME_SUCCESS).mean()), "mean_length": float(stp.mean())}}
     suffix = f"-{step}" if named else ""
     if write:
-        from .run import atomic_write
+        from .runfiles import atomic_write
 
         if nav and pictures and paths is not None:
             from . import plotting

@@ -1,32 +1,28 @@
-"""Training driver: builds the batch, compiles the chunk once (ahead of time), runs chunks until
-every learner has finished its episodes, shows progress, and writes the run folder:
+"""Training driver: builds the batch, checks its memory, compiles the chunk once (ahead of time),
+wires the host loop's hooks (:mod:`wfjax.hostloop`: progress, checkpoint cadence, Ctrl-C, time
+limit, the non-finite stop or drop) and writes the run folder (:mod:`wfjax.runfiles`), plus, after
+training on the maze:
 
-    config.yaml    resolved configuration (every default filled in)
-    bf.dat         the basis functions used
-    returns.csv    per-episode returns, one row per episode, one column per learner
-    lengths.csv    per-episode lengths (control steps)
-    outcomes.csv   per-episode outcome codes (1 timeout, 2 success, 3 failure, 4 invalid)
-    summary.json   summary statistics, timings and throughput
-    curve.png      learning curve (mean over learners)
     map.png        (maze) walls, wind, BFs and every learner's greedy path after training
 """
 
 from __future__ import annotations
 
-import json
 import os
 import platform
+import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import yaml
 
 from . import config as config_mod
-from . import metrics, ngnet, plotting, sharding, sweep
-from .envs.base import OUTCOME_DIVERGED, OUTCOME_NAMES
+from . import hostloop, plotting, runfiles, sharding, sweep
+from .checkpoint import TrainingInterrupted
 from .learner import SWEEPABLE, Hyper
 from .rundir import RunLock
 from .training import Trainer
@@ -34,25 +30,6 @@ from .training import Trainer
 
 class NonFiniteError(RuntimeError):
     """A learner produced a non-finite update; the run was stopped after saving its logs."""
-
-
-def atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def write_table(path: Path, values: np.ndarray, fmt: str, counts: np.ndarray | None = None) -> None:
-    """Episode × learner table (the transpose of the (learners, episodes) array); with ``counts``,
-    learner s has its first ``counts[s]`` episodes and empty cells below (a ragged table)."""
-    counts = np.full(values.shape[0], values.shape[1]) if counts is None else np.asarray(counts)
-    header = "episode," + ",".join(f"learner{s}" for s in range(values.shape[0]))
-    rows = [f"{e + 1}," + ",".join(fmt % v if e < c else "" for v, c in zip(values[:, e], counts))
-            for e in range(min(values.shape[1], int(counts.max(initial=0))))]
-    atomic_write(path, header + "\n" + "\n".join(rows) + "\n")
 
 
 def available_memory(mesh) -> tuple[int | None, str]:
@@ -166,53 +143,24 @@ class Run:
         return compiled, time.perf_counter() - t0
 
     def write_start(self):
-        self.dir.mkdir(parents=True, exist_ok=True)
-        atomic_write(self.dir / "config.yaml", yaml.safe_dump(self.resolved, sort_keys=False))
-        table = self.learner_table()
-        atomic_write(self.dir / "learners.csv", ",".join(table[0]) + "\n" +
-                     "\n".join(",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in r.values())
-                               for r in table) + "\n")
-        ngnet.save_dat(self.aset.net, self.dir / "bf.dat")
+        runfiles.write_start(self.dir, self.resolved, self.learner_table(), self.aset.net)
 
     def write_logs(self, rec, summary_extra: dict, episodes: int | None = None, counts=None,
                    diverged=None) -> dict:
-        """Write the per-episode tables, summary and curve: the first ``episodes`` episodes of every
-        learner, or with ``counts`` (episodes completed per learner) each learner's own episodes in
-        ragged tables (empty cells below), a ``diverged`` learner's next episode marked with the
-        outcome "diverged". The summary and curve cover the episodes all learners that did not
-        diverge have completed (all learners when every one diverged)."""
-        returns, lengths, outcomes = (sharding.to_host(a)[: self.n] for a in (rec.returns, rec.lengths, rec.outcomes))
-        keep = np.ones(self.n, bool)
-        if counts is None:
-            returns, lengths, outcomes = (a[:, :episodes] for a in (returns, lengths, outcomes))
-            shown = np.full(self.n, returns.shape[1])
-            marked, oc = shown, outcomes
-        else:
-            shown = np.minimum(np.asarray(counts)[: self.n], returns.shape[1])
-            div = np.zeros(self.n, bool) if diverged is None else np.asarray(diverged)[: self.n]
-            marked = shown + (div & (shown < returns.shape[1]))
-            oc = outcomes.copy()
-            rows = np.flatnonzero(marked > shown)
-            oc[rows, shown[rows]] = OUTCOME_DIVERGED
-            keep = ~div if (~div).any() else keep
-        write_table(self.dir / "returns.csv", returns, "%.6g", shown)
-        write_table(self.dir / "lengths.csv", lengths, "%d", shown)
-        write_table(self.dir / "outcomes.csv", oc, "%d", marked)
-        common = max(int(shown[keep].min()), 1)
-        returns, lengths, outcomes = (a[:, :common] for a in (returns, lengths, outcomes))
-        if len(self.settings) > 1 or self.resolved.get("sweep"):
-            sweep.write_outputs(self.dir, self.settings, self.seeds, returns, lengths, outcomes, atomic_write,
-                                keep=keep)
-        summary = metrics.summarize(returns[keep], lengths[keep], outcomes[keep])
-        if counts is not None:
-            summary["episodes_completed_per_learner"] = [int(c) for c in shown]
-        summary.update(summary_extra)
-        summary["outcome_codes"] = dict(enumerate(OUTCOME_NAMES))
-        atomic_write(self.dir / "summary.json", json.dumps(summary, indent=1, default=float))
+        """Write the per-episode tables, summary and curve (:func:`wfjax.runfiles.write_logs`): the
+        first ``episodes`` episodes of every learner, or with ``counts`` (episodes completed per
+        learner) each learner's own episodes in ragged tables (empty cells below), a ``diverged``
+        learner's next episode marked with the outcome "diverged". The summary and curve cover the
+        episodes all learners that did not diverge have completed (all learners when every one
+        diverged)."""
+        logs = (sharding.to_host(a)[: self.n] for a in (rec.returns, rec.lengths, rec.outcomes))
+        eps = runfiles.Episodes.select(*logs, episodes=episodes,
+                                       counts=None if counts is None else np.asarray(counts)[: self.n],
+                                       diverged=None if diverged is None else np.asarray(diverged)[: self.n])
         r = self.resolved
-        plotting.learning_curve(returns[keep], self.dir / "curve.png",
-                                f"{r['method']['name']} on {r['task']['name']} ({int(keep.sum())} learners)")
-        return summary
+        sweep_of = (self.settings, self.seeds) if len(self.settings) > 1 or self.resolved.get("sweep") else None
+        return runfiles.write_logs(self.dir, eps, summary_extra, f"{r['method']['name']} on {r['task']['name']}",
+                                   sweep_of)
 
     def greedy_rollouts(self, params, max_steps: int | None = None, tau: float | None = None, key=None):
         """Greedy (or Boltzmann at ``tau``) episodes of every learner's parameters, vmapped."""
@@ -250,8 +198,6 @@ class Run:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")
         added = ck.added_keys(ck.normalize(stored), ck.normalize(run.resolved))
         if added:
-            import sys
-
             print(f"warning: {Path(run_dir) / 'config.yaml'} predates the option(s) {', '.join(added)}; "
                   "using these defaults", file=sys.stderr)
         return run
@@ -288,9 +234,11 @@ class Run:
         ``checkpoint`` ({"every_episodes": N, "every_chunks": M, "keep": K}; None: no checkpoints)
         saves the carry to ``checkpoints/`` at chunk boundaries whenever the slowest learner has
         passed another multiple of N episodes (or every M chunks), at the end, and on Ctrl-C: the
-        first Ctrl-C finishes the running chunk, saves and raises :class:`TrainingInterrupted`; a
-        second one stops at once (the last checkpoint stays). ``resume`` continues from the latest
-        readable checkpoint of this run folder (results identical to an uninterrupted run).
+        first Ctrl-C finishes the running chunk, saves, writes the logs of the episodes every
+        learner has completed (``stopped_by_interrupt`` in the summary; no map.png) and raises
+        :class:`TrainingInterrupted`; a second one stops at once (the last checkpoint stays).
+        ``resume`` continues from the latest readable checkpoint of this run folder (results
+        identical to an uninterrupted run).
         ``time_limit`` (seconds of training): stop at the first chunk boundary past it; the logs
         then hold the episodes every learner has completed (``stopped_by_time_limit`` in the summary).
         ``on_nonfinite``: what a learner's non-finite update does: "stop" the run at the next chunk
@@ -302,9 +250,10 @@ class Run:
         into it gets a one-line :class:`wfjax.rundir.RunFolderError`."""
         if on_nonfinite not in ("stop", "drop"):
             raise ValueError(f"on_nonfinite must be stop or drop, got {on_nonfinite!r}")
+        opts = TrainOptions(progress, on_chunk, checkpoint, resume, time_limit, on_nonfinite)
         self.lock.acquire()
         try:
-            return self._train(progress, carry, on_chunk, checkpoint, resume, time_limit, on_nonfinite)
+            return self._train(opts, carry)
         finally:
             self.lock.release()
 
@@ -333,157 +282,145 @@ class Run:
         return [{"learner": int(s), "setting": table[s]["setting"], "seed_index": table[s]["seed_index"],
                  "episode": int(bad[s]) + 1} for s in which]
 
-    def _train(self, progress, carry, on_chunk, checkpoint, resume, time_limit, on_nonfinite) -> dict:
-        import signal
-        import sys
-        import threading
+    def _progress_stats(self, carry) -> tuple[int, int, float]:
+        """(episodes of the slowest learner, total env steps, mean return of every learner's latest episode)."""
+        L, rec = carry
+        E = self.loop.episodes
+        last = np.clip(np.asarray(L.episode)[: self.n] - 1, 0, E - 1)
+        recent = np.asarray(rec.returns)[np.arange(self.n), last]
+        return self._slowest(L), int(np.asarray(L.env_steps).sum()), float(recent.mean())
 
-        from .checkpoint import TrainingInterrupted, clean_tmp
+    def _train(self, opts: "TrainOptions", carry) -> dict:
+        from .checkpoint import clean_tmp
         from .checkpoint import preload as preload_orbax
 
-        ckpt = dict(checkpoint) if checkpoint is not None else None
-        ckpts = None
-        chunks = 0
         clean_tmp(self.dir)  # the lock is held: tmp folders are left by killed saves
         plotting.preload()  # matplotlib and orbax import while the chunk compiles
-        if ckpt is not None or resume:
+        if opts.checkpoint is not None or opts.resume:
             preload_orbax()
-            keep = (ckpt or {}).get("keep", 3)
-        if resume:
-            ckpts = self.checkpoints(keep=keep, create=False)
+        saver, state = self._start(opts, carry)
+        finished = lambda c: self._done(c[0], opts.on_nonfinite)  # noqa: E731
+        compiled, compile_s = (None, 0.0) if finished(state.carry) else self.compile(state.carry)  # resumed a finished run
+        if opts.checkpoint is not None and not opts.resume:
+            saver = hostloop.Saver(self.checkpoints(keep=opts.keep, create=True), self.checkpoint_meta)
+        chunks0, steps0 = state.chunks, int(np.asarray(state.carry[0].env_steps).sum())
+        try:
+            reason = hostloop.run_chunks(compiled, state, finished, self._hooks(opts, state, saver))
+        except KeyboardInterrupt:
+            if saver is None:
+                raise
+            raise TrainingInterrupted(self._at_once_message(saver), saver.step) from None
+        jax.block_until_ready(state.carry)
+        wall = state.elapsed()
+        steps = int(np.asarray(state.carry[0].env_steps).sum()) - steps0
+        extra = {"compile_s": round(compile_s, 3), "train_wall_s": round(wall, 3),
+                 "total_wall_s": round(wall + compile_s, 3), "env_steps": steps,
+                 "env_steps_per_s": round(steps / max(wall, 1e-9), 1), "chunks": state.chunks,
+                 "chunk_iterations": self.chunk, "machine": machine()}
+        if opts.resume:
+            extra.update(resumed_from_chunk=chunks0, chunks_this_session=state.chunks - chunks0)
+        return self._finish(opts, state, saver, reason, extra)
+
+    def _start(self, opts: "TrainOptions", carry) -> tuple["hostloop.Saver | None", "hostloop.LoopState"]:
+        """(saver, loop state) to start from: the latest checkpoint on resume (its saver), else
+        ``carry`` or the initial carry (no saver yet); writes the run folder's first files."""
+        saver, chunks = None, 0
+        if opts.resume:
+            ckpts = self.checkpoints(keep=opts.keep, create=False)
             if carry is not None:
                 raise ValueError("train: pass either carry or resume=True, not both")
             carry, meta, chunks = self.restore(checkpoints=ckpts)
+            saver = hostloop.Saver(ckpts, self.checkpoint_meta, step=chunks)
             print(f"resuming {self.dir} from checkpoint step {chunks} (chunk {chunks}, "
                   f"{meta['episodes_min']}/{self.loop.episodes} episodes done by every learner)", file=sys.stderr)
         self.write_start()
-        carry = self.init() if carry is None else carry
-        E = self.loop.episodes
-        finished = self._done(carry[0], on_nonfinite)
-        compiled, compile_s = (None, 0.0) if finished else self.compile(carry)  # resumed a finished run
-        if ckpt is not None and not resume:
-            ckpts = self.checkpoints(keep=keep, create=True)
-        every_eps = int((ckpt or {}).get("every_episodes") or 0)
-        every_chunks = int((ckpt or {}).get("every_chunks") or 0)
-        chunks0 = chunks
-        ep0 = self._slowest(carry[0])
-        dropped = set(np.flatnonzero(~self._live(carry[0])).tolist())
-        saved = {"step": chunks if resume else None, "next_ep": (ep0 // every_eps + 1) * every_eps if every_eps else None}
+        return saver, hostloop.LoopState(self.init() if carry is None else carry, chunks)
 
-        def save(reason):
-            if ckpts is None or saved["step"] == chunks:
-                return
-            ckpts.save(chunks, carry, self.checkpoint_meta(carry, chunks, reason))
-            saved["step"] = chunks
+    def _hooks(self, opts: "TrainOptions", state: "hostloop.LoopState", saver) -> list:
+        """The host loop's hooks, in the order they run after a chunk."""
+        hooks = []
+        if opts.on_nonfinite == "drop":
+            dropped = lambda c: set(np.flatnonzero(~self._live(c[0])).tolist())  # noqa: E731
+            hooks.append(hostloop.DropNotice(dropped, lambda c, new: self._diverged(c[0], new)[0], state.carry))
+        if opts.progress:
+            desc = f"{self.resolved['method']['name']}/{self.resolved['task']['name']}"
+            hooks.append(hostloop.Progress(self.loop.episodes, desc, self._progress_stats, state.carry))
+        if saver is not None:
+            hooks.append(hostloop.CheckpointCadence(saver, opts.every_episodes, opts.every_chunks, self.loop.episodes,
+                                                    lambda c: self._slowest(c[0]), self._slowest(state.carry[0])))
+        if opts.on_chunk is not None:
+            hooks.append(hostloop.OnChunk(opts.on_chunk))
+        if saver is not None:
+            hooks.append(hostloop.Interrupt("\ninterrupt: finishing the running chunk, then saving a checkpoint "
+                                            "(Ctrl-C again to stop at once)"))
+        if opts.time_limit is not None:
+            hooks.append(hostloop.TimeLimit(opts.time_limit))
+        return hooks
 
-        stop = {"requested": False, "forced": False}
-        old_handler = None
-        if ckpts is not None and threading.current_thread() is threading.main_thread():
-            def on_sigint(signum, frame):
-                if stop["requested"]:
-                    stop["forced"] = True
-                    raise KeyboardInterrupt
-                stop["requested"] = True
-                print("\ninterrupt: finishing the running chunk, then saving a checkpoint "
-                      "(Ctrl-C again to stop at once)", file=sys.stderr)
-
-            old_handler = signal.signal(signal.SIGINT, on_sigint)
-        bar = None
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=E, initial=ep0, desc=f"{self.resolved['method']['name']}/{self.resolved['task']['name']}",
-                       unit="ep", dynamic_ncols=True)
-        t0 = time.perf_counter()
-        steps0 = int(np.asarray(carry[0].env_steps).sum())
-        done_eps = ep0
-        at_boundary = True
-        try:
-            while not self._done(carry[0], on_nonfinite):
-                at_boundary = False
-                carry = compiled(carry)
-                chunks += 1
-                at_boundary = True
-                L, rec = carry
-                ep = np.asarray(L.episode)
-                lo = self._slowest(L)
-                if on_nonfinite == "drop":
-                    new = [s for s in np.flatnonzero(~self._live(L)) if s not in dropped]
-                    if new:
-                        dropped.update(int(s) for s in new)
-                        d = self._diverged(L, new)[0]
-                        print(f"warning: {len(new)} learner(s) dropped after a non-finite update (first: learner "
-                              f"{d['learner']}, setting {d['setting']}, seed index {d['seed_index']}, episode "
-                              f"{d['episode']}); the others train on (on_nonfinite=drop)", file=sys.stderr)
-                if bar is not None:
-                    bar.update(lo - done_eps)
-                    done_eps = lo
-                    elapsed = time.perf_counter() - t0
-                    steps = int(np.asarray(L.env_steps).sum()) - steps0
-                    recent = np.asarray(rec.returns)[np.arange(self.n), np.clip(ep[: self.n] - 1, 0, E - 1)]
-                    bar.set_postfix(steps_s=f"{steps / max(elapsed, 1e-9):.3g}", ret=f"{recent.mean():.3g}")
-                if ckpts is not None:
-                    if every_eps and lo >= saved["next_ep"] and lo < E:
-                        save("periodic")
-                        saved["next_ep"] = (lo // every_eps + 1) * every_eps
-                    elif every_chunks and chunks % every_chunks == 0 and lo < E:
-                        save("periodic")
-                if on_chunk is not None:
-                    on_chunk(carry, chunks)
-                if stop["requested"]:
-                    raise KeyboardInterrupt
-                if time_limit is not None and time.perf_counter() - t0 > time_limit:
-                    break
-        except KeyboardInterrupt:
-            if bar is not None:
-                bar.close()
-            if ckpts is None:
-                raise
-            if at_boundary and not stop["forced"]:
-                save("interrupt")
-                msg = (f"interrupted: checkpoint step {chunks} saved in {ckpts.path}; continue with "
-                       f"python scripts/train.py resume={self.dir}")
-            else:
-                msg = (f"interrupted at once: not saved; the last checkpoint is step {saved['step']}"
-                       if saved["step"] is not None else "interrupted at once: no checkpoint was saved")
-            raise TrainingInterrupted(msg, saved["step"]) from None
-        finally:
-            if old_handler is not None:
-                signal.signal(signal.SIGINT, old_handler)
-        jax.block_until_ready(carry)
-        wall = time.perf_counter() - t0
-        if bar is not None:
-            bar.close()
-        L, rec = carry
+    def _finish(self, opts: "TrainOptions", state: "hostloop.LoopState", saver, reason: str, extra: dict) -> dict:
+        """Save the last checkpoint, write the logs (and, at the end, the nav map); raise
+        TrainingInterrupted after a Ctrl-C and NonFiniteError after a stop on a non-finite update."""
+        L, rec = state.carry
         live = self._live(L)
-        stopped = on_nonfinite == "stop" and not live.all()
-        if ckpts is not None:
-            save("nonfinite" if stopped else "final")
-        steps = int(np.asarray(L.env_steps).sum()) - steps0
-        extra = {"compile_s": round(compile_s, 3), "train_wall_s": round(wall, 3),
-                 "total_wall_s": round(wall + compile_s, 3), "env_steps": steps,
-                 "env_steps_per_s": round(steps / max(wall, 1e-9), 1), "chunks": chunks,
-                 "chunk_iterations": self.chunk, "machine": machine()}
-        if resume:
-            extra.update(resumed_from_chunk=chunks0, chunks_this_session=chunks - chunks0)
-        if ckpts is not None:
-            extra["checkpoints"] = ckpts.steps()
-        self.carry = carry
-        done = self._slowest(L)
-        extra["on_nonfinite"] = on_nonfinite
+        stopped = opts.on_nonfinite == "stop" and not live.all()
+        interrupted = reason == "interrupt"
+        if saver is not None:
+            saver.save(state.carry, state.chunks, "interrupt" if interrupted else "nonfinite" if stopped else "final")
+            extra["checkpoints"] = saver.checkpoints.steps()
+        self.carry = state.carry
+        done, E = self._slowest(L), self.loop.episodes
+        extra["on_nonfinite"] = opts.on_nonfinite
+        if interrupted:
+            extra["stopped_by_interrupt"] = True
         if done < E and not stopped:
-            extra.update(stopped_by_time_limit=True, episodes_completed=done)
+            extra.update({"stopped_by_interrupt" if interrupted else "stopped_by_time_limit": True,
+                          "episodes_completed": done})
         if live.all():
             summary = self.write_logs(rec, extra, episodes=max(done, 1) if done < E else None)
         else:
             extra["diverged_learners"] = self._diverged(L)
             summary = self.write_logs(rec, extra, counts=np.asarray(L.episode)[: self.n], diverged=~live)
+        if interrupted:
+            raise TrainingInterrupted(f"interrupted: checkpoint step {state.chunks} saved in {saver.checkpoints.path}; "
+                                      f"continue with python scripts/train.py resume={self.dir}", state.chunks)
         if self.resolved["task"]["name"] == "nav":
             self.nav_figure(L.params)
         if stopped:
-            d = self._diverged(L)[0]
-            raise NonFiniteError(
-                f"learner {d['learner']} (setting {d['setting']}, seed index {d['seed_index']}) produced a non-finite "
-                f"update in episode {d['episode']}; run stopped, the logs keep every learner's completed episodes in "
-                f"{self.dir} (on_nonfinite=drop trains the other learners on)")
+            raise self._nonfinite_error(L)
         return summary
+
+    def _at_once_message(self, saver) -> str:
+        if saver.step is None:
+            return "interrupted at once: no checkpoint was saved"
+        return f"interrupted at once: not saved; the last checkpoint is step {saver.step}"
+
+    def _nonfinite_error(self, L) -> NonFiniteError:
+        d = self._diverged(L)[0]
+        return NonFiniteError(
+            f"learner {d['learner']} (setting {d['setting']}, seed index {d['seed_index']}) produced a non-finite "
+            f"update in episode {d['episode']}; run stopped, the logs keep every learner's completed episodes in "
+            f"{self.dir} (on_nonfinite=drop trains the other learners on)")
+
+
+@dataclass(frozen=True)
+class TrainOptions:
+    """The run-time settings of :meth:`Run.train` (see there)."""
+
+    progress: bool
+    on_chunk: Callable | None
+    checkpoint: dict | None
+    resume: bool
+    time_limit: float | None
+    on_nonfinite: str
+
+    @property
+    def keep(self) -> int | None:
+        return (self.checkpoint or {}).get("keep", 3)
+
+    @property
+    def every_episodes(self) -> int:
+        return int((self.checkpoint or {}).get("every_episodes") or 0)
+
+    @property
+    def every_chunks(self) -> int:
+        return int((self.checkpoint or {}).get("every_chunks") or 0)

@@ -1,0 +1,207 @@
+"""The host loop of a training run: call the compiled chunk until the run is finished, and at every
+chunk boundary hand the carry to a list of small hooks (progress bar, checkpoint cadence, a
+callback, Ctrl-C, time limit, the notice of learners dropped after a non-finite update). A hook
+returns None to go on or a reason to stop ("interrupt", "time_limit"); :func:`run_chunks` returns
+that reason, or "finished". Nothing here knows what a learner is: the hooks get the numbers they
+show or test from functions of the carry that :mod:`wfjax.run` passes in.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+
+@dataclass
+class LoopState:
+    """The host loop's state: the carry, the chunks done since the run started (resumed or not),
+    whether ``carry`` is a whole chunk's result (False while a chunk runs: the carry passed in
+    is donated) and when the loop started (``time.perf_counter``)."""
+
+    carry: Any
+    chunks: int = 0
+    at_boundary: bool = True
+    t0: float = 0.0
+
+    def elapsed(self) -> float:
+        """Seconds since :func:`run_chunks` started."""
+        return time.perf_counter() - self.t0
+
+
+class Hook:
+    """Called at every chunk boundary; ``close`` when the loop ends, however it ends."""
+
+    def after_chunk(self, state: LoopState) -> str | None:
+        return None
+
+    def close(self) -> None:
+        pass
+
+
+def run_chunks(step: Callable, state: LoopState, finished: Callable[[Any], bool], hooks: list[Hook]) -> str:
+    """``state.carry = step(state.carry)`` until ``finished(state.carry)`` or a hook (called in
+    order after every chunk) returns a reason to stop; returns the reason ("finished" at the
+    end). With an :class:`Interrupt` among the hooks, its SIGINT handler is installed for the
+    loop, and a KeyboardInterrupt raised at a chunk boundary that is not a second Ctrl-C (a
+    hook's, say) is the reason "interrupt" too; any other KeyboardInterrupt propagates,
+    ``state.at_boundary`` telling whether ``state.carry`` is still whole."""
+    interrupt = next((h for h in hooks if isinstance(h, Interrupt)), None)
+    state.t0 = time.perf_counter()
+    try:
+        with interrupt if interrupt is not None else contextlib.nullcontext():
+            while not finished(state.carry):
+                state.at_boundary = False
+                state.carry = step(state.carry)
+                state.chunks += 1
+                state.at_boundary = True
+                for hook in hooks:
+                    reason = hook.after_chunk(state)
+                    if reason is not None:
+                        return reason
+        return "finished"
+    except KeyboardInterrupt:
+        if interrupt is None or not interrupt.graceful(state):
+            raise
+        return "interrupt"
+    finally:
+        for hook in hooks:
+            hook.close()
+
+
+class Saver:
+    """Saves the carry as checkpoint step ``chunks`` (:class:`wfjax.checkpoint.Checkpoints`), at
+    most once per step; ``step`` is the last step saved or found (None: none yet)."""
+
+    def __init__(self, checkpoints, meta: Callable[[Any, int, str], dict], step: int | None = None):
+        self.checkpoints, self.meta, self.step = checkpoints, meta, step
+
+    def save(self, carry, chunks: int, reason: str) -> None:
+        if self.step == chunks:
+            return
+        self.checkpoints.save(chunks, carry, self.meta(carry, chunks, reason))
+        self.step = chunks
+
+
+class CheckpointCadence(Hook):
+    """Periodic checkpoints ("periodic") while the slowest learner has not finished: whenever
+    ``slowest(carry)`` (episodes) has passed another multiple of ``every_episodes``, else (with
+    ``every_episodes`` 0) every ``every_chunks`` chunks; 0 and 0: none."""
+
+    def __init__(self, saver: Saver, every_episodes: int, every_chunks: int, episodes: int,
+                 slowest: Callable[[Any], int], start_episode: int):
+        self.saver, self.every_eps, self.every_chunks = saver, every_episodes, every_chunks
+        self.episodes, self.slowest = episodes, slowest
+        self.next_ep = (start_episode // every_episodes + 1) * every_episodes if every_episodes else None
+
+    def after_chunk(self, state: LoopState) -> None:
+        lo = self.slowest(state.carry)
+        if lo >= self.episodes:
+            return
+        if self.every_eps and lo >= self.next_ep:
+            self.saver.save(state.carry, state.chunks, "periodic")
+            self.next_ep = (lo // self.every_eps + 1) * self.every_eps
+        elif self.every_chunks and state.chunks % self.every_chunks == 0:
+            self.saver.save(state.carry, state.chunks, "periodic")
+
+
+class Progress(Hook):
+    """A tqdm bar of the episodes done by the slowest learner, with env steps/s and the mean
+    recent return; ``stats(carry)`` = (episodes, total env steps, mean recent return)."""
+
+    def __init__(self, total: int, desc: str, stats: Callable[[Any], tuple[int, int, float]], carry):
+        from tqdm import tqdm
+
+        self.stats = stats
+        self.done, self.steps0, _ = stats(carry)
+        self.bar = tqdm(total=total, initial=self.done, desc=desc, unit="ep", dynamic_ncols=True)
+
+    def after_chunk(self, state: LoopState) -> None:
+        done, steps, recent = self.stats(state.carry)
+        self.bar.update(done - self.done)
+        self.done = done
+        rate = (steps - self.steps0) / max(state.elapsed(), 1e-9)
+        self.bar.set_postfix(steps_s=f"{rate:.3g}", ret=f"{recent:.3g}")
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+class OnChunk(Hook):
+    """``fn(carry, chunks)`` after every chunk (``chunks`` counts from the start of the run)."""
+
+    def __init__(self, fn: Callable[[Any, int], Any]):
+        self.fn = fn
+
+    def after_chunk(self, state: LoopState) -> None:
+        self.fn(state.carry, state.chunks)
+
+
+class DropNotice(Hook):
+    """One warning per chunk in which learners were dropped after a non-finite update
+    (``on_nonfinite=drop``): ``dropped(carry)`` is the set of dropped learners, ``describe(carry,
+    learners)`` the first new one's {learner, setting, seed_index, episode}."""
+
+    def __init__(self, dropped: Callable[[Any], set], describe: Callable[[Any, list], dict], carry):
+        self.dropped, self.describe = dropped, describe
+        self.seen = dropped(carry)
+
+    def after_chunk(self, state: LoopState) -> None:
+        new = sorted(self.dropped(state.carry) - self.seen)
+        if not new:
+            return
+        self.seen.update(new)
+        d = self.describe(state.carry, new)
+        print(f"warning: {len(new)} learner(s) dropped after a non-finite update (first: learner "
+              f"{d['learner']}, setting {d['setting']}, seed index {d['seed_index']}, episode "
+              f"{d['episode']}); the others train on (on_nonfinite=drop)", file=sys.stderr)
+
+
+class Interrupt(Hook):
+    """Ctrl-C (SIGINT) while the loop runs: the first one prints ``notice``, lets the running chunk
+    finish and stops the loop at its boundary ("interrupt"); a second one raises KeyboardInterrupt
+    at once (``forced``). The handler is installed only in the main thread (elsewhere only a
+    KeyboardInterrupt raised at a boundary stops the loop gracefully)."""
+
+    def __init__(self, notice: str):
+        self.notice = notice
+        self.requested = self.forced = False
+        self._old = None
+
+    def __enter__(self) -> "Interrupt":
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+
+    def _on_sigint(self, signum, frame) -> None:
+        if self.requested:
+            self.forced = True
+            raise KeyboardInterrupt
+        self.requested = True
+        print(self.notice, file=sys.stderr)
+
+    def graceful(self, state: LoopState) -> bool:
+        """A KeyboardInterrupt now leaves a whole carry to save (at a boundary, not a second Ctrl-C)."""
+        return state.at_boundary and not self.forced
+
+    def after_chunk(self, state: LoopState) -> str | None:
+        return "interrupt" if self.requested else None
+
+
+class TimeLimit(Hook):
+    """Stop ("time_limit") at the first chunk boundary past ``seconds`` of the loop."""
+
+    def __init__(self, seconds: float):
+        self.seconds = seconds
+
+    def after_chunk(self, state: LoopState) -> str | None:
+        return "time_limit" if state.elapsed() > self.seconds else None

@@ -1,0 +1,124 @@
+"""The files of a run folder, each written atomically (a crash or kill leaves the old file or the
+new one, never half of one):
+
+    config.yaml    resolved configuration (every default filled in)
+    learners.csv   learner index → setting, seed index and hyper-parameters
+    bf.dat         the basis functions used
+    returns.csv    per-episode returns, one row per episode, one column per learner
+    lengths.csv    per-episode lengths (control steps)
+    outcomes.csv   per-episode outcome codes (1 timeout, 2 success, 3 failure, 4 invalid, 5 diverged)
+    summary.json   summary statistics, timings and throughput
+    curve.png      learning curve (mean over the learners that did not diverge)
+    sweep.*        (sweeps) per-setting summaries, ranked table and best curves (:mod:`wfjax.sweep`)
+
+The functions here take arrays and plain values (no run object): :mod:`wfjax.run` decides what to
+write and when.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from . import metrics, ngnet, plotting, sweep
+from .envs.base import OUTCOME_DIVERGED, OUTCOME_NAMES
+
+
+def atomic_write(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through ``<path>.tmp``, fsync'd, then renamed over ``path``."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_table(path: Path, values: np.ndarray, fmt: str, counts: np.ndarray | None = None) -> None:
+    """Episode × learner table (the transpose of the (learners, episodes) array); with ``counts``,
+    learner s has its first ``counts[s]`` episodes and empty cells below (a ragged table)."""
+    counts = np.full(values.shape[0], values.shape[1]) if counts is None else np.asarray(counts)
+    header = "episode," + ",".join(f"learner{s}" for s in range(values.shape[0]))
+    rows = [f"{e + 1}," + ",".join(fmt % v if e < c else "" for v, c in zip(values[:, e], counts))
+            for e in range(min(values.shape[1], int(counts.max(initial=0))))]
+    atomic_write(path, header + "\n" + "\n".join(rows) + "\n")
+
+
+def write_start(run_dir: Path, resolved: dict, learners: list[dict], net) -> None:
+    """The files a run writes before training: config.yaml, learners.csv and bf.dat."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write(run_dir / "config.yaml", yaml.safe_dump(resolved, sort_keys=False))
+    atomic_write(run_dir / "learners.csv", ",".join(learners[0]) + "\n" +
+                 "\n".join(",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in r.values())
+                           for r in learners) + "\n")
+    ngnet.save_dat(net, run_dir / "bf.dat")
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """The episode logs of the real learners, (learners, episodes) arrays, and which cells to show.
+
+    ``shown[s]``: episodes of learner s in returns.csv and lengths.csv; ``marked[s]``: rows of
+    outcomes.csv, whose codes are ``outcome_table`` (one more row than ``shown`` for a diverged
+    learner, its next episode marked "diverged"); ``keep``: the learners the summary and curve cover;
+    ``ragged``: each learner shows its own episodes (the summary lists how many)."""
+
+    returns: np.ndarray
+    lengths: np.ndarray
+    outcomes: np.ndarray
+    outcome_table: np.ndarray
+    shown: np.ndarray
+    marked: np.ndarray
+    keep: np.ndarray
+    ragged: bool = False
+
+    @classmethod
+    def select(cls, returns, lengths, outcomes, episodes: int | None = None, counts=None,
+               diverged=None) -> "Episodes":
+        """The first ``episodes`` episodes of every learner (None: all), or with ``counts`` (episodes
+        completed per learner) each learner's own episodes, a ``diverged`` learner's next episode
+        marked "diverged" and left out of ``keep`` (unless every learner diverged)."""
+        keep = np.ones(returns.shape[0], bool)
+        if counts is None:
+            returns, lengths, outcomes = (a[:, :episodes] for a in (returns, lengths, outcomes))
+            shown = np.full(returns.shape[0], returns.shape[1])
+            return cls(returns, lengths, outcomes, outcomes, shown, shown, keep)
+        shown = np.minimum(np.asarray(counts), returns.shape[1])
+        div = np.zeros(returns.shape[0], bool) if diverged is None else np.asarray(diverged)
+        marked = shown + (div & (shown < returns.shape[1]))
+        oc = outcomes.copy()
+        rows = np.flatnonzero(marked > shown)
+        oc[rows, shown[rows]] = OUTCOME_DIVERGED
+        return cls(returns, lengths, outcomes, oc, shown, marked, ~div if (~div).any() else keep, ragged=True)
+
+    def common(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(returns, lengths, outcomes) of the first episodes every kept learner has completed (at
+        least one), every learner's rows."""
+        n = max(int(self.shown[self.keep].min()), 1)
+        return self.returns[:, :n], self.lengths[:, :n], self.outcomes[:, :n]
+
+
+def write_logs(run_dir: Path, eps: Episodes, summary_extra: dict, title: str, sweep_of=None) -> dict:
+    """returns/lengths/outcomes.csv, summary.json (:func:`wfjax.metrics.summarize` of the episodes
+    every kept learner completed, then ``summary_extra``), curve.png titled ``title`` and, with
+    ``sweep_of`` = (settings, seeds), the sweep outputs. Returns the summary."""
+    write_table(run_dir / "returns.csv", eps.returns, "%.6g", eps.shown)
+    write_table(run_dir / "lengths.csv", eps.lengths, "%d", eps.shown)
+    write_table(run_dir / "outcomes.csv", eps.outcome_table, "%d", eps.marked)
+    returns, lengths, outcomes = eps.common()
+    keep = eps.keep
+    if sweep_of is not None:
+        sweep.write_outputs(run_dir, *sweep_of, returns, lengths, outcomes, atomic_write, keep=keep)
+    summary = metrics.summarize(returns[keep], lengths[keep], outcomes[keep])
+    if eps.ragged:
+        summary["episodes_completed_per_learner"] = [int(c) for c in eps.shown]
+    summary.update(summary_extra)
+    summary["outcome_codes"] = dict(enumerate(OUTCOME_NAMES))
+    atomic_write(run_dir / "summary.json", json.dumps(summary, indent=1, default=float))
+    plotting.learning_curve(returns[keep], run_dir / "curve.png", f"{title} ({int(keep.sum())} learners)")
+    return summary
