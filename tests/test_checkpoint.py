@@ -105,6 +105,20 @@ def test_ctrl_c_writes_the_logs_of_the_completed_episodes(runs, tmp_path):
     assert (tmp_path / "c" / "curve.png").exists() and not (tmp_path / "c" / "map.png").exists()
 
 
+def test_second_ctrl_c_stops_at_once_without_saving(tmp_path):
+    c = make_run(tmp_path, "c")
+
+    def hook(carry, chunks):
+        if chunks == 3:  # before the first periodic checkpoint (10 episodes)
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(ck.TrainingInterrupted) as info:
+        c.train(progress=False, checkpoint=CKPT, on_chunk=hook)
+    assert info.value.step is None and str(info.value) == "interrupted at once: no checkpoint was saved"
+    assert c.checkpoints(create=False).steps() == [] and not (tmp_path / "c" / "summary.json").exists()
+
+
 def test_checkpoint_holds_whole_carry_and_config(runs):
     tmp, a, _ = runs
     ckpts = a.checkpoints(create=False)

@@ -54,6 +54,13 @@ def available_memory(mesh) -> tuple[int | None, str]:
     return min(s["bytes_limit"] - s.get("bytes_in_use", 0) for s in stats), f"free {devs[0].device_kind} memory"
 
 
+def at_once_message(step: int | None) -> str:
+    """What a second Ctrl-C (or one in the middle of a chunk) tells: the last checkpoint step, if any."""
+    if step is None:
+        return "interrupted at once: no checkpoint was saved"
+    return f"interrupted at once: not saved; the last checkpoint is step {step}"
+
+
 def gib(n: float) -> str:
     return f"{n / 2**30:.3g} GiB"
 
@@ -290,7 +297,7 @@ class Run:
         recent = np.asarray(rec.returns)[np.arange(self.n), last]
         return self._slowest(L), int(np.asarray(L.env_steps).sum()), float(recent.mean())
 
-    def _train(self, opts: "TrainOptions", carry) -> dict:
+    def _train(self, opts: TrainOptions, carry) -> dict:
         from .checkpoint import clean_tmp
         from .checkpoint import preload as preload_orbax
 
@@ -309,7 +316,7 @@ class Run:
         except KeyboardInterrupt:
             if saver is None:
                 raise
-            raise TrainingInterrupted(self._at_once_message(saver), saver.step) from None
+            raise TrainingInterrupted(at_once_message(saver.step), saver.step) from None
         jax.block_until_ready(state.carry)
         wall = state.elapsed()
         steps = int(np.asarray(state.carry[0].env_steps).sum()) - steps0
@@ -321,7 +328,7 @@ class Run:
             extra.update(resumed_from_chunk=chunks0, chunks_this_session=state.chunks - chunks0)
         return self._finish(opts, state, saver, reason, extra)
 
-    def _start(self, opts: "TrainOptions", carry) -> tuple["hostloop.Saver | None", "hostloop.LoopState"]:
+    def _start(self, opts: TrainOptions, carry) -> tuple[hostloop.Saver | None, hostloop.LoopState]:
         """(saver, loop state) to start from: the latest checkpoint on resume (its saver), else
         ``carry`` or the initial carry (no saver yet); writes the run folder's first files."""
         saver, chunks = None, 0
@@ -336,7 +343,7 @@ class Run:
         self.write_start()
         return saver, hostloop.LoopState(self.init() if carry is None else carry, chunks)
 
-    def _hooks(self, opts: "TrainOptions", state: "hostloop.LoopState", saver) -> list:
+    def _hooks(self, opts: TrainOptions, state: hostloop.LoopState, saver) -> list:
         """The host loop's hooks, in the order they run after a chunk."""
         hooks = []
         if opts.on_nonfinite == "drop":
@@ -357,7 +364,7 @@ class Run:
             hooks.append(hostloop.TimeLimit(opts.time_limit))
         return hooks
 
-    def _finish(self, opts: "TrainOptions", state: "hostloop.LoopState", saver, reason: str, extra: dict) -> dict:
+    def _finish(self, opts: TrainOptions, state: hostloop.LoopState, saver, reason: str, extra: dict) -> dict:
         """Save the last checkpoint, write the logs (and, at the end, the nav map); raise
         TrainingInterrupted after a Ctrl-C and NonFiniteError after a stop on a non-finite update."""
         L, rec = state.carry
@@ -388,11 +395,6 @@ class Run:
         if stopped:
             raise self._nonfinite_error(L)
         return summary
-
-    def _at_once_message(self, saver) -> str:
-        if saver.step is None:
-            return "interrupted at once: no checkpoint was saved"
-        return f"interrupted at once: not saved; the last checkpoint is step {saver.step}"
 
     def _nonfinite_error(self, L) -> NonFiniteError:
         d = self._diverged(L)[0]
