@@ -105,6 +105,19 @@ def test_ctrl_c_writes_the_logs_of_the_completed_episodes(runs, tmp_path):
     assert (tmp_path / "c" / "curve.png").exists() and not (tmp_path / "c" / "map.png").exists()
 
 
+def test_time_limit_stops_at_the_first_boundary_past_it(runs, tmp_path):
+    tmp, _, _ = runs
+    c = make_run(tmp_path, "c")
+    summary = c.train(progress=False, checkpoint=CKPT, time_limit=1e-9)
+    _, meta, step = c.restore()
+    assert step == summary["chunks"] == 1 and meta["reason"] == "final"
+    assert summary["stopped_by_time_limit"] is True and "stopped_by_interrupt" not in summary
+    assert summary["episodes_completed"] == meta["episodes_min"]
+    rows = max(meta["episodes_min"], 1)  # the logs show at least one episode
+    assert (tmp_path / "c" / "returns.csv").read_text().splitlines() == \
+        (tmp / "a" / "returns.csv").read_text().splitlines()[: rows + 1]
+
+
 def test_second_ctrl_c_stops_at_once_without_saving(tmp_path):
     c = make_run(tmp_path, "c")
 

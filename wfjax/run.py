@@ -379,9 +379,10 @@ class Run:
         extra["on_nonfinite"] = opts.on_nonfinite
         if interrupted:
             extra["stopped_by_interrupt"] = True
+        elif done < E and not stopped:
+            extra["stopped_by_time_limit"] = True
         if done < E and not stopped:
-            extra.update({"stopped_by_interrupt" if interrupted else "stopped_by_time_limit": True,
-                          "episodes_completed": done})
+            extra["episodes_completed"] = done
         if live.all():
             summary = self.write_logs(rec, extra, episodes=max(done, 1) if done < E else None)
         else:
