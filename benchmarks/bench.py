@@ -26,7 +26,8 @@ from pathlib import Path
 from wfjax.cli import compose
 from wfjax.devices import configure_from_argv
 from wfjax.envs import TASKS, env_class
-from wfjax.run import Run, atomic_write, machine
+from wfjax.run import Run, machine
+from wfjax.runfiles import atomic_write
 
 NAV_METHODS = {"dcob": ["method=dcob"], "wfdcob": ["method=wfdcob"], "wf10": ["method=wf", "method.wires=10"],
                "wf20": ["method=wf", "method.wires=20"], "wf40": ["method=wf", "method.wires=40"]}

@@ -38,7 +38,8 @@ from wfjax import basis, ngnet
 from wfjax.basis_cli import DATA_DIR
 from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.envs.humanoid import Humanoid
-from wfjax.run import atomic_write, machine
+from wfjax.run import machine
+from wfjax.runfiles import atomic_write
 
 GROUPS = {"torso height": [0], "torso quaternion": [1, 2, 3, 4], "joint angles": list(range(5, 10)),
           "torso velocities": list(range(10, 16)), "joint rates": list(range(16, 21))}

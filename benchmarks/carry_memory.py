@@ -18,7 +18,8 @@ import numpy as np
 
 from benchmarks.bench import command_line
 from wfjax.cli import compose
-from wfjax.run import Run, atomic_write, machine
+from wfjax.run import Run, machine
+from wfjax.runfiles import atomic_write
 
 
 def carry_bytes(overrides: list[str], batch: int) -> dict:

@@ -21,7 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from wfjax.cli import compose
-from wfjax.run import Run, atomic_write, machine
+from wfjax.run import Run, machine
+from wfjax.runfiles import atomic_write
 from wfjax.training import episode_flags
 
 

@@ -17,7 +17,8 @@ import jax.numpy as jnp
 
 from wfjax import training
 from benchmarks.bench import raw_env_rate, trainer_rate
-from wfjax.run import atomic_write, machine
+from wfjax.run import machine
+from wfjax.runfiles import atomic_write
 
 
 def main() -> None:

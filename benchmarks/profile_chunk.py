@@ -25,7 +25,8 @@ import numpy as np
 
 from benchmarks.bench import NAV_METHODS
 from wfjax.cli import compose
-from wfjax.run import Run, atomic_write, machine
+from wfjax.run import Run, machine
+from wfjax.runfiles import atomic_write
 
 _INSTR = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+) = .*?metadata=\{([^}]*)\}")
 _FIELD = re.compile(r'(op_name|source_file|source_line|stack_frame_id)=(?:"([^"]*)"|(\d+))')

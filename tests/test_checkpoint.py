@@ -77,6 +77,61 @@ def test_resumed_run_is_identical(runs):
         assert x.dtype == y.dtype and np.array_equal(np.asarray(x), np.asarray(y))
 
 
+def test_ctrl_c_writes_the_logs_of_the_completed_episodes(runs, tmp_path):
+    """A real SIGINT during chunk 20: the chunk finishes, checkpoint 20 is saved and the logs hold
+    the episodes every learner has completed (the uninterrupted run's first rows), the summary
+    saying stopped_by_interrupt; no map.png (no greedy rollouts after a Ctrl-C)."""
+    tmp, _, _ = runs
+    c = make_run(tmp_path, "c")
+
+    def hook(carry, chunks):
+        if chunks == 20:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(ck.TrainingInterrupted) as info:
+        c.train(progress=False, checkpoint=CKPT, on_chunk=hook)
+    assert info.value.step == 20
+    assert str(info.value) == (f"interrupted: checkpoint step 20 saved in {tmp_path / 'c' / 'checkpoints'}; "
+                               f"continue with python scripts/train.py resume={tmp_path / 'c'}")
+    _, meta, _ = c.restore(20)
+    done = meta["episodes_min"]
+    assert meta["reason"] == "interrupt" and 0 < done < 30
+    summary = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert summary["stopped_by_interrupt"] is True and "stopped_by_time_limit" not in summary
+    assert summary["episodes_completed"] == done and summary["chunks"] == 20 and summary["checkpoints"] == [20]
+    for name in TABLES:
+        rows = (tmp_path / "c" / name).read_text().splitlines()
+        assert rows == (tmp / "a" / name).read_text().splitlines()[: done + 1], name
+    assert (tmp_path / "c" / "curve.png").exists() and not (tmp_path / "c" / "map.png").exists()
+
+
+def test_time_limit_stops_at_the_first_boundary_past_it(runs, tmp_path):
+    tmp, _, _ = runs
+    c = make_run(tmp_path, "c")
+    summary = c.train(progress=False, checkpoint=CKPT, time_limit=1e-9)
+    _, meta, step = c.restore()
+    assert step == summary["chunks"] == 1 and meta["reason"] == "final"
+    assert summary["stopped_by_time_limit"] is True and "stopped_by_interrupt" not in summary
+    assert summary["episodes_completed"] == meta["episodes_min"]
+    rows = max(meta["episodes_min"], 1)  # the logs show at least one episode
+    assert (tmp_path / "c" / "returns.csv").read_text().splitlines() == \
+        (tmp / "a" / "returns.csv").read_text().splitlines()[: rows + 1]
+
+
+def test_second_ctrl_c_stops_at_once_without_saving(tmp_path):
+    c = make_run(tmp_path, "c")
+
+    def hook(carry, chunks):
+        if chunks == 3:  # before the first periodic checkpoint (10 episodes)
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(ck.TrainingInterrupted) as info:
+        c.train(progress=False, checkpoint=CKPT, on_chunk=hook)
+    assert info.value.step is None and str(info.value) == "interrupted at once: no checkpoint was saved"
+    assert c.checkpoints(create=False).steps() == [] and not (tmp_path / "c" / "summary.json").exists()
+
+
 def test_checkpoint_holds_whole_carry_and_config(runs):
     tmp, a, _ = runs
     ckpts = a.checkpoints(create=False)

@@ -12,7 +12,7 @@ import numpy as np
 
 from . import basis, ngnet
 from .envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
-from .run import atomic_write
+from .runfiles import atomic_write
 
 # state dimensions an EM set may cover (benchmarks/bf_dimension_study.py compares them)
 EM_DIMS = {"joints": JOINT_DIMS, "pose": tuple(range(10)), "full": tuple(range(OBS_DIM))}
