@@ -23,7 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from wfjax.cli import compose  # noqa: E402
 from wfjax.run import Run, atomic_write, machine  # noqa: E402
-from wfjax.training import _flags  # noqa: E402
+from wfjax.training import episode_flags  # noqa: E402
 
 
 def ms_per_call(f, *args, n: int = 200) -> float:
@@ -47,15 +47,17 @@ def main() -> None:
                            "progress=false"]), Path(tmp) / "d")
         batch, _ = run.init()
     tr = run.trainer
-    L = jax.tree.map(lambda v: v[0], batch.replace(env=None)).replace(waiting=jnp.bool_(True))
-    flags = jax.tree.map(lambda v: v[0], _flags(batch.env))
+    L = jax.tree.map(lambda v: v[0], batch.replace(env=None))
+    L = L.replace(action=L.action.replace(waiting=jnp.bool_(True)))
+    flags = jax.tree.map(lambda v: v[0], episode_flags(batch.env))
     rows = {"decide": ms_per_call(tr.decide, L, flags),
-            "first_action": ms_per_call(lambda L: tr._first_action(L, L.x, L.key, 1), L),
+            "first_action": ms_per_call(lambda L: tr._first_action(L, L.x, L.agent.key, 1), L),
             "features": ms_per_call(tr.aset.features, L.x),
-            "choice_values": ms_per_call(tr.aset.choice_values, L.params, L.phi),
-            "choose": ms_per_call(lambda L, q: tr._choose(L.hyper, L.params, L.x, L.phi, q, L.key, 3), L,
-                                  tr.aset.choice_values(L.params, L.phi))}
-    steps = jax.jit(jax.vmap(lambda i: tr.aset.begin(L.params, i, tr.env.cp(L.x), L.phi).n))(
+            "choice_values": ms_per_call(tr.aset.choice_values, L.params, L.choice.phi),
+            "choose": ms_per_call(lambda L, q: tr.choose(L.params, L.x, L.choice.phi, q, L.agent.key,
+                                                         tr.tau(L.agent.hyper, 3)), L,
+                                  tr.aset.choice_values(L.params, L.choice.phi))}
+    steps = jax.jit(jax.vmap(lambda i: tr.aset.begin(L.params, i, tr.env.cp(L.x), L.choice.phi).n))(
         jnp.arange(tr.aset.n_choices))
     steps = np.asarray(steps)
     res = {"command": "python " + " ".join(sys.argv), "machine": machine(), "ms_per_call": rows,

@@ -38,7 +38,8 @@ def main() -> None:
     rows["trainer_all_slots"] = {k: v for k, v in trainer_rate(ov + ["loop.decide_fraction=1.0"], a.batch,
                                                                 a.iterations).items() if k != "env"}
     original = training.Trainer._decide_some
-    training.Trainer._decide_some = lambda self, b, r: (b.replace(waiting=jnp.zeros_like(b.waiting)), r)
+    training.Trainer._decide_some = lambda self, b, r: training.Carry(
+        b.replace(action=b.action.replace(waiting=jnp.zeros_like(b.action.waiting))), r)
     try:
         rows["following_only"] = {k: v for k, v in trainer_rate(ov, a.batch, a.iterations).items() if k != "env"}
     finally:

@@ -248,3 +248,92 @@ def test_save_keeps_a_readable_step_it_did_not_write(tmp_path):
     again = ck.Checkpoints(tmp_path, keep=None)
     again.save(1, {"w": np.zeros(5, np.float32)}, {"n": 2})  # readable: kept
     assert again.read_meta(1)["n"] == 1 and not list(again.path.glob("unreadable-*"))
+
+
+# -- issue 15: the learner state in named parts, the stored layout unchanged ------------------------
+COMMITTED = Path(__file__).resolve().parents[1] / "results" / "jump" / "wf50"  # a Fig. 5 run (keep=1)
+
+
+def _at(tree, path):
+    for k in path:
+        tree = tree[k]
+    return tree
+
+
+def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_path):
+    """A committed Fig. 5 checkpoint (written with the flat 21-field learner state) restores into
+    the nested state: every stored field, read back raw by its stored name, is the field that
+    ``training.STORED`` maps it to; the learners then train on and their greedy policy evaluates."""
+    from wfjax import training
+    from wfjax.evaluation import rollouts
+
+    if not (COMMITTED / "checkpoints").is_dir():
+        pytest.skip(f"no committed checkpoint at {COMMITTED}")
+    cfg = ck.load_config(COMMITTED)
+    if cfg["bf"].get("kind") == "file" and not Path(cfg["bf"]["path"]).is_file():
+        pytest.skip(f"the run's basis functions {cfg['bf']['path']} are absent")
+    run_dir = tmp_path / "wf50"  # a copy: nothing is written under results/
+    run_dir.mkdir()
+    shutil.copy(COMMITTED / "config.yaml", run_dir)
+    shutil.copytree(COMMITTED / "checkpoints", run_dir / "checkpoints")
+    run = Run.from_dir(run_dir)
+    carry, meta, step = run.restore()
+    assert isinstance(carry, training.Carry) and isinstance(carry.learners, training.LearnerState)
+    ckpts = run.checkpoints(keep=None, create=False)
+    raw = ckpts.manager.restore(step, args=ckpts.ocp.args.Composite(state=ckpts.ocp.args.StandardRestore()))["state"]
+    assert set(raw) == {"0", "1"} and set(raw["0"]) == set(training.STORED)
+    for name, (part, field) in training.STORED.items():
+        got = getattr(carry.learners, part) if field is None else getattr(getattr(carry.learners, part), field)
+        for path, leaf in jax.tree_util.tree_flatten_with_path(got)[0]:
+            if leaf.size:
+                want = _at(raw["0"][name], [ck._key_name(k) for k in path])
+                assert np.array_equal(np.asarray(leaf), np.asarray(want)), f"{name}{path}"
+    for name in ("returns", "lengths", "outcomes"):
+        assert np.array_equal(np.asarray(getattr(carry.records, name)), np.asarray(raw["1"][name]))
+    L0 = carry.learners
+    assert int(np.asarray(L0.episode).min()) == meta["episodes_min"]
+    # train on: every learner that has not finished keeps stepping, its counters and θ move on
+    after = jax.jit(lambda c: run.trainer.run_chunk(c, 60))(carry)
+    L1 = after.learners
+    n = run.n
+    steps0, steps1 = np.asarray(L0.env_steps)[:n], np.asarray(L1.env_steps)[:n]
+    assert np.all(steps1 == steps0 + 60)  # the per-step schedule: one control step per iteration
+    assert np.all(np.asarray(L1.episode)[:n] >= np.asarray(L0.episode)[:n]) and np.all(np.asarray(L1.bad_episode) < 0)
+    moved = [not np.array_equal(np.asarray(a)[:n], np.asarray(b)[:n])
+             for a, b in zip(jax.tree.leaves(L0.agent.params), jax.tree.leaves(L1.agent.params))]
+    assert any(moved) and all(np.all(np.isfinite(np.asarray(a))) for a in jax.tree.leaves(L1.agent.params))
+    # evaluate: greedy roll-outs of the continued learners
+    params = jax.tree.map(lambda a: np.asarray(a)[:2], L1.agent.params)
+    ep = rollouts(run.trainer, params, jax.random.split(jax.random.PRNGKey(0), 2)[:, None], 30)
+    assert ep.returns.shape == (2, 1) and np.all(np.isfinite(ep.returns)) and np.all(ep.steps <= 30)
+    assert np.all(ep.steps >= 1)
+
+
+FORMAT1_FIELDS = ("params", "trace", "hyper", "key", "env", "x", "phi", "choice", "u", "q_sel", "v_sel", "g_dq",
+                  "g_rest", "exe", "R", "waiting", "ep_over", "episode", "ep_return", "ep_steps", "bad_episode",
+                  "env_steps")  # the flat learner state that format-1 checkpoints hold
+
+
+def test_stored_layout_maps_every_field_once(tmp_path):
+    """The nested state and the stored flat layout map one to one: every leaf once, the names of
+    format 1, and back to the same state; a carry saved and restored by orbax comes back equal."""
+    from wfjax import training
+
+    run = make_run(tmp_path, "lay", ["method=wfdcob"])
+    carry = run.init()
+    flat = training.stored(carry.learners)
+    assert tuple(flat) == FORMAT1_FIELDS
+    assert len(jax.tree.leaves(flat)) == len(jax.tree.leaves(carry.learners))
+    back = training.from_stored(flat)
+    assert jax.tree.structure(back) == jax.tree.structure(carry.learners)
+    assert all(a is b for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(carry.learners)))
+    named = ck.to_named(carry)
+    assert set(named) == {"0", "1"} and set(named["0"]) == set(FORMAT1_FIELDS)
+    assert named["0"]["params"]["theta"] is carry.learners.agent.params.theta
+    assert named["0"]["q_sel"] is carry.learners.choice.q and named["0"]["episode"] is carry.learners.ep.n
+    ckpts = ck.Checkpoints(tmp_path / "lay", keep=None)
+    ckpts.save(1, carry, {})
+    got, _, _ = ckpts.restore(run.abstract_carry(), 1)
+    assert jax.tree.structure(got) == jax.tree.structure(carry)
+    for x, y in zip(jax.tree.leaves(got), jax.tree.leaves(carry)):
+        assert np.array_equal(np.asarray(x), np.asarray(y))

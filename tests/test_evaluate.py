@@ -3,6 +3,7 @@ checkpoint, the per-learner table and JSON, the maze path map, humanoid frames, 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -15,8 +16,9 @@ import pytest
 
 from wfjax import evaluate as ev
 from wfjax.cli import compose
-from wfjax.evaluation import make_rollout
+from wfjax.evaluation import episode, rollouts
 from wfjax.run import Run
+from wfjax.training import Trainer
 from _shared import shared_once
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
@@ -64,13 +66,37 @@ def test_evaluate_named_step(nav_run):
 
 
 def test_rollout_records_match_observations(nav_run):
-    params = jax.tree.map(lambda a: np.asarray(a)[0], nav_run.restore()[0][0].params)
-    key = jax.random.PRNGKey(3)
-    a = jax.jit(make_rollout(nav_run.env, nav_run.aset, 300, 0.05))(params, key)
-    b = jax.jit(make_rollout(nav_run.env, nav_run.aset, 300, 0.05, record=lambda s: s.pos))(params, key)
+    params = jax.tree.map(lambda a: np.asarray(a)[:1], nav_run.restore()[0][0].params)
+    keys = jax.random.PRNGKey(3)[None, None]
+    a = rollouts(nav_run.trainer, params, keys, 300, [0.05], observations=True)
+    b = rollouts(nav_run.trainer, params, keys, 300, [0.05], observations=True, record=lambda s: s.pos)
+    assert a.records is None and b.records.shape == a.observations.shape == (1, 1, 301, 2)
     for x, y in zip(a[:4], b[:4]):  # recording does not change the roll-out
-        assert np.array_equal(np.asarray(x), np.asarray(y))
-    assert np.allclose(np.asarray(b[4]), np.asarray(b[3]))  # nav: observation == position
+        assert np.array_equal(x, y)
+    assert np.allclose(b.records, b.observations)  # nav: observation == position
+
+
+def test_rollouts_batch_the_single_episode(nav_run):
+    """The batched, micro-batched roll-outs are per learner and episode the unbatched episode: the
+    return is the sum of the rewards of its steps (the greedy path's reward summed by hand), and
+    the state is frozen once it ended."""
+    params = jax.tree.map(np.asarray, nav_run.restore()[0][0].params)
+    keys = jax.vmap(lambda s: jax.vmap(lambda e: jax.random.PRNGKey(100 * s + e))(np.arange(3)))(np.arange(2))
+    tr = nav_run.trainer
+    many = rollouts(tr, params, keys, 400, observations=True)
+    capped = rollouts(Trainer(tr.env, tr.aset, tr.lcfg, dataclasses.replace(tr.loop, microbatch=2)), params, keys,
+                      400, observations=True)
+    for x, y in zip(many[:4], capped[:4]):
+        assert np.array_equal(x, y)
+    for s in range(2):
+        for e in range(3):
+            one = jax.jit(lambda p, k: episode(tr, p, k, 400))(jax.tree.map(lambda a: a[s], params), keys[s, e])
+            assert float(one.returns) == many.returns[s, e] and int(one.steps) == many.steps[s, e]
+            assert np.array_equal(np.asarray(one.observations), many.observations[s, e])
+            n = int(many.steps[s, e])
+            xs = many.observations[s, e]
+            assert np.all(xs[n + 1:] == xs[n])  # frozen after the end
+            assert n == 400 or many.outcomes[s, e] != 0
 
 
 @pytest.mark.parametrize("argv, msg", [

@@ -1,12 +1,14 @@
 """Smoke runs of every method on both humanoid tasks (few short episodes, a small basis set), and
 the basis-function generators (issue: humanoid learning)."""
 
+import jax
 import numpy as np
 import pytest
 
 from wfjax import basis, ngnet
 from wfjax.basis_cli import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, STATE_DIM
 from wfjax.cli import compose
+from wfjax.evaluation import rollouts
 from wfjax.run import Run
 
 
@@ -34,10 +36,12 @@ def test_smoke_run(tmp_path, small_bf, task, method):
     assert set(np.unique(outcomes)) <= {1, 3}  # timeout or failure (no success state on the humanoid)
     assert np.array_equal(lengths.sum(1), np.asarray(L.env_steps)[:2])
     assert np.all(np.asarray(L.episode)[:2] == 2) and s["learners"] == 2
-    leaves = [np.asarray(a) for a in __import__("jax").tree.leaves(L.params)]
+    leaves = [np.asarray(a) for a in jax.tree.leaves(L.params)]
     assert all(np.all(np.isfinite(a)) for a in leaves)
-    ret, steps, outcome, xs = run.greedy_rollouts(L.params, max_steps=20)
-    assert ret.shape == (2,) and np.all(np.isfinite(ret)) and np.all(np.isfinite(xs)) and xs.shape == (2, 21, 21)
+    ep = rollouts(run.trainer, jax.tree.map(lambda a: np.asarray(a)[:2], L.params),
+                  jax.random.split(jax.random.PRNGKey(0), 2)[:, None], 20, observations=True)
+    ret, xs = ep.returns, ep.observations
+    assert ret.shape == (2, 1) and np.all(np.isfinite(ret)) and np.all(np.isfinite(xs)) and xs.shape == (2, 1, 21, 21)
     assert (tmp_path / "r" / "returns.csv").is_file() and (tmp_path / "r" / "curve.png").is_file()
 
 

@@ -44,7 +44,7 @@ def count_contention(run: Run):
     orig = tr._decide_some
 
     def counted(batch, rec):
-        w = (jax.vmap(tr.active)(batch) & batch.waiting).sum()
+        w = (jax.vmap(tr.active)(batch) & batch.action.waiting).sum()
         jax.lax.cond(w > M, lambda: jax.debug.callback(lambda n: counts.append(int(n)), w), lambda: None)
         return orig(batch, rec)
 
@@ -288,26 +288,27 @@ def test_select_before_update_uses_the_gradient_of_the_choice():
     L, _ = tr.init_learner(jax.random.PRNGKey(3))
     rng = np.random.default_rng(0)
     W, K = aset.n_choices, aset.net.size
-    P0 = Wires(np.asarray(rng.normal(0, 0.3, (W, K)), np.float32), L.params.U)
+    P0 = Wires(np.asarray(rng.normal(0, 0.3, (W, K)), np.float32), L.agent.params.U)
     trace = Wires(np.asarray(rng.normal(0, 0.05, (W, K)), np.float32),
                   np.asarray(rng.normal(0, 0.02, (W, 3)) * [0, 1, 1], np.float32))  # moves the targets
     flags = EpisodeFlags(terminal=np.bool_(False), outcome=np.int32(0), invalid=np.bool_(False))
     x1, x2 = np.array([-0.6, 0.2], np.float32), np.array([-0.5, 0.25], np.float32)
-    L = L.replace(params=P0, trace=trace, x=x1, R=np.float32(-0.05), waiting=np.bool_(True))
-    L1 = jax.jit(tr.decide)(L, flags)[0]
-    i1, u1 = int(L1.choice), np.asarray(L1.u, np.float64)
+    L = L.replace(agent=L.agent.replace(params=P0, trace=trace), x=x1,
+                  action=L.action.replace(R=np.float32(-0.05), waiting=np.bool_(True)))
+    L1 = jax.jit(tr.decide)(L, flags).learner
+    i1, u1 = int(L1.choice.i), np.asarray(L1.choice.u, np.float64)
     th0, U0 = np.asarray(P0.theta, np.float64), np.asarray(P0.U, np.float64)
     np.testing.assert_array_equal(u1, U0[i1])  # chosen with P0
     assert not np.allclose(np.asarray(L1.params.U), U0, atol=1e-6)  # the first update moved U
     phi1 = np.asarray(aset.features(x1), np.float64)
     Q1, g_th, g_U = np_wirefit_grad(th0, U0, phi1, u1, aset.C, aset.eps)
     assert np.abs(g_U[i1]).max() == 0.0
-    np.testing.assert_allclose(np.asarray(L1.g_dq)[:, None] * phi1[None], g_th, rtol=2e-4, atol=1e-7)
-    np.testing.assert_allclose(np.asarray(L1.g_rest), g_U, rtol=2e-4, atol=1e-8)
-    assert float(L1.q_sel) == pytest.approx(Q1, rel=1e-5)
+    np.testing.assert_allclose(np.asarray(L1.choice.g_dq)[:, None] * phi1[None], g_th, rtol=2e-4, atol=1e-7)
+    np.testing.assert_allclose(np.asarray(L1.choice.g_rest), g_U, rtol=2e-4, atol=1e-8)
+    assert float(L1.choice.q) == pytest.approx(Q1, rel=1e-5)
     # the second update, by hand: θ2 = project(P1 + α (e Tr1 + e' ∇Q)) with the stored Q, V, ∇Q
-    L1 = L1.replace(x=x2, R=np.float32(-0.04), waiting=np.bool_(True))
-    L2 = jax.jit(tr.decide)(L1, flags)[0]
+    L1 = L1.replace(x=x2, action=L1.action.replace(R=np.float32(-0.04), waiting=np.bool_(True)))
+    L2 = jax.jit(tr.decide)(L1, flags).learner
     th1, U1 = np.asarray(L1.params.theta, np.float64), np.asarray(L1.params.U, np.float64)
     v_next = (th1 @ np.asarray(aset.features(x2), np.float64)).max()
     v1 = (th0 @ phi1).max()
@@ -316,7 +317,7 @@ def test_select_before_update_uses_the_gradient_of_the_choice():
     norm = math.sqrt((g_th**2).sum() + (g_U**2).sum())
     s = min(1.0, 100.0 / norm)
     alpha = 0.7  # episode 0
-    tr1 = L1.trace
+    tr1 = L1.agent.trace
     th2 = th1 + alpha * (e * np.asarray(tr1.theta, np.float64) + e_p * s * g_th)
     U2 = np_project(U1 + alpha * (e * np.asarray(tr1.U, np.float64) + e_p * s * g_U), aset)
     np.testing.assert_allclose(np.asarray(L2.params.theta), th2, rtol=1e-4, atol=1e-5)

@@ -109,17 +109,18 @@ def record_window(trainer, carry, iterations: int):
     import jax.numpy as jnp
 
     from .batching import microbatched
+    from .training import Carry
 
     env = trainer.env
 
     def fn(batch, rec):
         def body(c, _):
             b = c[0]
-            q = jax.vmap(lambda e, x: trainer.aset.command(e, env.cp(x)))(b.exe, b.x)
-            moved = jax.vmap(trainer.active)(b) & ~b.waiting
+            q = jax.vmap(lambda e, x: trainer.aset.command(e, env.cp(x)))(b.action.exe, b.x)
+            moved = jax.vmap(trainer.active)(b) & ~b.action.waiting
             c = trainer.iteration(c)
             return c, (q, moved, c[0].episode != b.episode)
-        ys = jax.lax.scan(body, (batch, rec), None, length=iterations)[1]
+        ys = jax.lax.scan(body, Carry(batch, rec), None, length=iterations)[1]
         return jax.tree.map(lambda y: jnp.swapaxes(y, 0, 1), ys)
 
     return jax.jit(microbatched(fn, trainer.loop.microbatch))(*carry)

@@ -6,8 +6,10 @@ chunk boundary (the step number is the number of chunks done since the start of 
     checkpoints/<step>/state/   the carry (LearnerState, Records) of every learner: parameters,
                                 traces, hyper-parameters, environment state, RNG keys, counters and
                                 the per-episode return / length / outcome buffers (StandardSave of
-                                the carry as nested dicts by field name, ``0/params/theta``; leaves
-                                of size zero, which orbax cannot store, are rebuilt from the target)
+                                the carry as nested dicts by field name, ``0/params/theta``: the
+                                learner state flat by the names of ``training.STORED``, whatever
+                                its grouping in memory; leaves of size zero, which orbax cannot
+                                store, are rebuilt from the target)
     checkpoints/<step>/meta/    JSON: the resolved config, its hash, chunks and episodes done, why
                                 the checkpoint was written (periodic / final / interrupt / nonfinite)
 
@@ -33,6 +35,8 @@ from typing import Any
 import jax
 import numpy as np
 import yaml
+
+from .training import Carry, LearnerState, from_stored, stored
 
 FORMAT = 1
 COMMIT_FILE = "commit_success.txt"
@@ -158,11 +162,40 @@ def compare_leaves(saved: dict, expected: dict) -> str | None:
     return None
 
 
+def _layout_node(t) -> bool:
+    """A node whose on-disk layout differs from its layout in memory."""
+    return isinstance(t, (Carry, LearnerState))
+
+
+def to_layout(tree):
+    """``tree`` in the on-disk layout: every learner state flat by its stored names
+    (:func:`wfjax.training.stored`), every carry a plain pair (learners, records)."""
+    def f(t):
+        if isinstance(t, Carry):
+            return stored(t.learners), t.records
+        return stored(t) if isinstance(t, LearnerState) else t
+
+    return jax.tree.map(f, tree, is_leaf=_layout_node)
+
+
+def from_layout(tree, like):
+    """Inverse of :func:`to_layout` onto the structure of ``like``."""
+    nodes, treedef = jax.tree.flatten(like, is_leaf=_layout_node)
+
+    def f(node, t):
+        if isinstance(node, Carry):
+            return Carry(from_stored(t[0]), t[1])
+        return from_stored(t) if isinstance(node, LearnerState) else t
+
+    return treedef.unflatten([f(n, t) for n, t in zip(nodes, treedef.flatten_up_to(tree))])
+
+
 def to_named(tree) -> dict:
-    """The carry as nested dicts keyed by its field names (what orbax stores), leaving out leaves
-    of size zero (orbax cannot store them; e.g. ``mjx.Data.act`` of a model without activations)."""
+    """The carry as nested dicts keyed by its field names in the on-disk layout (what orbax
+    stores; :func:`to_layout`), leaving out leaves of size zero (orbax cannot store them; e.g.
+    ``mjx.Data.act`` of a model without activations)."""
     out: dict = {}
-    for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]:
+    for path, leaf in jax.tree_util.tree_flatten_with_path(to_layout(tree))[0]:
         if int(np.prod(leaf.shape)) == 0:
             continue
         names = [_key_name(k) for k in path]
@@ -176,7 +209,8 @@ def to_named(tree) -> dict:
 def from_named(named: dict, abstract):
     """Inverse of :func:`to_named` onto the structure of ``abstract`` (zero-size leaves recreated)."""
     leaves = []
-    for path, a in jax.tree_util.tree_flatten_with_path(abstract)[0]:
+    layout = to_layout(abstract)
+    for path, a in jax.tree_util.tree_flatten_with_path(layout)[0]:
         if int(np.prod(a.shape)) == 0:
             z = np.zeros(a.shape, a.dtype)
             leaves.append(jax.device_put(z, a.sharding) if getattr(a, "sharding", None) is not None else z)
@@ -185,7 +219,7 @@ def from_named(named: dict, abstract):
         for k in path:
             d = d[_key_name(k)]
         leaves.append(d)
-    return jax.tree.unflatten(jax.tree.structure(abstract), leaves)
+    return from_layout(jax.tree.unflatten(jax.tree.structure(layout), leaves), abstract)
 
 
 def with_sharding(abstract, sharding):

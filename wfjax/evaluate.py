@@ -89,29 +89,6 @@ def eval_keys(seed: int, n: int, episodes: int) -> jax.Array:
         jnp.arange(episodes)))(jnp.arange(n))
 
 
-def policy_rollouts(run, params, keys, taus=None, max_steps: int | None = None, paths: bool = False,
-                    record=None):
-    """Episodes of every learner (``params`` and ``keys`` batched over learners, ``keys`` (n, E, 2)):
-    greedy when ``taus`` is None, else Boltzmann at each learner's ``taus[s]``. Returns numpy
-    (returns, steps, outcomes) of shape (n, E) and, with ``paths``, the observations (n, E, T+1, obs);
-    with ``record`` (a function of the env state) also its values (n, E, T+1, ...)."""
-    from .batching import chunk_size, microbatched
-    from .evaluation import make_rollout
-
-    steps = int(max_steps or run.env.max_steps)
-    cap = run.trainer.loop.microbatch  # learners x episodes stepped at once stay within it
-    inner = chunk_size(keys.shape[1], cap)
-
-    def learner(p, ks, tau):
-        roll = make_rollout(run.env, run.aset, steps, None if taus is None else tau, record)
-        ret, n, outcome, xs, recs = microbatched(jax.vmap(lambda k: roll(p, k)), cap)(ks)
-        return (ret, n, outcome) + ((xs,) if paths else ()) + ((recs,) if record is not None else ())
-
-    t = jnp.zeros(keys.shape[0], jnp.float32) if taus is None else jnp.asarray(taus, jnp.float32)
-    outer = microbatched(jax.vmap(learner), max(1, cap // inner) if cap else 0)
-    return jax.tree.map(np.asarray, jax.jit(outer)(params, keys, t))
-
-
 def stats(ret: np.ndarray, steps: np.ndarray, outcome: np.ndarray) -> dict:
     """Statistics of one learner's evaluation episodes."""
     return {"mean_return": float(ret.mean()), "std_return": float(ret.std()),
@@ -133,6 +110,7 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
              video_format: str = "gif", fps: int = 50, write: bool = True) -> dict:
     """Evaluate checkpoint ``step`` (None / "latest": the latest readable) of ``run_dir``; returns
     the result written to ``evaluation[-<step>].json``."""
+    from .evaluation import rollouts
     from .learner import decayed
     from .run import Run
 
@@ -158,18 +136,19 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
               "episodes_trained": [int(e) for e in L.episode], "policies": {}}
     policies = {"greedy": None}
     if boltzmann:
-        h = L.hyper
+        h = L.agent.hyper
         policies["boltzmann"] = np.asarray(decayed(h.tau0, h.tau_decay, h.tau_min, L.episode.astype(np.float32)))
     paths = qpos = None
     for name, taus in policies.items():
         greedy = name == "greedy"
         rec = run.env.qpos if greedy and video is not None and hasattr(run.env, "mj_model") else None
-        out = policy_rollouts(run, L.params, keys, taus, steps_max, paths=nav and greedy and pictures, record=rec)
-        ret, stp, oc = out[:3]
+        out = rollouts(run.trainer, L.params, keys, steps_max, taus, observations=nav and greedy and pictures,
+                       record=rec)
+        ret, stp, oc = out.returns, out.steps, out.outcomes
         if nav and greedy and pictures:
-            paths = [out[3][s, 0, : int(stp[s, 0]) + 1] for s in range(run.n)]
+            paths = [out.observations[s, 0, : int(stp[s, 0]) + 1] for s in range(run.n)]
         if rec is not None:  # the video shows exactly the first evaluated episode of that learner
-            qpos = (out[-1][video, 0, : int(stp[video, 0]) + 1], float(ret[video, 0]))
+            qpos = (out.records[video, 0, : int(stp[video, 0]) + 1], float(ret[video, 0]))
         rows = []
         for s in range(run.n):
             row = {"learner": s, "setting": table[s]["setting"], "seed_index": table[s]["seed_index"],
@@ -196,9 +175,8 @@ def evaluate(run_dir, step=None, episodes: int = 10, boltzmann: bool = False, se
         if video is not None:
             from . import render
 
-            out = render.render_learner(run, L.params, video, run.dir / f"video-learner{video}{suffix}.{video_format}",
-                                        run.dir / f"frames-learner{video}{suffix}.png", fps=fps,
-                                        max_steps=steps_max, key=keys[video, 0], qpos=qpos)
+            out = render.render_learner(run, video, *qpos, run.dir / f"video-learner{video}{suffix}.{video_format}",
+                                        run.dir / f"frames-learner{video}{suffix}.png", fps=fps)
             result["video"] = out
         path = run.dir / f"evaluation{suffix}.json"
         atomic_write(path, json.dumps(result, indent=1))

@@ -1,63 +1,84 @@
-"""Policy roll-outs without learning: the greedy policy of eqs. (4)-(5) (argmax over wires) or the
-Boltzmann policy at a fixed temperature, one compiled ``scan`` over control steps, vmappable."""
+"""Policy roll-outs without learning: the greedy policy of eqs. (4)-(5) (argmax over the choices) or
+the Boltzmann policy of eq. (18) at a fixed temperature, stepped by the trainer's own following step
+and choice (:meth:`Trainer.follow`, :meth:`Trainer.choose`): one compiled ``scan`` over control
+steps per episode, and :func:`rollouts`, the one batched (vmapped, jitted, micro-batched) form that
+training's map, the evaluation and the videos use."""
 
 from __future__ import annotations
 
-import chex
+from typing import Any, NamedTuple
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from .action_sets import Execution
-from .learner import boltzmann
-
-
-@chex.dataclass
-class Rollout:
-    env: object
-    x: jax.Array
-    exe: Execution
-    done: jax.Array
-    ret: jax.Array
-    steps: jax.Array
-    key: jax.Array
+from .batching import chunk_size, microbatched
+from .training import Action, Episode, LearnerState, Trainer
 
 
-def make_rollout(env, aset, max_steps: int, tau=None, record=None):
-    """Return ``rollout(params, key) -> (return, steps, outcome, observations, records)``.
+class Episodes(NamedTuple):
+    """Roll-outs: one row per learner (and episode)."""
 
-    ``tau=None`` is the greedy policy; otherwise Boltzmann at temperature ``tau`` (may be traced,
-    e.g. per learner). ``observations`` is (max_steps + 1, obs_dim); ``records`` stacks
-    ``record(env_state)`` after reset and after every control step (e.g. MuJoCo ``qpos`` for
-    rendering; zeros without ``record``). After the episode ends the state is frozen.
-    """
+    returns: Any  # undiscounted return
+    steps: Any  # control steps
+    outcomes: Any  # OUTCOME_* code of the final env state
+    observations: Any  # (..., max_steps + 1, obs_dim): x after reset and after every control step (or None)
+    records: Any  # ``record(env state)`` at the same times (or None)
+
+
+def episode(trainer: Trainer, params, key, max_steps: int, tau=None, record=None) -> Episodes:
+    """One episode of the policy of ``params`` (unbatched): greedy when ``tau`` is None, else
+    Boltzmann at temperature ``tau`` (may be traced, e.g. per learner). A new action is chosen
+    at x as soon as the running one ends; once the episode has ended the state is frozen.
+    ``records`` stacks ``record(env_state)`` after reset and after every control step (e.g. MuJoCo
+    ``qpos`` for rendering; zeros without ``record``)."""
+    env, aset = trainer.env, trainer.aset
     record = record or (lambda s: jnp.zeros(()))
+    where = lambda c, a, b: jax.tree.map(lambda u, v: jnp.where(c, u, v), a, b)
 
-    def choose(params, x, key):
+    def begin(x, k):
         phi = aset.features(x)
-        q = aset.choice_values(params, phi)
-        i = jnp.argmax(q).astype(jnp.int32) if tau is None else boltzmann(key, q, tau)
-        return aset.begin(params, i, env.cp(x), phi, x)
+        return trainer.choose(params, x, phi, aset.choice_values(params, phi), k, tau).exe
 
-    def step(params, s: Rollout):
-        key, k = jax.random.split(s.key)
-        q_des = aset.command(s.exe, env.cp(s.x))
-        es, r, done, x1 = env.step(s.env, q_des)
-        exe = s.exe.replace(j=s.exe.j + 1)
-        exe = jax.tree.map(lambda a, b: jnp.where(exe.j >= exe.n, a, b), choose(params, x1, k), exe)
-        es = jax.tree.map(lambda a, b: jnp.where(exe.j == 0, a, b), env.start_action(es), es)
-        new = Rollout(env=es, x=x1, exe=exe, done=s.done | done, ret=s.ret + r, steps=s.steps + 1, key=key)
-        new = jax.tree.map(lambda a, b: jnp.where(s.done, b, a), new, s)
-        return new, (new.x, record(new.env))
+    def step(c, _):
+        L, key = c
+        key, k = jax.random.split(key)
+        L = trainer.follow(L, ~L.ep.over)
+        ended = L.action.waiting
+        L = L.replace(env=where(ended, env.start_action(L.env), L.env),
+                      action=L.action.replace(exe=where(ended, begin(L.x, k), L.action.exe), waiting=jnp.bool_(False)))
+        return (L, key), (L.x, record(L.env))
 
-    def rollout(params, key):
-        k_env, k_sel, key = jax.random.split(key, 3)
-        es = env.reset(k_env)
-        x = env.observe(es)
-        s = Rollout(env=env.start_action(es), x=x, exe=choose(params, x, k_sel), done=jnp.bool_(False),
-                    ret=jnp.float32(0.0), steps=jnp.int32(0), key=key)
-        rec0 = record(s.env)
-        s, (xs, recs) = jax.lax.scan(lambda c, _: step(params, c), s, None, length=max_steps)
-        return (s.ret, s.steps, s.env.outcome, jnp.concatenate([x[None], xs], axis=0),
-                jax.tree.map(lambda a, b: jnp.concatenate([a[None], b], axis=0), rec0, recs))
+    k_env, k_sel, key = jax.random.split(key, 3)
+    es = env.reset(k_env)
+    x = env.observe(es)
+    f32, i32, no = jnp.float32, jnp.int32, jnp.bool_(False)
+    L = LearnerState(agent=None, choice=None, x=x, env=env.start_action(es),
+                     action=Action(exe=begin(x, k_sel), R=f32(0), waiting=no),
+                     ep=Episode(n=i32(0), over=no, ret=f32(0), steps=i32(0), bad=i32(-1), env_steps=i32(0)))
+    rec0 = record(L.env)
+    (L, _), (xs, recs) = jax.lax.scan(step, (L, key), None, length=max_steps)
+    return Episodes(returns=L.ep.ret, steps=L.ep.steps, outcomes=L.env.outcome,
+                    observations=jnp.concatenate([x[None], xs], axis=0),
+                    records=jax.tree.map(lambda a, b: jnp.concatenate([a[None], b], axis=0), rec0, recs))
 
-    return rollout
+
+def rollouts(trainer: Trainer, params, keys, max_steps: int, taus=None, observations: bool = False,
+             record=None) -> Episodes:
+    """Episodes of every learner: ``params`` batched over n learners, ``keys`` (n, E, 2) one key
+    per learner and episode; greedy when ``taus`` is None, else Boltzmann at each learner's
+    ``taus[s]``. Returns numpy :class:`Episodes` of shape (n, E, ...), with the observations when
+    ``observations`` and the records when ``record`` is given (else None). The learners × episodes
+    stepped at once stay within ``trainer.loop.microbatch`` (see :mod:`wfjax.batching`)."""
+    cap = trainer.loop.microbatch
+    inner = chunk_size(keys.shape[1], cap)
+
+    def learner(p, ks, tau):
+        one = lambda k: episode(trainer, p, k, int(max_steps), None if taus is None else tau, record)
+        out = microbatched(jax.vmap(one), cap)(ks)
+        return out._replace(observations=out.observations if observations else None,
+                            records=out.records if record is not None else None)
+
+    t = jnp.zeros(keys.shape[0], jnp.float32) if taus is None else jnp.asarray(taus, jnp.float32)
+    outer = microbatched(jax.vmap(learner), max(1, cap // inner) if cap else 0)
+    return jax.tree.map(np.asarray, jax.jit(outer)(params, keys, t))

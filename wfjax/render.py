@@ -1,10 +1,9 @@
 """Offscreen MuJoCo rendering of a humanoid learner's greedy episode: a video (GIF, or MP4 when
 ``imageio`` with ffmpeg is installed) and a PNG strip of key frames.
 
-The episode is rolled out in MJX (the same policy and random stream as the evaluation, see
-:func:`wfjax.evaluation.make_rollout`) recording ``qpos`` after every control step; the
-frames are then drawn by C MuJoCo (``mujoco.Renderer``) from those positions (``mj_forward`` per
-frame, a camera tracking the torso).
+The episode is the evaluation's (:func:`wfjax.evaluation.rollouts`, recording ``qpos`` after
+every control step); the frames are then drawn by C MuJoCo (``mujoco.Renderer``) from those
+positions (``mj_forward`` per frame, a camera tracking the torso).
 
 GL backend: ``MUJOCO_GL=egl`` by default (headless, no X server; Mesa's software EGL is enough:
 Debian/Ubuntu ``apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri``), or ``MUJOCO_GL=osmesa``
@@ -159,35 +158,15 @@ def frame_strip(frames: np.ndarray, times: np.ndarray, path, count: int = 6, tit
     return Path(path)
 
 
-def greedy_qpos(run, params, max_steps: int, key) -> tuple[np.ndarray, int, float, int]:
-    """(qpos (steps+1, nq), steps, return, outcome) of a greedy episode of one learner's ``params``,
-    rolled out in MJX."""
-    import jax
-
-    from .evaluation import make_rollout
-
-    roll = make_rollout(run.env, run.aset, int(max_steps), None, record=run.env.qpos)
-    ret, steps, outcome, _, qpos = jax.tree.map(np.asarray, jax.jit(roll)(params, key))
-    n = int(steps)
-    return qpos[: n + 1], n, float(ret), int(outcome)
-
-
-def render_learner(run, params, learner: int, video_path, strip_path, fps: int = 50,
-                   max_steps: int | None = None, key=None, width: int = 480, height: int = 360,
-                   qpos=None) -> dict:
-    """Video and key-frame strip of learner ``learner``'s greedy episode (humanoid runs); ``qpos``
-    = (positions (T+1, nq), return) of an episode already rolled out (else rolled out here)."""
-    import jax
-
+def render_learner(run, learner: int, qpos, ret: float, video_path, strip_path, fps: int = 50,
+                   width: int = 480, height: int = 360) -> dict:
+    """Video and key-frame strip of learner ``learner``'s greedy episode (humanoid runs): its
+    positions ``qpos`` (T+1, nq) after reset and every control step, as
+    :func:`wfjax.evaluation.rollouts` records them, and its return ``ret``."""
     env = run.env
     if not hasattr(env, "mj_model"):
         raise RenderError(f"task {run.resolved['task']['name']} has no MuJoCo model to render")
-    if qpos is not None:
-        qpos, ret = np.asarray(qpos[0]), float(qpos[1])
-    else:
-        p = jax.tree.map(lambda a: np.asarray(a)[learner], params)
-        key = jax.random.PRNGKey(learner) if key is None else key
-        qpos, _, ret, _ = greedy_qpos(run, p, max_steps or env.max_steps, key)
+    qpos = np.asarray(qpos)
     stride = max(1, round(1.0 / (fps * env.control_dt)))
     idx = np.arange(0, len(qpos), stride)
     frames = render_frames(env.mj_model, qpos[idx], width, height)

@@ -214,22 +214,17 @@ class Run:
                                 f"{r['method']['name']} on {r['task']['name']} ({int(keep.sum())} learners)")
         return summary
 
-    def greedy_rollouts(self, params, max_steps: int | None = None, tau: float | None = None, key=None):
-        """Greedy (or Boltzmann at ``tau``) episodes of every learner's parameters, vmapped."""
-        from .batching import microbatched
-        from .evaluation import make_rollout
-
-        steps = max_steps or self.env.max_steps
-        roll = make_rollout(self.env, self.aset, steps, tau)
-        roll = jax.jit(microbatched(jax.vmap(roll), self.trainer.loop.microbatch))
-        keys = learner_keys(self.resolved["seed"] + 7919, self.n) if key is None else key
-        return jax.tree.map(np.asarray, roll(params, keys))[:4]
-
     def nav_figure(self, params, max_steps: int = 2000):
+        """map.png: every learner's greedy path from its own start (key of learner s:
+        ``learner_keys(seed + 7919)``)."""
+        from .evaluation import rollouts
+
         params = jax.tree.map(lambda a: np.asarray(a)[: self.n], params)
-        ret, steps, outcome, xs = self.greedy_rollouts(params, max_steps)
-        paths = [xs[s, : int(steps[s]) + 1] for s in range(self.n)]
-        ok = int((outcome == 2).sum())
+        keys = learner_keys(self.resolved["seed"] + 7919, self.n)[:, None]
+        ep = rollouts(self.trainer, params, keys, max_steps, observations=True)
+        steps = ep.steps[:, 0]
+        paths = [ep.observations[s, 0, : int(steps[s]) + 1] for s in range(self.n)]
+        ok = int((ep.outcomes == 2).sum())
         plotting.nav_map(self.dir / "map.png", self.env, self.aset.net, paths,
                          f"greedy paths after training ({ok}/{self.n} reach the goal)")
 

@@ -12,6 +12,12 @@ A learner alternates two phases:
   observation (same pass); the env reset runs under a batch-level ``lax.cond``, so it costs nothing
   on the other control steps.
 
+A learner's state (:class:`LearnerState`) comes in named parts: ``agent`` (θ, trace,
+hyper-parameters, key), ``choice`` (what was stored when the running action was chosen: Q, V, ∇Q),
+``action`` (the running action), ``ep`` (episode counters and return), ``x`` and ``env``. The
+following phase changes ``x``, ``env``, ``action`` and ``ep`` (θ and the trace stay out of its
+loop); checkpoints store the state flat, by the names of :data:`STORED`.
+
 Two schedules of the same phases (identical results per learner):
 
 * ``sync_actions=True``: one scan iteration = one action of every learner; a ``while_loop`` runs the
@@ -36,7 +42,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import chex
 import jax
@@ -61,47 +67,80 @@ class LoopConfig:
 
 
 @chex.dataclass
-class LearnerState:
-    """Everything one learner carries between control steps."""
+class Agent:
+    """What learns: θ, its eligibility trace, the hyper-parameters and the RNG key."""
 
-    params: Any
-    trace: Any
+    params: Any  # θ of the action set (value weights; wire controls U_i for WF-DCOB / wire-fitting)
+    trace: Any  # eligibility trace e of eq. (1), shaped like θ
     hyper: Hyper  # this learner's hyper-parameters (a sweep gives learners different values)
     key: jax.Array
-    env: Any
-    x: jax.Array  # current observation
-    phi: jax.Array  # φ(x_n) at the start of the running action
-    choice: jax.Array  # index of the running action / wire
-    u: jax.Array  # its action vector
-    q_sel: jax.Array  # Q(x_n, u_n)
-    v_sel: jax.Array  # V(x_n)
-    g_dq: jax.Array  # ∂Q(x_n, u_n)/∂q_i at selection (∇ of the value weights: g_dq ⊗ φ(x_n))
-    g_rest: Any  # the rest of ∇_θ Q(x_n, u_n) at selection (wire controls U_i; DCOB: None)
-    exe: Execution
-    R: jax.Array  # reward accumulated during the running action
-    waiting: jax.Array  # the running action has ended: a decision is due
-    ep_over: jax.Array  # the episode has ended
-    episode: jax.Array  # completed episodes N_eps
-    ep_return: jax.Array
-    ep_steps: jax.Array
-    bad_episode: jax.Array  # episode of the first non-finite update (-1: none)
-    env_steps: jax.Array  # control steps taken
 
 
 @chex.dataclass
-class Following:
-    """The part of a learner's state that the following phase changes (the loop carry of the
-    action-synchronous schedule: parameters and traces stay out of the inner loop)."""
+class Choice:
+    """What was stored when the running action was chosen at x_n (the reference's oldQ, oldV,
+    old_grad): the values eq. (1) needs at the next decision."""
 
-    env: Any
-    x: jax.Array
+    i: jax.Array  # index of the action / wire
+    u: jax.Array  # its action vector
+    phi: jax.Array  # φ(x_n)
+    q: jax.Array  # Q(x_n, u_n)
+    v: jax.Array  # V(x_n)
+    g_dq: jax.Array  # ∂Q(x_n, u_n)/∂q_i (∇ of the value weights: g_dq ⊗ φ(x_n))
+    g_rest: Any  # the rest of ∇_θ Q(x_n, u_n) (wire controls U_i; DCOB: None)
+
+
+@chex.dataclass
+class Action:
+    """The running action: its execution and what it has gathered so far."""
+
     exe: Execution
-    R: jax.Array
-    waiting: jax.Array
-    ep_over: jax.Array
-    ep_return: jax.Array
-    ep_steps: jax.Array
-    env_steps: jax.Array
+    R: jax.Array  # reward accumulated during the action
+    waiting: jax.Array  # it has ended: a decision is due
+
+
+@chex.dataclass
+class Episode:
+    """The running episode and the learner's totals."""
+
+    n: jax.Array  # completed episodes N_eps (the running episode's index)
+    over: jax.Array  # the running episode has ended
+    ret: jax.Array  # its return so far
+    steps: jax.Array  # its control steps so far
+    bad: jax.Array  # episode of the first non-finite update (-1: none)
+    env_steps: jax.Array  # control steps taken in all episodes
+
+
+@chex.dataclass
+class LearnerState:
+    """Everything one learner carries between control steps. The following phase changes ``x``,
+    ``env``, ``action`` and ``ep``; the decision phase everything but ``env``.
+
+    ``params``, ``episode``, ``bad_episode`` and ``env_steps`` are the host's read-only view
+    (trained θ, episodes completed, first non-finite episode, control steps)."""
+
+    agent: Agent
+    choice: Choice
+    action: Action
+    ep: Episode
+    x: jax.Array  # current observation
+    env: Any  # the env state
+
+    @property
+    def params(self):
+        return self.agent.params
+
+    @property
+    def episode(self) -> jax.Array:
+        return self.ep.n
+
+    @property
+    def bad_episode(self) -> jax.Array:
+        return self.ep.bad
+
+    @property
+    def env_steps(self) -> jax.Array:
+        return self.ep.env_steps
 
 
 @chex.dataclass
@@ -113,7 +152,90 @@ class Records:
     outcomes: jax.Array  # (E,) OUTCOME_* code
 
 
-def _flags(env_state) -> EpisodeFlags:
+class Carry(NamedTuple):
+    """The training carry of a batch of learners (what a chunk advances and a checkpoint stores)."""
+
+    learners: LearnerState
+    records: Records
+
+
+class Selection(NamedTuple):
+    """A choice of action at x: what is stored with it, and its execution from step 0."""
+
+    choice: Choice
+    exe: Execution
+
+
+class Updated(NamedTuple):
+    """The result of Peng's Q(λ) update at x' (eq. 1)."""
+
+    params: Any  # θ after the update and the constraints
+    trace: Any
+    bad_episode: jax.Array  # episode of the first non-finite update (-1: none)
+    phi: jax.Array  # φ(x')
+    q_old: jax.Array  # q_i(x') under the θ before the update
+
+
+class LogEntry(NamedTuple):
+    """A finished episode's row of :class:`Records` (slot = E: no episode finished)."""
+
+    slot: jax.Array
+    ret: jax.Array
+    length: jax.Array
+    outcome: jax.Array
+
+
+class Decision(NamedTuple):
+    """What a decision hands to the env side and the logs."""
+
+    learner: LearnerState  # after the update and the next choice (without its env state)
+    start: jax.Array  # the episode goes on: ``start_action`` is due
+    reset: jax.Array  # the episode ended: the env is reset with ``env_key`` (and started)
+    env_key: jax.Array
+    entry: LogEntry
+
+
+class Passes(NamedTuple):
+    """The loop carry of the per-step schedule's decision passes."""
+
+    batch: LearnerState
+    records: Records
+    waiting: jax.Array  # learners still waiting for a slot
+    n: jax.Array  # passes done
+
+
+# The on-disk checkpoint layout (format 1): a learner's state flat by these field names, the carry
+# as the pair (learners, records) (``0/params/theta``, ``1/returns``). Stored name -> (part, field).
+STORED: dict[str, tuple[str, str | None]] = {
+    "params": ("agent", "params"), "trace": ("agent", "trace"), "hyper": ("agent", "hyper"),
+    "key": ("agent", "key"), "env": ("env", None), "x": ("x", None), "phi": ("choice", "phi"),
+    "choice": ("choice", "i"), "u": ("choice", "u"), "q_sel": ("choice", "q"), "v_sel": ("choice", "v"),
+    "g_dq": ("choice", "g_dq"), "g_rest": ("choice", "g_rest"), "exe": ("action", "exe"), "R": ("action", "R"),
+    "waiting": ("action", "waiting"), "ep_over": ("ep", "over"), "episode": ("ep", "n"),
+    "ep_return": ("ep", "ret"), "ep_steps": ("ep", "steps"), "bad_episode": ("ep", "bad"),
+    "env_steps": ("ep", "env_steps")}
+PARTS = {"agent": Agent, "choice": Choice, "action": Action, "ep": Episode}
+
+
+def stored(L: LearnerState) -> dict:
+    """``L`` in the stored layout (:data:`STORED`)."""
+    return {name: getattr(L, part) if field is None else getattr(getattr(L, part), field)
+            for name, (part, field) in STORED.items()}
+
+
+def from_stored(flat: dict) -> LearnerState:
+    """Inverse of :func:`stored`."""
+    parts: dict = {part: {} for part in PARTS}
+    top = {}
+    for name, (part, field) in STORED.items():
+        if field is None:
+            top[part] = flat[name]
+        else:
+            parts[part][field] = flat[name]
+    return LearnerState(**{p: PARTS[p](**v) for p, v in parts.items()}, **top)
+
+
+def episode_flags(env_state) -> EpisodeFlags:
     """The episode flags of a (batch of) task state(s)."""
     return EpisodeFlags(terminal=env_state.terminal, outcome=env_state.outcome, invalid=env_state.invalid)
 
@@ -136,30 +258,37 @@ class Trainer:
         self.env, self.aset, self.lcfg, self.loop = env, aset, lcfg, loop
 
     def active(self, L: LearnerState):
-        return (L.episode < self.loop.episodes) & (L.bad_episode < 0)
+        return (L.ep.n < self.loop.episodes) & (L.ep.bad < 0)
 
     # -- action selection ----------------------------------------------------------------------
-    def _choose(self, h: Hyper, params, x, phi, q, key, episode):
-        """Boltzmann choice from the choice values q at x: (choice, u, Q(x,u), V(x), execution,
-        factors of ∇_θ Q(x,u)). Q, V and the gradient all come from the same ``params`` and q (the
-        reference stores them together at selection: oldQ, oldV, old_grad)."""
-        i = boltzmann(key, q, decayed(h.tau0, h.tau_decay, h.tau_min, episode))
+    def choose(self, params, x, phi, q, key, tau=None) -> Selection:
+        """The choice from the choice values q at x: Boltzmann at temperature ``tau`` (eq. 18), or
+        greedy (eqs. 4-5: argmax over the choices) when ``tau`` is None. Q(x,u), V(x) and the factors
+        of ∇_θ Q(x,u) all come from the same ``params`` and q (the reference stores them together at
+        selection: oldQ, oldV, old_grad)."""
+        i = jnp.argmax(q).astype(jnp.int32) if tau is None else boltzmann(key, q, tau)
         u = self.aset.control(params, i)
         q_sa, dq, rest = self.aset.value_factors(params, q, i, u)
-        return i, u, q_sa, jnp.max(q), self.aset.begin(params, i, self.env.cp(x), phi, x), (dq, rest)
+        return Selection(choice=Choice(i=i, u=u, phi=phi, q=q_sa, v=jnp.max(q), g_dq=dq, g_rest=rest),
+                         exe=self.aset.begin(params, i, self.env.cp(x), phi, x))
+
+    @staticmethod
+    def tau(h: Hyper, episode):
+        """The Boltzmann temperature of episode ``episode``."""
+        return decayed(h.tau0, h.tau_decay, h.tau_min, episode)
 
     def _first_action(self, L: LearnerState, x, key, episode) -> LearnerState:
         """Learner-side start of an episode at observation x: zero trace, counters, first choice.
         (The env side, reset and ``start_action``, is the caller's.)"""
         phi = self.aset.features(x)
-        q = self.aset.choice_values(L.params, phi)
-        i, u, q_sa, v, exe, (dq, rest) = self._choose(L.hyper, L.params, x, phi, q, key, episode)
+        q = self.aset.choice_values(L.agent.params, phi)
+        sel = self.choose(L.agent.params, x, phi, q, key, self.tau(L.agent.hyper, episode))
         return L.replace(
-            trace=jax.tree.map(jnp.zeros_like, L.trace), x=x, phi=phi, choice=i, u=u, q_sel=q_sa,
-            v_sel=v, g_dq=dq, g_rest=rest, exe=exe, R=jnp.float32(0.0), waiting=jnp.bool_(False),
-            ep_over=jnp.bool_(False), episode=jnp.int32(episode), ep_return=jnp.float32(0.0), ep_steps=jnp.int32(0))
+            agent=L.agent.replace(trace=jax.tree.map(jnp.zeros_like, L.agent.trace)), x=x, choice=sel.choice,
+            action=Action(exe=sel.exe, R=jnp.float32(0.0), waiting=jnp.bool_(False)),
+            ep=L.ep.replace(over=jnp.bool_(False), n=jnp.int32(episode), ret=jnp.float32(0.0), steps=jnp.int32(0)))
 
-    def init_learner(self, key, h: Hyper | None = None, padding=False) -> tuple[LearnerState, Records]:
+    def init_learner(self, key, h: Hyper | None = None, padding=False) -> Carry:
         """A fresh learner with hyper-parameters ``h`` (default: the LearnerConfig's). A
         ``padding`` learner starts finished: it only fills a device shard."""
         h = hyper(self.lcfg) if h is None else h
@@ -174,140 +303,140 @@ class Trainer:
         q0 = jnp.zeros(self.aset.n_choices, f32)
         _, dq0, rest0 = self.aset.value_factors(params, q0, i32(0), self.aset.control(params, i32(0)))
         L = LearnerState(
-            params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key, env=env0,
-            x=x0, phi=phi0, choice=i32(0), u=self.aset.control(params, i32(0)),
-            q_sel=f32(0), v_sel=f32(0), g_dq=dq0, g_rest=rest0,
-            exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0, x0), R=f32(0),
-            waiting=jnp.bool_(False), ep_over=jnp.bool_(False), episode=i32(0), ep_return=f32(0),
-            ep_steps=i32(0), bad_episode=i32(-1), env_steps=i32(0))
+            agent=Agent(params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key),
+            choice=Choice(i=i32(0), u=self.aset.control(params, i32(0)), phi=phi0, q=f32(0), v=f32(0), g_dq=dq0,
+                          g_rest=rest0),
+            action=Action(exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0, x0), R=f32(0),
+                          waiting=jnp.bool_(False)),
+            ep=Episode(n=i32(0), over=jnp.bool_(False), ret=f32(0), steps=i32(0), bad=i32(-1), env_steps=i32(0)),
+            x=x0, env=env0)
         E = self.loop.episodes
         L = self._first_action(L, x0, k_sel, 0)
-        L = L.replace(episode=jnp.where(padding, E, L.episode).astype(i32))
-        return L, Records(returns=jnp.zeros(E, f32), lengths=jnp.zeros(E, i32), outcomes=jnp.zeros(E, jnp.int8))
+        L = L.replace(ep=L.ep.replace(n=jnp.where(padding, E, L.ep.n).astype(i32)))
+        return Carry(L, Records(returns=jnp.zeros(E, f32), lengths=jnp.zeros(E, i32), outcomes=jnp.zeros(E, jnp.int8)))
 
     # -- following phase: one control step ------------------------------------------------------
-    def follow(self, f: Following, active, masked: bool = True) -> Following:
-        """One control step of the running action (learners that wait or are finished stand still;
-        ``masked=False`` leaves that to the caller)."""
-        env = self.env
-        q_des = self.aset.command(f.exe, env.cp(f.x))
-        env_state, r, done, x1 = env.step(f.env, q_des)
-        exe = f.exe.replace(j=f.exe.j + 1)
-        ep_over = f.ep_over | done
-        act_end = (exe.j >= exe.n) | (ep_over & (not self.loop.finish_action)) | env_state.invalid
-        new = Following(env=env_state, x=x1, exe=exe, R=f.R + r, waiting=act_end, ep_over=ep_over,
-                        ep_return=f.ep_return + r, ep_steps=f.ep_steps + 1, env_steps=f.env_steps + 1)
-        return _where(active & ~f.waiting, new, f) if masked else new
+    def follow(self, L: LearnerState, active, masked: bool = True) -> LearnerState:
+        """One control step of the running action: q^d from the execution (eqs. 9-10), one env step,
+        the reward added to the action's R and to the episode's return. Changes ``x``, ``env``,
+        ``action`` and ``ep`` only (``L.agent`` and ``L.choice`` may be None). Learners that wait or
+        are not ``active`` stand still; ``masked=False`` leaves that to the caller."""
+        env, a = self.env, L.action
+        q_des = self.aset.command(a.exe, env.cp(L.x))
+        env_state, r, done, x1 = env.step(L.env, q_des)
+        exe = a.exe.replace(j=a.exe.j + 1)
+        over = L.ep.over | done
+        act_end = (exe.j >= exe.n) | (over & (not self.loop.finish_action)) | env_state.invalid
+        new = L.replace(env=env_state, x=x1, action=Action(exe=exe, R=a.R + r, waiting=act_end),
+                        ep=L.ep.replace(over=over, ret=L.ep.ret + r, steps=L.ep.steps + 1,
+                                        env_steps=L.ep.env_steps + 1))
+        return _where(active & ~a.waiting, new, L) if masked else new
 
     # -- decision phase: update, choose, maybe end the episode -----------------------------------
-    def _update(self, L: LearnerState, flags: EpisodeFlags, due):
+    def _update(self, L: LearnerState, flags: EpisodeFlags, due) -> Updated:
         """Peng's Q(λ) update (eq. 1) with the clip of eq. (17) and the constraints, where ``due``.
-        Returns (θ, trace, bad_episode, φ(x'), q_i(x') under the old θ).
 
         ∇_θ Q(x_n, u_n) is the factored gradient stored at selection (with the parameters of the
         choice: with ``select_before_update`` these are stale by one update, as in the reference,
         and u_n = U_i of those parameters, so the chosen wire's own ∂Q/∂U_i is zero), its norm
         (eq. 17) comes from the factors, and the masks act on scalars: θ and the trace see one
         elementwise pass."""
-        aset, lcfg = self.aset, self.lcfg
+        aset, lcfg, ag, c = self.aset, self.lcfg, L.agent, L.choice
         phi1 = aset.features(L.x)
-        q_old = aset.choice_values(L.params, phi1)
+        q_old = aset.choice_values(ag.params, phi1)
         v_next = jnp.max(q_old)
         if not self.loop.bootstrap_terminal:
-            v_next = jnp.where(L.ep_over & flags.terminal, 0.0, v_next)
-        dq, rest = L.g_dq, L.g_rest
-        norm = jnp.sqrt(jnp.sum(dq * dq) * jnp.sum(L.phi * L.phi)
+            v_next = jnp.where(L.ep.over & flags.terminal, 0.0, v_next)
+        dq, rest = c.g_dq, c.g_rest
+        norm = jnp.sqrt(jnp.sum(dq * dq) * jnp.sum(c.phi * c.phi)
                         + sum(jnp.sum(r * r) for r in jax.tree.leaves(rest)))
         s = clip_scale(norm, lcfg.grad_clip)
-        grad = aset.grad_tree(dq * s, L.phi, jax.tree.map(lambda r: r * s, rest))
-        h = L.hyper
-        alpha = decayed(h.alpha0, h.alpha_decay, h.alpha_min, L.episode)
+        grad = aset.grad_tree(dq * s, c.phi, jax.tree.map(lambda r: r * s, rest))
+        h, R = ag.hyper, L.action.R
+        alpha = decayed(h.alpha0, h.alpha_decay, h.alpha_min, L.ep.n)
         cfg = dataclasses.replace(lcfg, gamma=h.gamma, lam=h.lam)
-        target = L.R + h.gamma * v_next
-        finite = jnp.isfinite(target - L.q_sel) & jnp.isfinite(target - L.v_sel) & jnp.isfinite(norm)
+        target = R + h.gamma * v_next
+        finite = jnp.isfinite(target - c.q) & jnp.isfinite(target - c.v) & jnp.isfinite(norm)
         update = due & ~flags.invalid & finite
-        params, trace, _ = q_lambda_update(L.params, L.trace, grad, L.q_sel, L.v_sel, L.R, v_next, alpha, cfg,
-                                           apply=update)
+        params, trace, _ = q_lambda_update(ag.params, ag.trace, grad, c.q, c.v, R, v_next, alpha, cfg, apply=update)
         # the constraints, where updated (project passes the value weights through untouched)
         params = jax.tree.map(lambda a, b: a if a is b else jnp.where(update, a, b), aset.project(params), params)
-        bad = due & ~flags.invalid & ~finite & (L.bad_episode < 0)
-        return params, trace, jnp.where(bad, L.episode, L.bad_episode), phi1, q_old
+        bad = due & ~flags.invalid & ~finite & (L.ep.bad < 0)
+        return Updated(params=params, trace=trace, bad_episode=jnp.where(bad, L.ep.n, L.ep.bad), phi=phi1,
+                       q_old=q_old)
 
-    def decide(self, L: LearnerState, flags: EpisodeFlags):
+    def decide(self, L: LearnerState, flags: EpisodeFlags) -> Decision:
         """Update and next choice of a learner whose action has ended (``L`` without its env state,
         which the decision never needs beyond ``flags``). Where the episode ended, the choice is the
         first of the next episode (at its reset observation, trace zeroed, counters restarted), in
-        the same pass. Returns (learner, ``start_action`` due, episode ends, the new episode's env
-        key, the finished episode's log entry (slot, return, length, outcome; slot = E: none))."""
-        aset, loop = self.aset, self.loop
-        due = self.active(L) & L.waiting
-        params, trace, bad_episode, phi1, q_old = self._update(L, flags, due)
-        cont = due & ~L.ep_over
-        ending = due & L.ep_over & (bad_episode < 0)
+        the same pass."""
+        aset, loop, ag = self.aset, self.loop, L.agent
+        due = self.active(L) & L.action.waiting
+        up = self._update(L, flags, due)
+        cont = due & ~L.ep.over
+        ending = due & L.ep.over & (up.bad_episode < 0)
 
-        key, k_sel = jax.random.split(L.key)
+        key, k_sel = jax.random.split(ag.key)
         key_ep, k_env, k_sel_ep = _episode_keys(key)
         x_reset = self.env.observe(self.env.reset(k_env))
         x = jnp.where(ending, x_reset, L.x)
-        phi = jnp.where(ending, aset.features(x_reset), phi1)
-        episode = jnp.where(ending, L.episode + 1, L.episode)
-        q_new = aset.choice_values(params, phi)
+        phi = jnp.where(ending, aset.features(x_reset), up.phi)
+        episode = jnp.where(ending, L.ep.n + 1, L.ep.n)
+        q_new = aset.choice_values(up.params, phi)
         if loop.select_before_update:  # stale values, except for a new episode's first choice
-            sel_params = jax.tree.map(lambda a, b: jnp.where(ending, a, b), params, L.params)
-            q_sel_vals = jnp.where(ending, q_new, q_old)
+            sel_params = jax.tree.map(lambda a, b: jnp.where(ending, a, b), up.params, ag.params)
+            q_sel_vals = jnp.where(ending, q_new, up.q_old)
         else:
-            sel_params, q_sel_vals = params, q_new
-        i, u, q_sa, v, exe, (dq, rest) = self._choose(L.hyper, sel_params, x, phi, q_sel_vals,
-                                                      jnp.where(ending, k_sel_ep, k_sel), episode)
+            sel_params, q_sel_vals = up.params, q_new
+        sel = self.choose(sel_params, x, phi, q_sel_vals, jnp.where(ending, k_sel_ep, k_sel),
+                          self.tau(ag.hyper, episode))
         start = cont | ending
         zero = lambda a: jnp.where(ending, jnp.zeros_like(a), a)
         new = L.replace(
-            params=params, trace=jax.tree.map(zero, trace), bad_episode=bad_episode,
-            key=jnp.where(ending, key_ep, jnp.where(due, key, L.key)), x=x, episode=episode.astype(jnp.int32),
-            phi=_where(start, phi, L.phi), choice=jnp.where(start, i, L.choice), u=_where(start, u, L.u),
-            q_sel=jnp.where(start, q_sa, L.q_sel),
-            v_sel=jnp.where(start, v, L.v_sel), g_dq=_where(start, dq, L.g_dq),
-            g_rest=_where(start, rest, L.g_rest), exe=_where(start, exe, L.exe), R=jnp.where(due, 0.0, L.R),
-            waiting=L.waiting & ~start, ep_over=L.ep_over & ~ending, ep_return=zero(L.ep_return),
-            ep_steps=zero(L.ep_steps))
+            agent=ag.replace(params=up.params, trace=jax.tree.map(zero, up.trace),
+                             key=jnp.where(ending, key_ep, jnp.where(due, key, ag.key))),
+            x=x, choice=_where(start, sel.choice, L.choice),
+            action=Action(exe=_where(start, sel.exe, L.action.exe), R=jnp.where(due, 0.0, L.action.R),
+                          waiting=L.action.waiting & ~start),
+            ep=L.ep.replace(n=episode.astype(jnp.int32), over=L.ep.over & ~ending, ret=zero(L.ep.ret),
+                            steps=zero(L.ep.steps), bad=up.bad_episode))
         outcome = jnp.where(flags.invalid, OUTCOME_INVALID, flags.outcome).astype(jnp.int8)
-        entry = (jnp.where(ending, L.episode, loop.episodes), L.ep_return, L.ep_steps, outcome)
-        return new, cont, ending, k_env, entry
+        entry = LogEntry(slot=jnp.where(ending, L.ep.n, loop.episodes), ret=L.ep.ret, length=L.ep.steps,
+                         outcome=outcome)
+        return Decision(learner=new, start=cont, reset=ending, env_key=k_env, entry=entry)
 
     @staticmethod
-    def _record(rec: Records, rows, entry) -> Records:
+    def _record(rec: Records, rows, entry: LogEntry) -> Records:
         """Write log entries of learners ``rows`` (out-of-range slots are dropped)."""
-        slot, ret, length, outcome = entry
-        return Records(returns=rec.returns.at[rows, slot].set(ret, mode="drop"),
-                       lengths=rec.lengths.at[rows, slot].set(length, mode="drop"),
-                       outcomes=rec.outcomes.at[rows, slot].set(outcome, mode="drop"))
+        return Records(returns=rec.returns.at[rows, entry.slot].set(entry.ret, mode="drop"),
+                       lengths=rec.lengths.at[rows, entry.slot].set(entry.length, mode="drop"),
+                       outcomes=rec.outcomes.at[rows, entry.slot].set(entry.outcome, mode="drop"))
 
-    def _decide_rows(self, brain: LearnerState, flags: EpisodeFlags, rec: Records, rows):
-        """Decisions (and episode ends) of the learners ``brain`` (rows ``rows`` of the batch).
-        Returns them, the start-action and episode-end masks, the new episodes' env keys and rec."""
-        brain, cont, ending, k_env, entry = jax.vmap(self.decide)(brain, flags)
-        return brain, cont, ending, k_env, self._record(rec, rows, entry)
+    def _decide_rows(self, brain: LearnerState, flags: EpisodeFlags, rec: Records, rows) -> tuple[Decision, Records]:
+        """Decisions (and episode ends) of the learners ``brain`` (rows ``rows`` of the batch), and
+        the records with their finished episodes written."""
+        d = jax.vmap(self.decide)(brain, flags)
+        return d, self._record(rec, rows, d.entry)
 
-    def _env_after(self, env, cont, ending, k_env):
+    def _env_after(self, env, start, reset, env_key):
         """The env side of the decisions: ``start_action`` for the next action, reset (+ start) for a
         new episode (both elementwise over the batch: no env state is gathered)."""
         where = jax.vmap(_where)
-        env = where(cont, jax.vmap(self.env.start_action)(env), env)
-        fresh = lambda e: where(ending, jax.vmap(lambda k: self.env.start_action(self.env.reset(k)))(k_env), e)
-        return jax.lax.cond(jnp.any(ending), fresh, lambda e: e, env)
+        env = where(start, jax.vmap(self.env.start_action)(env), env)
+        fresh = lambda e: where(reset, jax.vmap(lambda k: self.env.start_action(self.env.reset(k)))(env_key), e)
+        return jax.lax.cond(jnp.any(reset), fresh, lambda e: e, env)
 
-    def _decide_batch(self, batch: LearnerState, rec: Records):
+    def _decide_batch(self, batch: LearnerState, rec: Records) -> Carry:
         """Decisions of every learner of the batch (action-synchronous schedule)."""
-        flags = _flags(batch.env)
-        brain, cont, ending, k_env, rec = self._decide_rows(batch.replace(env=None), flags, rec,
-                                                            jnp.arange(flags.invalid.shape[0]))
-        return brain.replace(env=self._env_after(batch.env, cont, ending, k_env)), rec
+        flags = episode_flags(batch.env)
+        d, rec = self._decide_rows(batch.replace(env=None), flags, rec, jnp.arange(flags.invalid.shape[0]))
+        return Carry(d.learner.replace(env=self._env_after(batch.env, d.start, d.reset, d.env_key)), rec)
 
     def decide_slots(self, B: int) -> int:
         """Decision slots per pass of the per-step schedule: ceil(decide_fraction·B)."""
         return max(1, min(B, math.ceil(self.loop.decide_fraction * B)))
 
-    def _decide_some(self, batch: LearnerState, rec: Records):
+    def _decide_some(self, batch: LearnerState, rec: Records) -> Carry:
         """Per-step schedule: the waiting learners decide, G = ``decide_slots`` at a time (waiting
         ones first), their learner state gathered and scattered back (never the env state), for at
         most ``loop.decide_passes`` passes (0: until none waits).
@@ -315,49 +444,50 @@ class Trainer:
         A waiting learner that gets no slot waits one more control step (its env is not stepped), so
         each learner's own history does not depend on G, on the passes or on the other learners.
         Nothing runs when no learner waits."""
-        B = batch.waiting.shape[0]
+        B = batch.action.waiting.shape[0]
         G, P = self.decide_slots(B), self.loop.decide_passes
 
-        def pending(c):
-            return jnp.any(c[2]) & ((c[3] < P) if P > 0 else True)
+        def pending(c: Passes):
+            return jnp.any(c.waiting) & ((c.n < P) if P > 0 else True)
 
-        def one_pass(c):
-            batch, rec, waiting, n = c
+        def one_pass(c: Passes) -> Passes:
+            batch, waiting = c.batch, c.waiting
             idx = jnp.argsort(~waiting, stable=True)[:G] if G > 1 else jnp.argmax(waiting)[None]
             take = lambda a: a[idx] if G > 1 else jax.lax.dynamic_slice_in_dim(a, idx[0], 1)
             put = lambda a, v: a.at[idx].set(v) if G > 1 else jax.lax.dynamic_update_slice_in_dim(a, v, idx[0], 0)
             brain = jax.tree.map(take, batch.replace(env=None))
-            flags = jax.tree.map(take, _flags(batch.env))
-            brain, cont, ending, k_env, rec = self._decide_rows(brain, flags, rec, idx)
+            flags = jax.tree.map(take, episode_flags(batch.env))
+            d, rec = self._decide_rows(brain, flags, c.records, idx)
             scatter = lambda v: jnp.zeros((B,) + v.shape[1:], v.dtype).at[idx].set(v)
-            env = self._env_after(batch.env, scatter(cont), scatter(ending), scatter(k_env))
-            batch = jax.tree.map(put, batch.replace(env=None), brain).replace(env=env)
-            return batch, rec, waiting.at[idx].set(False), n + 1
+            env = self._env_after(batch.env, scatter(d.start), scatter(d.reset), scatter(d.env_key))
+            batch = jax.tree.map(put, batch.replace(env=None), d.learner).replace(env=env)
+            return Passes(batch=batch, records=rec, waiting=waiting.at[idx].set(False), n=c.n + 1)
 
-        waiting = jax.vmap(self.active)(batch) & batch.waiting
-        batch, rec, _, _ = jax.lax.while_loop(pending, one_pass, (batch, rec, waiting, jnp.int32(0)))
-        return batch, rec
+        waiting = jax.vmap(self.active)(batch) & batch.action.waiting
+        out = jax.lax.while_loop(pending, one_pass, Passes(batch=batch, records=rec, waiting=waiting, n=jnp.int32(0)))
+        return Carry(out.batch, out.records)
 
     # -- schedules -------------------------------------------------------------------------------
-    def iteration(self, carry):
+    def iteration(self, carry: Carry) -> Carry:
         """One scan iteration: one action (sync) or one control step (async) of every learner."""
         batch, rec = carry
         active = jax.vmap(self.active)(batch)
-        f = Following(**{k: getattr(batch, k) for k in Following.__dataclass_fields__})
-        step = jax.vmap(self.follow)
+        moving = batch.replace(agent=None, choice=None)  # θ, trace and the stored choice stay out of the loop
         if self.loop.sync_actions:
-            f = jax.lax.while_loop(lambda f: jnp.any(active & ~f.waiting), lambda f: step(f, active), f)
+            step = jax.vmap(self.follow)
+            moving = jax.lax.while_loop(lambda m: jnp.any(active & ~m.action.waiting), lambda m: step(m, active),
+                                        moving)
         else:  # the stand-still select only at control steps where some learner does not move
-            moving = active & ~f.waiting
-            new = jax.vmap(lambda f, a: self.follow(f, a, masked=False))(f, active)
-            f = jax.lax.cond(jnp.all(moving), lambda n, f: n, lambda n, f: jax.vmap(_where)(moving, n, f), new, f)
-        batch = batch.replace(**{k: getattr(f, k) for k in Following.__dataclass_fields__})
+            go = active & ~moving.action.waiting
+            new = jax.vmap(lambda m, a: self.follow(m, a, masked=False))(moving, active)
+            moving = jax.lax.cond(jnp.all(go), lambda n, m: n, lambda n, m: jax.vmap(_where)(go, n, m), new, moving)
+        batch = moving.replace(agent=batch.agent, choice=batch.choice)
         return self._decide_batch(batch, rec) if self.loop.sync_actions else self._decide_some(batch, rec)
 
-    def run_chunk(self, carry, iterations: int):
+    def run_chunk(self, carry: Carry, iterations: int) -> Carry:
         """``iterations`` scan iterations of the whole batch (jit with ``iterations`` static), in
         consecutive micro-batches of learners where ``loop.microbatch`` asks for them (see
         :mod:`wfjax.batching`; each learner's results do not change)."""
         def scan(batch, rec):
-            return jax.lax.scan(lambda c, _: (self.iteration(c), None), (batch, rec), None, length=iterations)[0]
+            return jax.lax.scan(lambda c, _: (self.iteration(c), None), Carry(batch, rec), None, length=iterations)[0]
         return microbatched(scan, self.loop.microbatch)(*carry)
