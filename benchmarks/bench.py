@@ -23,11 +23,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from wfjax.cli import compose
-from wfjax.devices import configure_from_argv
+from wfjax.cli.train import compose
+from wfjax.train.devices import configure_from_argv
 from wfjax.envs import TASKS, env_class
-from wfjax.run import Run, machine
-from wfjax.runfiles import atomic_write
+from wfjax.cli.run import Run, machine
+from wfjax.io.runfiles import atomic_write
 
 NAV_METHODS = {"dcob": ["method=dcob"], "wfdcob": ["method=wfdcob"], "wf10": ["method=wf", "method.wires=10"],
                "wf20": ["method=wf", "method.wires=20"], "wf40": ["method=wf", "method.wires=40"]}
@@ -82,12 +82,12 @@ def raw_env_rate(env, batch: int, control_steps: int, repeats: int = 2, motion: 
     """Control steps/s of the bare env under jit(vmap(scan)), in the same CPU micro-batches as the
     trainer's ``loop.microbatch=auto``. ``motion``: "hold" (every learner commands its current
     C_p(x): a standing robot) or "random" (random DCOB-style motions over the joint box with
-    resets, :func:`wfjax.basis.motion_policy`: a robot that moves and falls like an exploring
+    resets, :func:`wfjax.core.basis.motion_policy`: a robot that moves and falls like an exploring
     learner; MJX's solver work, and so its cost, depends on the motion)."""
     import jax
 
-    from wfjax.basis import motion_policy
-    from wfjax.batching import auto_cap, microbatched
+    from wfjax.core.basis import motion_policy
+    from wfjax.core.batching import auto_cap, microbatched
 
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
     states = jax.vmap(env.reset)(keys)
@@ -129,8 +129,8 @@ def record_window(trainer, carry, iterations: int):
     import jax
     import jax.numpy as jnp
 
-    from wfjax.batching import microbatched
-    from wfjax.training import Carry
+    from wfjax.core.batching import microbatched
+    from wfjax.train.trainer import Carry
 
     env = trainer.env
 
@@ -169,7 +169,7 @@ def replay_rate(env, env_state, window, microbatch: int, repeats: int = 2) -> di
     """Seconds of :func:`replay` over the batch (best of ``repeats`` after a compiling run)."""
     import jax
 
-    from wfjax.batching import microbatched
+    from wfjax.core.batching import microbatched
 
     fn = jax.jit(microbatched(jax.vmap(lambda s, w: replay(env, s, w)), microbatch))
     jax.block_until_ready(fn(env_state, window))

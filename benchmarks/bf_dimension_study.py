@@ -4,7 +4,7 @@ The paper generates the NGnet before learning "so that it can estimate the robot
 study measures exactly that for candidate sets of the same size: how well a linear model on the
 features, Δx ≈ Wᵀ[φ(x_t); 1], predicts the state change over ``--horizon`` control steps
 (20 ms = about one DCOB action at the start of learning) on held-out random DCOB-style motions
-(`wfjax.basis.random_motions`), as R² per state dimension (ridge regression, float64).
+(`wfjax.core.basis.random_motions`), as R² per state dimension (ridge regression, float64).
 
 The ridge strength is chosen per set on a validation split of the fitting robots. The action-set
 side is reported too: DCOB's actions target C_p(μ_k), so units that differ only outside the joint
@@ -34,12 +34,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from wfjax import basis, ngnet
-from wfjax.basis_cli import DATA_DIR
+from wfjax.core import basis, ngnet
+from wfjax.cli.make_basis import DATA_DIR
 from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.envs.humanoid import Humanoid
-from wfjax.run import machine
-from wfjax.runfiles import atomic_write
+from wfjax.cli.run import machine
+from wfjax.io.runfiles import atomic_write
 
 GROUPS = {"torso height": [0], "torso quaternion": [1, 2, 3, 4], "joint angles": list(range(5, 10)),
           "torso velocities": list(range(10, 16)), "joint rates": list(range(16, 21))}

@@ -17,9 +17,9 @@ import jax
 import numpy as np
 
 from benchmarks.bench import command_line
-from wfjax.cli import compose
-from wfjax.run import Run, machine
-from wfjax.runfiles import atomic_write
+from wfjax.cli.train import compose
+from wfjax.cli.run import Run, machine
+from wfjax.io.runfiles import atomic_write
 
 
 def carry_bytes(overrides: list[str], batch: int) -> dict:

@@ -20,10 +20,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from wfjax.cli import compose
-from wfjax.run import Run, machine
-from wfjax.runfiles import atomic_write
-from wfjax.training import episode_flags
+from wfjax.cli.train import compose
+from wfjax.cli.run import Run, machine
+from wfjax.io.runfiles import atomic_write
+from wfjax.train.trainer import episode_flags
 
 
 def ms_per_call(f, *args, n: int = 200) -> float:

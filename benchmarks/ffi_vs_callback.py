@@ -18,8 +18,8 @@ from pathlib import Path
 ONE = """
 import sys, tempfile, time, jax, numpy as np
 from pathlib import Path
-from wfjax.cli import compose
-from wfjax.run import Run
+from wfjax.cli.train import compose
+from wfjax.cli.run import Run
 B, method = int(sys.argv[1]), sys.argv[2]
 with tempfile.TemporaryDirectory() as tmp:
     run = Run(compose(["task=jump", f"method={method}", f"seeds={B}", "episodes=1000", "chunk=400", f"out={tmp}",
@@ -48,8 +48,8 @@ def main(argv=None) -> int:
                          "cpu_us_per_learner_control_step": round(float(out[1]), 1)})
             print(json.dumps(rows[-1]), flush=True)
     if a.out:
-        from wfjax.run import machine
-        from wfjax.runfiles import atomic_write
+        from wfjax.cli.run import machine
+        from wfjax.io.runfiles import atomic_write
 
         a.out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(a.out, json.dumps({"command": "python " + " ".join(sys.argv), "machine": machine(),

@@ -30,15 +30,15 @@ def main(argv=None) -> int:
     import jax
     import jax.numpy as jnp
 
-    from wfjax.cli import compose
-    from wfjax.config import build
+    from wfjax.cli.train import compose
+    from wfjax.cli.config import build
     from wfjax.envs import humanoid_model as hm
 
     cfg = compose(["task=crawl", "method=dcob", *a.overrides])
     built = build(cfg)
     env, aset = built.env, built.aset
     theta = aset.init_params(jax.random.PRNGKey(0))
-    from wfjax import trajectory
+    from wfjax.core import trajectory
 
     def _begin(s, x, i):
         phi = aset.features(x)

@@ -1,7 +1,7 @@
 """Throughput of the humanoid env: physics steps/s under jit(vmap(step)) beside C MuJoCo (issue 3).
 
 MJX: ``jax.jit(jax.vmap(env.step))`` over a batch of learners (on the CPU in consecutive micro-batches
-of 32, see wfjax.batching), each call = one 5 ms control step = ``n_sub`` physics steps per learner; the command is a fixed crawling-like pose so that contacts are
+of 32, see wfjax.core.batching), each call = one 5 ms control step = ``n_sub`` physics steps per learner; the command is a fixed crawling-like pose so that contacts are
 active. C MuJoCo: ``mujoco.rollout`` of the same model (1 and 2 threads, one trajectory per thread
 chunk), controls held like the env's. Reports physics steps per second (and control steps/s).
 
@@ -26,7 +26,7 @@ import mujoco
 import mujoco.rollout  # noqa: F401  (submodule)
 import numpy as np
 
-from wfjax.batching import auto_cap, chunk_size, microbatched
+from wfjax.core.batching import auto_cap, chunk_size, microbatched
 from wfjax.envs import humanoid_model as hm
 from wfjax.envs.humanoid import Humanoid
 

@@ -90,8 +90,8 @@ def stats(returns: np.ndarray) -> dict:
 
 
 def run_setting(task: str, overrides: list[str], seeds: int, episodes: int) -> tuple[np.ndarray, np.ndarray, float]:
-    from wfjax.cli import compose
-    from wfjax.run import Run
+    from wfjax.cli.train import compose
+    from wfjax.cli.run import Run
 
     with tempfile.TemporaryDirectory() as tmp:
         cfg = compose([f"task={task}", "method=dcob", f"seeds={seeds}", f"episodes={episodes}", "learner.tau0=5.0",
@@ -115,8 +115,8 @@ def main(argv=None) -> int:
     unknown = [n for n in names if n not in SETTINGS]
     if unknown:
         sys.exit(f"error: unknown settings {unknown}; choose from {', '.join(SETTINGS)}")
-    from wfjax.run import machine
-    from wfjax.runfiles import atomic_write
+    from wfjax.cli.run import machine
+    from wfjax.io.runfiles import atomic_write
 
     path = a.out / f"{a.task}.json"
     result = json.loads(path.read_text()) if path.exists() else {"settings": {}}

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import jax.numpy as jnp
 
-from wfjax import training
+from wfjax.train import trainer as training
 from benchmarks.bench import raw_env_rate, trainer_rate
-from wfjax.run import machine
-from wfjax.runfiles import atomic_write
+from wfjax.cli.run import machine
+from wfjax.io.runfiles import atomic_write
 
 
 def main() -> None:

@@ -24,9 +24,9 @@ import jax
 import numpy as np
 
 from benchmarks.bench import NAV_METHODS
-from wfjax.cli import compose
-from wfjax.run import Run, machine
-from wfjax.runfiles import atomic_write
+from wfjax.cli.train import compose
+from wfjax.cli.run import Run, machine
+from wfjax.io.runfiles import atomic_write
 
 _INSTR = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+) = .*?metadata=\{([^}]*)\}")
 _FIELD = re.compile(r'(op_name|source_file|source_line|stack_frame_id)=(?:"([^"]*)"|(\d+))')
@@ -168,7 +168,7 @@ def main() -> None:
                                               "learner_control_steps": steps})
 
 
-LEARNING = {"training.py", "learner.py", "wirefit.py", "ngnet.py", "action_sets.py", "trajectory.py"}
+LEARNING = {"trainer.py", "learner.py", "wirefit.py", "ngnet.py", "action_sets.py", "trajectory.py"}
 ENV = {"humanoid.py", "humanoid_model.py", "nav.py"}
 
 

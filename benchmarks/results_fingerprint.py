@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from wfjax.cli import compose
-from wfjax.run import Run
+from wfjax.cli.train import compose
+from wfjax.cli.run import Run
 
 CASES = {
     "nav_dcob": ["task=nav", "method=dcob", "seeds=6", "episodes=60"],

@@ -41,12 +41,12 @@ def timed(owner, name, phase):
     setattr(owner, name, wrapper)
 
 argv = json.loads(sys.argv[1])
-import wfjax.devices as dev
+import wfjax.train.devices as dev
 dev.configure_from_argv(argv)
 if hasattr(dev, "configure_compile_cache"):  # what wfjax-train / scripts/train.py do
     dev.configure_compile_cache()
 t_imp = time.perf_counter()
-import wfjax.cli as cli, wfjax.run as run, wfjax.checkpoint as ck
+import wfjax.cli.train as cli, wfjax.cli.run as run, wfjax.io.checkpoint as ck
 spent["imports (eager, before config)"] += time.perf_counter() - t_imp
 timed(cli, "configure", "config")
 timed(run.Run, "init", "init")

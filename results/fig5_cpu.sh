@@ -17,5 +17,5 @@ for task in jump crawl; do
   python scripts/plot.py --out results/$task/$fig.png --linear-x --zoom-from -1 \
     --title "$task, CPU, full-state BFs, tau0=0.05, 1500 s per run (mean over 4 seeds)" \
     results/$task/dcob:DCOB results/$task/wfdcob:WF-DCOB results/$task/wf50:WF-50 results/$task/wf100:WF-100
-  python -m wfjax.reporting --quarters results/$task dcob:DCOB wfdcob:WF-DCOB wf50:WF-50 wf100:WF-100 > results/$task/table.md
+  python -m wfjax.io.reporting --quarters results/$task dcob:DCOB wfdcob:WF-DCOB wf50:WF-50 wf100:WF-100 > results/$task/table.md
 done

@@ -12,4 +12,4 @@ wait
 python scripts/plot.py --out results/jump_long/fig.png --linear-x --zoom-from -1 \
   --title "jump, CPU, full-state BFs, tau0=0.05, 3000 s per run (mean over 4 seeds)" \
   results/jump_long/dcob:DCOB results/jump_long/wf50:WF-50
-python -m wfjax.reporting --quarters results/jump_long dcob:DCOB wf50:WF-50 > results/jump_long/table.md
+python -m wfjax.io.reporting --quarters results/jump_long dcob:DCOB wf50:WF-50 > results/jump_long/table.md

@@ -1,8 +1,8 @@
 #!/usr/bin/env python
-"""``python scripts/train.py ...`` = ``wfjax-train ...`` (see wfjax/commands.py; ``--help`` for usage)."""
+"""``python scripts/train.py ...`` = ``wfjax-train ...`` (see wfjax/cli/commands.py; ``--help`` for usage)."""
 import sys
 
-from wfjax.commands import train
+from wfjax.cli.commands import train
 
 if __name__ == "__main__":
     sys.exit(train())

@@ -13,9 +13,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wfjax import ngnet, wirefit
-from wfjax.action_sets import DCOB, WFDCOB, WireFitting
-from wfjax.schema import DCOBConfig, WFConfig, WFDCOBConfig
+from wfjax.core import ngnet, wirefit
+from wfjax.core.action_sets import DCOB, WFDCOB, WireFitting
+from wfjax.core.schema import DCOBConfig, WFConfig, WFDCOBConfig
 
 FAST = settings(max_examples=60, deadline=None)
 

@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 import yaml
 
-from wfjax import checkpoint as ck
-from wfjax import render
-from wfjax.cli import compose, train_main
-from wfjax.reporting import read_table
-from wfjax.run import NonFiniteError, Run
-from wfjax.rundir import RunFolderError, RunLock
+from wfjax.io import checkpoint as ck
+from wfjax.io import render
+from wfjax.cli.train import compose, train_main
+from wfjax.io.reporting import read_table
+from wfjax.cli.run import NonFiniteError, Run
+from wfjax.io.rundir import RunFolderError, RunLock
 from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
@@ -243,7 +243,7 @@ def test_carry_that_cannot_fit_is_refused_before_allocating(tmp_path, capsys):
 
 
 def test_memory_check_uses_the_free_memory(tmp_path, capsys, monkeypatch):
-    import wfjax.run as run_mod
+    import wfjax.cli.run as run_mod
 
     monkeypatch.setattr(run_mod, "available_memory", lambda mesh: (10_000, "test memory"))
     assert train(tmp_path, "name=x") == 2

@@ -1,4 +1,4 @@
-"""Micro-batching (wfjax.batching): chunked evaluation equals the plain vmapped one."""
+"""Micro-batching (wfjax.core.batching): chunked evaluation equals the plain vmapped one."""
 
 import jax
 import jax.numpy as jnp
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from wfjax.batching import chunk_size, microbatched
+from wfjax.core.batching import chunk_size, microbatched
 
 
 @given(batch=st.integers(1, 200), cap=st.integers(0, 64))

@@ -9,10 +9,10 @@ import jax
 import numpy as np
 
 from benchmarks.bench import command_line, record_window, replay
-from wfjax import basis, ngnet
+from wfjax.core import basis, ngnet
 from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
-from wfjax.cli import compose
-from wfjax.run import Run
+from wfjax.cli.train import compose
+from wfjax.cli.run import Run
 
 
 def test_replayed_window_reproduces_the_trainers_physics(tmp_path):

@@ -17,9 +17,9 @@ import jax
 import numpy as np
 import pytest
 
-from wfjax import checkpoint as ck
-from wfjax.cli import compose, train_main
-from wfjax.run import Run
+from wfjax.io import checkpoint as ck
+from wfjax.cli.train import compose, train_main
+from wfjax.cli.run import Run
 from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
@@ -213,7 +213,7 @@ def test_corrupt_and_partial_checkpoints(runs, tmp_path):
 KILLER = textwrap.dedent("""
     import sys
     import numpy as np
-    from wfjax import checkpoint as ck
+    from wfjax.io import checkpoint as ck
     ckpts = ck.Checkpoints(sys.argv[1], keep=None)
     tree = {"w": np.arange(2_000_000, dtype=np.float32), "k": np.arange(7, dtype=np.uint32)}
     for s in range(1, 100000):
@@ -319,8 +319,8 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     """A committed Fig. 5 checkpoint (written with the flat 21-field learner state) restores into
     the nested state: every stored field, read back raw by its stored name, is the field that
     ``training.STORED`` maps it to; the learners then train on and their greedy policy evaluates."""
-    from wfjax import training
-    from wfjax.evaluation import rollouts
+    from wfjax.train import trainer as training
+    from wfjax.train.rollout import rollouts
 
     if not (COMMITTED / "checkpoints").is_dir():
         pytest.skip(f"no committed checkpoint at {COMMITTED}")
@@ -372,7 +372,7 @@ FORMAT1_FIELDS = ("params", "trace", "hyper", "key", "env", "x", "phi", "choice"
 def test_stored_layout_maps_every_field_once(tmp_path):
     """The nested state and the stored flat layout map one to one: every leaf once, the names of
     format 1, and back to the same state; a carry saved and restored by orbax comes back equal."""
-    from wfjax import training
+    from wfjax.train import trainer as training
 
     run = make_run(tmp_path, "lay", ["method=wfdcob"])
     carry = run.init()

@@ -1,4 +1,4 @@
-"""The command line (``scripts/train.py``, wfjax.cli): hydra composition and precedence, one-line
+"""The command line (``scripts/train.py``, wfjax.cli.train): hydra composition and precedence, one-line
 errors that name the problem and the allowed values and stop before anything is compiled (no run
 folder), and one successful run."""
 
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from wfjax.cli import compose, run_dir_for, train_main
-from wfjax.run import Run
+from wfjax.cli.train import compose, run_dir_for, train_main
+from wfjax.cli.run import Run
 from _shared import shared_root  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -177,7 +177,7 @@ def test_conversion_error_names_the_option(tmp_path, capsys, args, key):
 
 @pytest.mark.parametrize("args", [["loop.sync_actions=maybe"], ["pad=maybe"], ["seeds=2.5"]])
 def test_invalid_types_are_rejected(args):
-    from wfjax.config import ConfigError
+    from wfjax.cli.config import ConfigError
 
     with pytest.raises(ConfigError):
         Run(compose(args), Path("unused"))

@@ -1,6 +1,6 @@
 """Fuzz test of the ``key=value`` config layer (issue 14): random overrides, valid keys with values
 of the wrong type or range and unknown keys, give either a valid configuration or a one-line
-:class:`~wfjax.config.ConfigError`, never another exception. Nothing is compiled or written."""
+:class:`~wfjax.cli.config.ConfigError`, never another exception. Nothing is compiled or written."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import string
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wfjax.cli import configure
-from wfjax.config import ConfigError
+from wfjax.cli.train import configure
+from wfjax.cli.config import ConfigError
 
 # every key of wfjax/configs/config.yaml and of the nav task / method files reachable by an override
 KEYS = ["seeds", "seed", "episodes", "chunk", "name", "progress", "time_limit_s", "bf", "devices", "cpu_devices",

@@ -14,11 +14,11 @@ import jax
 import numpy as np
 import pytest
 
-from wfjax import evaluate as ev
-from wfjax.cli import compose
-from wfjax.evaluation import episode, rollouts
-from wfjax.run import Run
-from wfjax.training import Trainer
+from wfjax.cli import evaluate as ev
+from wfjax.cli.train import compose
+from wfjax.train.rollout import episode, rollouts
+from wfjax.cli.run import Run
+from wfjax.train.trainer import Trainer
 from _shared import shared_once
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
@@ -155,7 +155,7 @@ def test_evaluate_script_needs_no_gl_without_video():
 
 
 def test_missing_gl_backend_is_a_one_line_error(monkeypatch):
-    from wfjax import render
+    from wfjax.io import render
 
     monkeypatch.setenv("MUJOCO_GL", "egl")
     monkeypatch.setitem(sys.modules, "mujoco.egl", None)  # the import of the backend fails
@@ -168,9 +168,9 @@ def test_missing_gl_backend_is_a_one_line_error(monkeypatch):
 
 
 def test_render_humanoid_frames_video_and_strip(tmp_path):
-    """Offscreen rendering of humanoid poses (C MuJoCo; the backend chosen by wfjax.render even
+    """Offscreen rendering of humanoid poses (C MuJoCo; the backend chosen by wfjax.io.render even
     when MuJoCo was imported without MUJOCO_GL), without an MJX roll-out."""
-    from wfjax import render
+    from wfjax.io import render
     from wfjax.envs.humanoid_model import PhysicsConfig, load_mj_model
 
     model = load_mj_model(PhysicsConfig())

@@ -1,4 +1,4 @@
-"""The host loop and its hooks (wfjax.hostloop) on a counter carry: stop reasons, Ctrl-C (first one
+"""The host loop and its hooks (wfjax.train.hostloop) on a counter carry: stop reasons, Ctrl-C (first one
 finishes the chunk, second one stops at once), checkpoint cadence, time limit, drop notices."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import signal
 
 import pytest
 
-from wfjax import hostloop
-from wfjax.hostloop import LoopState, run_chunks
+from wfjax.train import hostloop
+from wfjax.train.hostloop import LoopState, run_chunks
 
 
 def counter(limit: int):

@@ -5,11 +5,11 @@ import jax
 import numpy as np
 import pytest
 
-from wfjax import basis, ngnet
+from wfjax.core import basis, ngnet
 from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
-from wfjax.cli import compose
-from wfjax.evaluation import rollouts
-from wfjax.run import Run
+from wfjax.cli.train import compose
+from wfjax.train.rollout import rollouts
+from wfjax.cli.run import Run
 
 
 @pytest.fixture(scope="module")
@@ -109,8 +109,8 @@ def test_default_humanoid_basis_is_the_bubble_set(task):
     spacing 1.655–1.716 rad, σ = 0.5165), saved with the command and seed that made it; 900 DCOB actions."""
     import json
 
-    from wfjax.basis_cli import DATA_DIR
-    from wfjax.config import build
+    from wfjax.cli.make_basis import DATA_DIR
+    from wfjax.cli.config import build
 
     c = build(compose([f"task={task}", "method=dcob"]))
     env, aset = c.env, c.aset

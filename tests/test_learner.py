@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wfjax import learner
-from wfjax.learner import LearnerConfig
-from wfjax.wirefit import Wires
+from wfjax.core import learner
+from wfjax.core.learner import LearnerConfig
+from wfjax.core.wirefit import Wires
 
 FAST = settings(max_examples=50, deadline=None)
 

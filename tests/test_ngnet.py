@@ -11,8 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from wfjax import ngnet
-from wfjax.ngnet import DatFormatError
+from wfjax.core import ngnet
+from wfjax.core.ngnet import DatFormatError
 
 # ----------------------------------------------------------------------------------------------
 # Independent references

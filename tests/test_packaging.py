@@ -4,6 +4,7 @@ and trained from another directory by ``.ci/wheel_check``)."""
 
 from __future__ import annotations
 
+import ast
 import os
 import subprocess
 import sys
@@ -21,7 +22,7 @@ def python(code: str, **env) -> subprocess.CompletedProcess:
 
 
 def test_configs_are_package_data():
-    from wfjax import config
+    from wfjax.cli import config
 
     pkg = REPO / "wfjax"
     assert config.CONFIG_DIR == pkg / "configs" and (config.CONFIG_DIR / "config.yaml").is_file()
@@ -32,16 +33,45 @@ def test_configs_are_package_data():
     assert not (REPO / "configs").exists()
 
 
+LAYERS = ["core", "envs", "train", "io", "cli"]  # each imports only those before it (core and envs: only themselves)
+
+
+def wfjax_imports(path: Path) -> set[str]:
+    """The wfjax sub-packages that module ``path`` imports (absolute or relative, at any depth)."""
+    here = path.relative_to(REPO).with_suffix("").parts  # ("wfjax", layer, module)
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = list(here[:-node.level]) if node.level else []
+            module = base + (node.module.split(".") if node.module else [])
+            names = [".".join(module + ([a.name] if len(module) < 2 else [])) for a in node.names]
+        found |= {n.split(".")[1] for n in names if n.startswith("wfjax.")}
+    return found
+
+
+def test_layers_import_only_the_layers_below():
+    top = sorted(p.name for p in (REPO / "wfjax").glob("*.py"))
+    assert top == ["__init__.py"], top  # every module lives in a layer
+    assert sorted(p.name for p in (REPO / "wfjax").iterdir() if (p / "__init__.py").exists()) == sorted(LAYERS)
+    for i, layer in enumerate(LAYERS):
+        allowed = {layer} if layer in ("core", "envs") else set(LAYERS[:i + 1])
+        for path in sorted((REPO / "wfjax" / layer).glob("*.py")):
+            assert wfjax_imports(path) <= allowed, (path.name, wfjax_imports(path) - allowed)
+
+
 def test_console_commands_point_at_functions():
-    from wfjax import commands
+    from wfjax.cli import commands
 
     scripts = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
     assert set(scripts) == {"wfjax-train", "wfjax-evaluate", "wfjax-plot", "wfjax-make-basis"}
     for target in scripts.values():
         module, name = target.split(":")
-        assert module == "wfjax.commands" and callable(getattr(commands, name))
+        assert module == "wfjax.cli.commands" and callable(getattr(commands, name))
     for script in ("train", "evaluate", "plot", "make_basis"):  # the thin wrappers
-        assert f"from wfjax.commands import {script}" in (REPO / "scripts" / f"{script}.py").read_text()
+        assert f"from wfjax.cli.commands import {script}" in (REPO / "scripts" / f"{script}.py").read_text()
 
 
 def test_benchmarks_are_a_package_of_the_checkout_not_of_the_wheel():
@@ -69,7 +99,7 @@ def test_bench_script_runs_from_any_directory_of_a_checkout(tmp_path):
 
 
 def test_help_needs_no_jax():
-    p = python("import sys; from wfjax.commands import train, evaluate; "
+    p = python("import sys; from wfjax.cli.commands import train, evaluate; "
                "assert train(['--help']) == 0 and evaluate(['-h']) == 0; "
                "assert 'jax' not in sys.modules, 'jax imported'")
     assert p.returncode == 0, p.stderr[-2000:]
@@ -77,7 +107,7 @@ def test_help_needs_no_jax():
 
 
 def test_heavy_modules_imported_where_needed():
-    p = python("import sys; import wfjax.cli, wfjax.run, wfjax.checkpoint, wfjax.plotting, wfjax.evaluate; "
+    p = python("import sys; import wfjax.cli.train, wfjax.cli.run, wfjax.io.checkpoint, wfjax.io.plotting, wfjax.cli.evaluate; "
                "heavy = [m for m in ('matplotlib', 'orbax', 'mujoco', 'hydra') if m in sys.modules]; "
                "assert not heavy, heavy")
     assert p.returncode == 0, p.stderr[-2000:]
@@ -85,16 +115,16 @@ def test_heavy_modules_imported_where_needed():
 
 @pytest.mark.parametrize("value,count", [("3", "3"), ("auto", None)])
 def test_cpu_devices_flag(value, count):
-    from wfjax.devices import core_count
+    from wfjax.train.devices import core_count
 
-    p = python(f"import os; from wfjax.devices import configure_from_argv; configure_from_argv(['cpu_devices={value}']); "
+    p = python(f"import os; from wfjax.train.devices import configure_from_argv; configure_from_argv(['cpu_devices={value}']); "
                "print(os.environ['XLA_FLAGS'])", XLA_FLAGS="--xla_force_host_platform_device_count=7")
     assert p.returncode == 0, p.stderr
     assert p.stdout.split() == [f"--xla_force_host_platform_device_count={count or core_count()}"]
 
 
 def test_compile_cache_default_and_override(tmp_path):
-    code = "import os; from wfjax.devices import configure_compile_cache; configure_compile_cache(); " \
+    code = "import os; from wfjax.train.devices import configure_compile_cache; configure_compile_cache(); " \
            "print(os.environ['JAX_COMPILATION_CACHE_DIR'])"
     env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO,

@@ -7,12 +7,12 @@ import jax
 import numpy as np
 import pytest
 
-from wfjax import basis, ngnet
-from wfjax import checkpoint as ck
+from wfjax.core import basis, ngnet
+from wfjax.io import checkpoint as ck
 from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
-from wfjax.cli import compose, train_main
-from wfjax.config import ConfigError, build
-from wfjax.run import Run
+from wfjax.cli.train import compose, train_main
+from wfjax.cli.config import ConfigError, build
+from wfjax.cli.run import Run
 
 TABLES = ("returns.csv", "lengths.csv", "outcomes.csv")
 
@@ -93,8 +93,8 @@ import sys
 from pathlib import Path
 import jax
 import numpy as np
-from wfjax.cli import compose
-from wfjax.run import Run
+from wfjax.cli.train import compose
+from wfjax.cli.run import Run
 
 out, bf = Path(sys.argv[1]), sys.argv[2]
 assert len(jax.devices()) == 2

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from wfjax.reporting import quarters_table
+from wfjax.io.reporting import quarters_table
 
 
 def _write(path, rows):
@@ -25,7 +25,7 @@ def test_quarters_table_from_a_run_folder(tmp_path):
 
 def test_ci_band_is_the_t_interval_of_the_smoothed_mean():
     """Against a float64 hand computation: trailing means over 3 episodes, then mean ± t(0.975, 9)·s/√10."""
-    from wfjax.reporting import ci_band, smooth_returns
+    from wfjax.io.reporting import ci_band, smooth_returns
 
     rng = np.random.default_rng(0)
     r = rng.normal(size=(10, 8))
@@ -42,7 +42,7 @@ def test_ci_band_is_the_t_interval_of_the_smoothed_mean():
 
 
 def test_welch_interval_against_a_hand_computation():
-    from wfjax.reporting import welch
+    from wfjax.io.reporting import welch
 
     a = np.array([1.0, 2.0, 3.0, 4.0])
     b = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5])
@@ -64,7 +64,7 @@ def _run(root, name, rows):
 
 def test_claims_cli_compares_with_the_named_reference(tmp_path, capsys):
     """10 episodes: the final window is episode 10 alone; B − A per learner = (2 − 1, 5 − 3)."""
-    from wfjax.reporting import main
+    from wfjax.io.reporting import main
 
     _run(tmp_path, "a", [(0, 0)] * 9 + [(1, 3)])
     _run(tmp_path, "b", [(0, 0)] * 9 + [(2, 5)])
@@ -80,7 +80,7 @@ def test_claims_cli_compares_with_the_named_reference(tmp_path, capsys):
 
 
 def test_two_panel_overlay_puts_the_title_above_both_panels(monkeypatch, tmp_path):
-    from wfjax import plotting
+    from wfjax.io import plotting
 
     seen = {}
     monkeypatch.setattr(plotting, "_save", lambda fig, path: seen.update(fig=fig))

@@ -1,5 +1,5 @@
 """One source for every default (issue 15, item 5): the YAML files under wfjax/configs/ hold the keys
-hydra needs, with exactly the defaults of wfjax.schema; a YAML null is allowed only where a task file
+hydra needs, with exactly the defaults of wfjax.core.schema; a YAML null is allowed only where a task file
 sets the value; task files set only what differs from the defaults; every section checks its values
 with one-line errors in ``__post_init__``."""
 
@@ -11,8 +11,8 @@ import math
 import pytest
 import yaml
 
-from wfjax import schema
-from wfjax.config import CONFIG_DIR, ConfigError, choices
+from wfjax.core import schema
+from wfjax.cli.config import CONFIG_DIR, ConfigError, choices
 
 TOP = (schema.RunConfig, schema.Session)
 SECTIONS = {"learner": schema.LearnerConfig, "loop": schema.LoopConfig, "checkpoint": schema.CheckpointConfig}
@@ -162,9 +162,9 @@ def test_layers_take_the_first_value_that_is_not_null():
 
 @pytest.mark.parametrize("method, aset_type", [("dcob", "DCOB"), ("wfdcob", "WFDCOB"), ("wf", "WireFitting")])
 def test_build_gives_a_typed_config_and_the_method_builds_its_action_set(method, aset_type):
-    from wfjax.action_sets import ACTION_SETS
-    from wfjax.cli import compose
-    from wfjax.config import build
+    from wfjax.core.action_sets import ACTION_SETS
+    from wfjax.cli.train import compose
+    from wfjax.cli.config import build
 
     c = build(compose([f"method={method}", "learner.alpha0=0.5"]))
     assert isinstance(c.method, schema.METHODS[method]) and type(c.aset).__name__ == aset_type
@@ -179,6 +179,6 @@ def test_build_gives_a_typed_config_and_the_method_builds_its_action_set(method,
 
 
 def test_every_method_has_a_yaml_a_section_and_an_action_set():
-    from wfjax.action_sets import ACTION_SETS
+    from wfjax.core.action_sets import ACTION_SETS
 
     assert set(ACTION_SETS) == set(schema.METHODS) == set(choices("method"))

@@ -1,4 +1,4 @@
-"""The learner axis over devices (wfjax.sharding, Run padding): the padding arithmetic of
+"""The learner axis over devices (wfjax.train.sharding, Run padding): the padding arithmetic of
 ``learner_mesh``, a run sharded over two (forced host) CPU devices and padded is identical to the
 unsharded run, and the one-line errors for uneven batches without padding and for too many devices.
 
@@ -17,7 +17,7 @@ import jax
 import numpy as np
 import pytest
 
-from wfjax import sharding
+from wfjax.train import sharding
 from _shared import shared_once  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,9 +36,9 @@ SCRIPT = textwrap.dedent("""
     from pathlib import Path
     import jax
     import numpy as np
-    from wfjax import sharding
-    from wfjax.cli import compose
-    from wfjax.run import Run
+    from wfjax.train import sharding
+    from wfjax.cli.train import compose
+    from wfjax.cli.run import Run
 
     out = Path(sys.argv[1])
     res = {"devices": len(jax.devices()), "mesh": []}

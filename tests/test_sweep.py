@@ -1,4 +1,4 @@
-"""Hyper-parameter sweeps (wfjax.sweep, ``sweep.*`` overrides): a grid of learner settings × seeds is
+"""Hyper-parameter sweeps (wfjax.io.sweep, ``sweep.*`` overrides): a grid of learner settings × seeds is
 one batch, setting-major, and every learner is identical to the same learner of a plain run with that
 setting; the per-setting outputs (sweep.json, sweep.md, sweep_best.png, learners.csv); one-line
 errors for keys that cannot be swept and invalid values."""
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 import yaml
 
-from wfjax import sweep
-from wfjax.cli import compose, train_main
-from wfjax.config import ConfigError
-from wfjax.run import Run
+from wfjax.io import sweep
+from wfjax.cli.train import compose, train_main
+from wfjax.cli.config import ConfigError
+from wfjax.cli.run import Run
 from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")

@@ -1,4 +1,4 @@
-"""The compiled training loop on the maze (wfjax.training / wfjax.run): learning reaches the goal
+"""The compiled training loop on the maze (wfjax.train.trainer / wfjax.cli.run): learning reaches the goal
 (paper §V-C), determinism, the two schedules (``loop.sync_actions``) agree exactly, a learner does not
 depend on the rest of its batch, the per-episode bookkeeping and the run folder, the reference
 semantics options, and non-finite updates.
@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 import yaml
 
-from wfjax import ngnet
-from wfjax.cli import compose
+from wfjax.core import ngnet
+from wfjax.cli.train import compose
 from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
-from wfjax.run import NonFiniteError, Run
+from wfjax.cli.run import NonFiniteError, Run
 from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
@@ -276,10 +276,10 @@ def test_select_before_update_uses_the_gradient_of_the_choice():
     ``old_grad`` (computed at selection): in particular the chosen wire's ∂Q/∂U_i is 0 since a' = U_i
     of P0. (Recomputing it at update time with the updated U mixed a' = U_i(P0) with U_i(P1) ≠ U_i(P0),
     a spurious self-term.) Two decisions of one learner against a float64 numpy re-derivation."""
-    from wfjax import config as config_mod
+    from wfjax.cli import config as config_mod
     from wfjax.envs.base import EpisodeFlags
-    from wfjax.training import Trainer
-    from wfjax.wirefit import Wires
+    from wfjax.train.trainer import Trainer
+    from wfjax.core.wirefit import Wires
 
     cfg = compose(["method=wfdcob", "loop.select_before_update=true", "method.grad_clip=100",
                    "method.project_norm=l2", "learner.tau0=0.1", "seeds=1", "episodes=5"])

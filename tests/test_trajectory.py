@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wfjax import trajectory
+from wfjax.core import trajectory
 
 FAST = settings(max_examples=60, deadline=None)
 

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from wfjax import wirefit
-from wfjax.wirefit import Wires
+from wfjax.core import wirefit
+from wfjax.core.wirefit import Wires
 
 FAST = settings(max_examples=50, deadline=None)
 

@@ -1,4 +1,4 @@
-# wfjax run configuration. The defaults live in wfjax/schema.py (tests/test_schema.py keeps the values
+# wfjax run configuration. The defaults live in wfjax/core/schema.py (tests/test_schema.py keeps the values
 # here equal to them). A null takes the task's value (wfjax/configs/task/*.yaml: its per_method entry,
 # then its own) where the task sets one, else the schema default; tasks follow the paper (§V, §VI) or,
 # where the paper is silent, the reference implementation.

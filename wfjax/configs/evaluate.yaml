@@ -1,4 +1,4 @@
-# scripts/evaluate.py options (wfjax.schema.EvalConfig holds the defaults; key=value as for training)
+# scripts/evaluate.py options (wfjax.core.schema.EvalConfig holds the defaults; key=value as for training)
 run: null           # the run folder to evaluate (required)
 step: latest        # checkpoint step, or latest (the latest readable one)
 episodes: 10        # evaluation episodes per learner

@@ -68,7 +68,7 @@ class Env(Protocol):
     control_dt: float  # seconds per control step
     max_steps: int  # control steps per episode before the time limit
     capabilities: ClassVar[Capabilities]
-    cpu_microbatch: int  # on the CPU, step at most this many learners at once (0: no limit; wfjax.batching)
+    cpu_microbatch: int  # on the CPU, step at most this many learners at once (0: no limit; wfjax.core.batching)
 
     @property
     def cp_matrix(self) -> jax.Array: ...

@@ -163,7 +163,7 @@ class Humanoid:
 
     @property
     def cpu_microbatch(self) -> int:
-        """On the CPU, step at most this many learners at once (wfjax.batching; 0: no limit)."""
+        """On the CPU, step at most this many learners at once (wfjax.core.batching; 0: no limit)."""
         return self.engine.cpu_microbatch
 
     # ------------------------------------------------------------------ interface

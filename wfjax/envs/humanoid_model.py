@@ -31,7 +31,7 @@ COUPLING = ((1, 4), (3, 6), (8, 13), (9, 14), (10, 15))
 LEFT_JOINTS = (1, 3, 8, 9, 10)  # the observed copies (ref. §2, state idx 5..9 and 16..20)
 JOINT_DIMS = (5, 6, 7, 8, 9)  # the state indices of their angles: C_p(x) = x[JOINT_DIMS] (eq. 27)
 # Joint-angle box of C_p = (J1, J3, J8, J9, J10) in radians (ref. §1.3 limits): where basis-function
-# centres (wfjax.basis_cli) and random motions (the benchmarks' raw-env workload) are placed.
+# centres (wfjax.cli.make_basis) and random motions (the benchmarks' raw-env workload) are placed.
 JOINT_LOW = (-np.pi / 2, -np.pi / 2, -np.pi / 2, -0.78 * np.pi, -np.pi)
 JOINT_HIGH = (0.99 * np.pi, np.pi / 2, np.pi / 2, np.pi / 18, np.pi)
 

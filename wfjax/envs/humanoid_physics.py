@@ -143,7 +143,7 @@ class MjxPhysics:
     """MuJoCo MJX, traced into the loop; the physical state is an ``mjx.Data`` (float32)."""
 
     name = "mjx"
-    cpu_microbatch = 32  # XLA's CPU runtime deadlocks on larger vmapped MJX steps (wfjax.batching)
+    cpu_microbatch = 32  # XLA's CPU runtime deadlocks on larger vmapped MJX steps (wfjax.core.batching)
 
     def __init__(self, mj_model: mujoco.MjModel, n_sub: int):
         mjx = import_mjx()

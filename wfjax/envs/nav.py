@@ -110,7 +110,7 @@ class Navigation:
     obs_dim = 2
     q_dim = 2
     capabilities: ClassVar[Capabilities] = Capabilities(goal_state=True, draws_map=True)
-    cpu_microbatch = 0  # no limit on the learners stepped at once (wfjax.batching)
+    cpu_microbatch = 0  # no limit on the learners stepped at once (wfjax.core.batching)
 
     @property
     def max_steps(self) -> int:

@@ -1,4 +1,4 @@
-# 2-D navigation maze (§V). The defaults of wfjax/schema.py are this task's values (the paper's, §V,
+# 2-D navigation maze (§V). The defaults of wfjax/core/schema.py are this task's values (the paper's, §V,
 # §V-B: 25 seeds, 1000 episodes, synchronous actions, alpha0 0.7, tau0 0.03, ...); only what differs is here.
 name: nav
 bf: {kind: grid, seed: 0, per_axis: 8}

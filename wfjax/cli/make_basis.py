@@ -10,13 +10,13 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from . import basis, ngnet
-from .envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
-from .runfiles import atomic_write
+from ..core import basis, ngnet
+from ..envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
+from ..io.runfiles import atomic_write
 
 # state dimensions an EM set may cover (benchmarks/bf_dimension_study.py compares them)
 EM_DIMS = {"joints": JOINT_DIMS, "pose": tuple(range(10)), "full": tuple(range(OBS_DIM))}
-DATA_DIR = Path(__file__).resolve().parent / "data"
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"  # wfjax/data
 
 
 def stats(net: ngnet.NGnet) -> dict:
@@ -60,7 +60,7 @@ def generate(a, argv) -> int:
     elif a.kind == "bubble":
         net = basis.bubbles(a.units, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, seed=a.seed)
     else:
-        from .envs.humanoid import Humanoid
+        from ..envs.humanoid import Humanoid
 
         env = Humanoid(task=a.task)
         key = jax.random.PRNGKey(a.seed)

@@ -8,7 +8,7 @@ gives learners different schedules), and report per-learner statistics.
 and writes ``<run dir>/evaluation.json`` (``evaluation-<step>.json`` when a step is named); on the
 maze also ``eval-map[-<step>].png`` (every learner's greedy path on the map, Fig. 2 style); on the
 humanoid with ``video=<learner>`` a video and a PNG strip of key frames of that learner's greedy
-episode (:mod:`wfjax.render`). Errors are one line (``error: ...``, exit code 2).
+episode (:mod:`wfjax.io.render`). Errors are one line (``error: ...``, exit code 2).
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .checkpoint import CheckpointError
-from .envs.base import OUTCOME_FAILURE, OUTCOME_NAMES, OUTCOME_SUCCESS
-from .schema import EvalConfig
+from ..io.checkpoint import CheckpointError
+from ..envs.base import OUTCOME_FAILURE, OUTCOME_NAMES, OUTCOME_SUCCESS
+from ..core.schema import EvalConfig
 
 
 class EvaluationError(CheckpointError):
@@ -32,7 +32,7 @@ class EvaluationError(CheckpointError):
 def parse_args(argv: list[str]) -> EvalConfig:
     """``key=value`` arguments of ``scripts/evaluate.py`` (see the module docstring), in the grammar
     of the training overrides (wfjax/configs/evaluate.yaml), checked by :class:`EvalConfig`."""
-    from .cli import compose
+    from .train import compose
     from .config import ConfigError
 
     try:
@@ -60,7 +60,7 @@ def stats(ret: np.ndarray, steps: np.ndarray, outcome: np.ndarray) -> dict:
 
 
 def _host(tree, n):
-    from .sharding import to_host
+    from ..train.sharding import to_host
 
     return jax.tree.map(lambda a: to_host(a)[:n], tree)
 
@@ -68,8 +68,8 @@ def _host(tree, n):
 def evaluate(run_dir, write: bool = True, **options) -> dict:
     """Evaluate ``run_dir`` with the :class:`EvalConfig` ``options`` (step None / "latest": the
     latest readable checkpoint); returns the result written to ``evaluation[-<step>].json``."""
-    from .evaluation import rollouts
-    from .learner import decayed
+    from ..train.rollout import rollouts
+    from ..core.learner import decayed
     from .run import Run
 
     o = EvalConfig(run=str(run_dir), **options)
@@ -87,7 +87,7 @@ def evaluate(run_dir, write: bool = True, **options) -> dict:
     if video is not None and video >= run.n:
         raise EvaluationError(f"video={video}: the run has learners 0..{run.n - 1}")
     if video is not None:  # a missing GL backend is a one-line error before anything is compiled
-        from .render import gl_backend
+        from ..io.render import gl_backend
 
         gl_backend()
     keys = eval_keys(seed, run.n, episodes)
@@ -124,10 +124,10 @@ def evaluate(run_dir, write: bool = True, **options) -> dict:
                         "success_rate": float((oc == OUTCOME_SUCCESS).mean()), "mean_length": float(stp.mean())}}
     suffix = f"-{step}" if named else ""
     if write:
-        from .runfiles import atomic_write
+        from ..io.runfiles import atomic_write
 
         if nav and pictures and paths is not None:
-            from . import plotting
+            from ..io import plotting
 
             ok = int(sum(r["success_rate"] > 0 for r in result["policies"]["greedy"]["per_learner"]))
             img = run.dir / f"eval-map{suffix}.png"
@@ -135,7 +135,7 @@ def evaluate(run_dir, write: bool = True, **options) -> dict:
                              f"greedy paths at checkpoint {step} ({ok}/{run.n} reach the goal)")
             result["map"] = str(img)
         if video is not None:
-            from . import render
+            from ..io import render
 
             out = render.render_learner(run, video, *qpos, run.dir / f"video-learner{video}{suffix}.{video_format}",
                                         run.dir / f"frames-learner{video}{suffix}.png", fps=fps)
@@ -167,7 +167,7 @@ def format_table(result: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
-        from .render import check_gl_env
+        from ..io.render import check_gl_env
 
         check_gl_env()  # an invalid $MUJOCO_GL breaks ``import mujoco`` (the humanoid env) otherwise
         args = parse_args(argv)

@@ -1,7 +1,7 @@
 """Offscreen MuJoCo rendering of a humanoid learner's greedy episode: a video (GIF, or MP4 when
 ``imageio`` with ffmpeg is installed) and a PNG strip of key frames.
 
-The episode is the evaluation's (:func:`wfjax.evaluation.rollouts`, recording ``qpos`` after
+The episode is the evaluation's (:func:`wfjax.train.rollout.rollouts`, recording ``qpos`` after
 every control step); the frames are then drawn by C MuJoCo (``mujoco.Renderer``) from those
 positions (``mj_forward`` per frame, a camera tracking the torso).
 
@@ -162,7 +162,7 @@ def render_learner(run, learner: int, qpos, ret: float, video_path, strip_path, 
                    width: int = 480, height: int = 360) -> dict:
     """Video and key-frame strip of learner ``learner``'s greedy episode (humanoid runs): its
     positions ``qpos`` (T+1, nq) after reset and every control step, as
-    :func:`wfjax.evaluation.rollouts` records them, and its return ``ret``."""
+    :func:`wfjax.train.rollout.rollouts` records them, and its return ``ret``."""
     env = run.env
     if not env.capabilities.renders_video:
         raise RenderError(f"task {run.config.task} has no MuJoCo model to render")

@@ -1,6 +1,6 @@
 """Training driver: builds the batch, checks its memory, compiles the chunk once (ahead of time),
-wires the host loop's hooks (:mod:`wfjax.hostloop`: progress, checkpoint cadence, Ctrl-C, time
-limit, the non-finite stop or drop) and writes the run folder (:mod:`wfjax.runfiles`), plus, after
+wires the host loop's hooks (:mod:`wfjax.train.hostloop`: progress, checkpoint cadence, Ctrl-C, time
+limit, the non-finite stop or drop) and writes the run folder (:mod:`wfjax.io.runfiles`), plus, after
 training on the maze:
 
     map.png        (maze) walls, wind, BFs and every learner's greedy path after training
@@ -21,11 +21,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import config as config_mod
-from . import hostloop, plotting, runfiles, sharding, sweep
-from .checkpoint import TrainingInterrupted
-from .learner import SWEEPABLE, Hyper
-from .rundir import RunLock
-from .training import Trainer
+from ..train import hostloop, sharding
+from ..io import plotting, runfiles, sweep
+from ..io.checkpoint import TrainingInterrupted
+from ..core.learner import SWEEPABLE, Hyper
+from ..io.rundir import RunLock
+from ..train.trainer import Trainer
 
 
 class NonFiniteError(RuntimeError):
@@ -155,7 +156,7 @@ class Run:
 
     def write_logs(self, rec, summary_extra: dict, episodes: int | None = None, counts=None,
                    diverged=None) -> dict:
-        """Write the per-episode tables, summary and curve (:func:`wfjax.runfiles.write_logs`): the
+        """Write the per-episode tables, summary and curve (:func:`wfjax.io.runfiles.write_logs`): the
         first ``episodes`` episodes of every learner, or with ``counts`` (episodes completed per
         learner) each learner's own episodes in ragged tables (empty cells below), a ``diverged``
         learner's next episode marked with the outcome "diverged". The summary and curve cover the
@@ -172,7 +173,7 @@ class Run:
     def nav_figure(self, params, max_steps: int = 2000):
         """map.png: every learner's greedy path from its own start (key of learner s:
         ``learner_keys(seed + 7919)``)."""
-        from .evaluation import rollouts
+        from ..train.rollout import rollouts
 
         params = jax.tree.map(lambda a: np.asarray(a)[: self.n], params)
         keys = learner_keys(self.resolved["seed"] + 7919, self.n)[:, None]
@@ -183,12 +184,12 @@ class Run:
         plotting.nav_map(self.dir / "map.png", self.env, self.aset.net, paths,
                          f"greedy paths after training ({ok}/{self.n} reach the goal)")
 
-    # -- checkpoints, resume (wfjax.checkpoint) ------------------------------------------------------
+    # -- checkpoints, resume (wfjax.io.checkpoint) ------------------------------------------------------
     @classmethod
     def from_dir(cls, run_dir) -> "Run":
         """The run of an existing run folder, rebuilt from its ``config.yaml`` (which must resolve to
         itself again: a hand-edited or foreign config is a one-line CheckpointError)."""
-        from . import checkpoint as ck
+        from ..io import checkpoint as ck
 
         stored = ck.load_config(run_dir)
         try:
@@ -206,12 +207,12 @@ class Run:
 
     def abstract_carry(self):
         """ShapeDtypeStructs (with the learner sharding) of the carry ``init`` makes: the restore target."""
-        from .checkpoint import with_sharding
+        from ..io.checkpoint import with_sharding
 
         return with_sharding(jax.eval_shape(self.init), sharding.spec(self.mesh))
 
     def checkpoints(self, keep: int | None = 3, create: bool = True):
-        from .checkpoint import Checkpoints
+        from ..io.checkpoint import Checkpoints
 
         return Checkpoints(self.dir, keep=keep, create=create)
 
@@ -221,7 +222,7 @@ class Run:
         return ckpts.restore(self.abstract_carry(), step, config=self.resolved)
 
     def checkpoint_meta(self, carry, chunks: int, reason: str) -> dict:
-        from .checkpoint import config_hash
+        from ..io.checkpoint import config_hash
 
         ep = sharding.to_host(carry[0].episode)[: self.n]
         return {"chunks": int(chunks), "chunk_iterations": self.chunk, "episodes_min": int(ep.min()),
@@ -249,7 +250,7 @@ class Run:
         learner's completed episodes.
 
         The run folder is locked (``<run dir>/.lock``) while training; a second process training
-        into it gets a one-line :class:`wfjax.rundir.RunFolderError`."""
+        into it gets a one-line :class:`wfjax.io.rundir.RunFolderError`."""
         if on_nonfinite not in ("stop", "drop"):
             raise ValueError(f"on_nonfinite must be stop or drop, got {on_nonfinite!r}")
         opts = TrainOptions(progress, on_chunk, checkpoint, resume, time_limit, on_nonfinite)
@@ -293,8 +294,8 @@ class Run:
         return self._slowest(L), int(np.asarray(L.env_steps).sum()), float(recent.mean())
 
     def _train(self, opts: TrainOptions, carry) -> dict:
-        from .checkpoint import clean_tmp
-        from .checkpoint import preload as preload_orbax
+        from ..io.checkpoint import clean_tmp
+        from ..io.checkpoint import preload as preload_orbax
 
         clean_tmp(self.dir)  # the lock is held: tmp folders are left by killed saves
         plotting.preload()  # matplotlib and orbax import while the chunk compiles

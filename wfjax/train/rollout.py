@@ -12,8 +12,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .batching import chunk_size, microbatched
-from .training import Action, Episode, LearnerState, Trainer
+from ..core.batching import chunk_size, microbatched
+from .trainer import Action, Episode, LearnerState, Trainer
 
 
 class Episodes(NamedTuple):
@@ -69,7 +69,7 @@ def rollouts(trainer: Trainer, params, keys, max_steps: int, taus=None, observat
     per learner and episode; greedy when ``taus`` is None, else Boltzmann at each learner's
     ``taus[s]``. Returns numpy :class:`Episodes` of shape (n, E, ...), with the observations when
     ``observations`` and the records when ``record`` is given (else None). The learners × episodes
-    stepped at once stay within ``trainer.loop.microbatch`` (see :mod:`wfjax.batching`)."""
+    stepped at once stay within ``trainer.loop.microbatch`` (see :mod:`wfjax.core.batching`)."""
     cap = trainer.loop.microbatch
     inner = chunk_size(keys.shape[1], cap)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .envs.base import OUTCOME_INVALID, OUTCOME_SUCCESS
+from ..envs.base import OUTCOME_INVALID, OUTCOME_SUCCESS
 
 
 def first_all_success(outcomes: np.ndarray) -> int | None:

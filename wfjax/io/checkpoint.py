@@ -36,7 +36,7 @@ import jax
 import numpy as np
 import yaml
 
-from .training import Carry, LearnerState, from_stored, stored
+from ..train.trainer import Carry, LearnerState, from_stored, stored
 
 FORMAT = 1
 COMMIT_FILE = "commit_success.txt"
@@ -169,7 +169,7 @@ def _layout_node(t) -> bool:
 
 def to_layout(tree):
     """``tree`` in the on-disk layout: every learner state flat by its stored names
-    (:func:`wfjax.training.stored`), every carry a plain pair (learners, records)."""
+    (:func:`wfjax.train.trainer.stored`), every carry a plain pair (learners, records)."""
     def f(t):
         if isinstance(t, Carry):
             return stored(t.learners), t.records
@@ -235,7 +235,7 @@ def _import_orbax():
 
 
 def preload() -> None:
-    """Start importing orbax in a background thread (see :mod:`wfjax.preload`)."""
+    """Start importing orbax in a background thread (see :mod:`wfjax.io.preload`)."""
     from . import preload as _preload
 
     _preload.start("orbax", _import_orbax)
@@ -421,7 +421,7 @@ class Checkpoints:
 
 
 def config_from_resolved(resolved: dict) -> dict:
-    """A config that :func:`wfjax.config.build` resolves to ``resolved`` again (the resolved config
+    """A config that :func:`wfjax.cli.config.build` resolves to ``resolved`` again (the resolved config
     of a run folder's ``config.yaml`` names its basis functions by kind, not as a task default)."""
     cfg = json.loads(json.dumps(resolved, default=float))
     bf = dict(cfg.get("bf") or {})

@@ -9,9 +9,9 @@ new one, never half of one):
     outcomes.csv   per-episode outcome codes (1 timeout, 2 success, 3 failure, 4 invalid, 5 diverged)
     summary.json   summary statistics, timings and throughput
     curve.png      learning curve (mean over the learners that did not diverge)
-    sweep.*        (sweeps) per-setting summaries, ranked table and best curves (:mod:`wfjax.sweep`)
+    sweep.*        (sweeps) per-setting summaries, ranked table and best curves (:mod:`wfjax.io.sweep`)
 
-The functions here take arrays and plain values (no run object): :mod:`wfjax.run` decides what to
+The functions here take arrays and plain values (no run object): :mod:`wfjax.cli.run` decides what to
 write and when.
 """
 
@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import metrics, ngnet, plotting, sweep
-from .envs.base import OUTCOME_DIVERGED, OUTCOME_NAMES
+from . import metrics, plotting, sweep
+from ..core import ngnet
+from ..envs.base import OUTCOME_DIVERGED, OUTCOME_NAMES
 
 
 def atomic_write(path: Path, text: str) -> None:
@@ -104,7 +105,7 @@ class Episodes:
 
 
 def write_logs(run_dir: Path, eps: Episodes, summary_extra: dict, title: str, sweep_of=None) -> dict:
-    """returns/lengths/outcomes.csv, summary.json (:func:`wfjax.metrics.summarize` of the episodes
+    """returns/lengths/outcomes.csv, summary.json (:func:`wfjax.io.metrics.summarize` of the episodes
     every kept learner completed, then ``summary_extra``), curve.png titled ``title`` and, with
     ``sweep_of`` = (settings, seeds), the sweep outputs. Returns the summary."""
     write_table(run_dir / "returns.csv", eps.returns, "%.6g", eps.shown)

@@ -3,7 +3,7 @@ chunk boundary hand the carry to a list of small hooks (progress bar, checkpoint
 callback, Ctrl-C, time limit, the notice of learners dropped after a non-finite update). A hook
 returns None to go on or a reason to stop ("interrupt", "time_limit"); :func:`run_chunks` returns
 that reason, or "finished". Nothing here knows what a learner is: the hooks get the numbers they
-show or test from functions of the carry that :mod:`wfjax.run` passes in.
+show or test from functions of the carry that :mod:`wfjax.cli.run` passes in.
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ def run_chunks(step: Callable, state: LoopState, finished: Callable[[Any], bool]
 
 
 class Saver:
-    """Saves the carry as checkpoint step ``chunks`` (:class:`wfjax.checkpoint.Checkpoints`), at
+    """Saves the carry as checkpoint step ``chunks`` (:class:`wfjax.io.checkpoint.Checkpoints`), at
     most once per step; ``step`` is the last step saved or found (None: none yet)."""
 
     def __init__(self, checkpoints, meta: Callable[[Any, int, str], dict], step: int | None = None):

@@ -101,7 +101,7 @@ def quarters_table(root, specs: list[str]) -> str:
     """Markdown table for runs too short to converge (Fig. 5): episodes per learner, mean return of
     the first and last quarter of the episodes, the final return per learner (``summary.json``),
     the share of last-quarter episodes ended by the time limit, and learner control steps/s."""
-    from .envs.base import OUTCOME_TIMEOUT
+    from ..envs.base import OUTCOME_TIMEOUT
 
     lines = ["| method | episodes | mean return, first → last quarter | final per learner | "
              "last quarter ended by the time limit | env steps/s |", "|---|---|---|---|---|---|"]
@@ -169,11 +169,11 @@ def claims_table(root, specs: list[str], reference: str = "DCOB") -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m wfjax.reporting [--quarters | --claims [--reference LABEL]] ROOT RUN[:LABEL] ...``:
+    """``python -m wfjax.io.reporting [--quarters | --claims [--reference LABEL]] ROOT RUN[:LABEL] ...``:
     a Markdown table on standard output (default: the run summaries, :func:`table`)."""
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m wfjax.reporting", description=main.__doc__)
+    ap = argparse.ArgumentParser(prog="python -m wfjax.io.reporting", description=main.__doc__)
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--quarters", action="store_true", help="first/last-quarter returns (quarters_table)")
     mode.add_argument("--claims", action="store_true", help="final-window returns and differences (claims_table)")

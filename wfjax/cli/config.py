@@ -1,5 +1,5 @@
 """From a composed config (``wfjax/configs/``) to a typed :class:`Config`: the validated sections of
-:mod:`wfjax.schema` (the only defaults) and the env and action set they build.
+:mod:`wfjax.core.schema` (the only defaults) and the env and action set they build.
 
 Precedence for every value: the command line / config file when not null, else the task's
 ``per_method`` entry, else the task's own value, else the schema default. All checks run before
@@ -15,14 +15,14 @@ from typing import Any
 import jax
 import numpy as np
 
-from . import ngnet
-from .action_sets import ACTION_SETS
-from .batching import auto_cap
-from .envs import TASKS, build_env
-from .schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool, as_float,
+from ..core import ngnet
+from ..core.action_sets import ACTION_SETS
+from ..core.batching import auto_cap
+from ..envs import TASKS, build_env
+from ..core.schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool, as_float,
                      as_int, as_list, as_str, method_config)
 
-CONFIG_DIR = Path(__file__).resolve().parent / "configs"  # package data (also in a wheel)
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"  # wfjax/configs, package data (also in a wheel)
 
 __all__ = ["CONFIG_DIR", "Config", "ConfigError", "build", "choices", "make_env", "make_basis"]
 
@@ -77,7 +77,7 @@ def cd_matrix(env) -> np.ndarray:
 
 def make_basis(task: dict, bf_override: str | None, root: Path | None = None) -> tuple[ngnet.NGnet, dict]:
     """The task's basis-function set (or the .dat file ``bf_override``, checked by
-    :class:`wfjax.schema.RunConfig`) and a description of where it came from."""
+    :class:`wfjax.core.schema.RunConfig`) and a description of where it came from."""
     if bf_override:
         path = Path(bf_override)
         if not path.is_absolute() and root is not None and not path.exists():
@@ -91,7 +91,7 @@ def make_basis(task: dict, bf_override: str | None, root: Path | None = None) ->
     if kind == "file":
         path = Path(spec["path"])
         if not path.is_absolute():
-            path = Path(__file__).resolve().parent / "data" / path
+            path = Path(__file__).resolve().parents[1] / "data" / path
         return ngnet.load_dat(path), {"kind": "file", "path": str(path)}
     raise ConfigError(f"unknown basis-function kind {kind!r}; choose grid or file")
 
@@ -147,7 +147,7 @@ def _sweep(block: dict | None, learner: LearnerConfig) -> dict[str, list[float]]
 def build(cfg: dict) -> Config:
     """Validate a composed config (plain dict) into a :class:`Config`. Each value is the first that
     is not null of: the command line / config file, the task's ``per_method`` entry, the task's own
-    section, the default of :mod:`wfjax.schema`."""
+    section, the default of :mod:`wfjax.core.schema`."""
     method, task = dict(cfg["method"]), dict(cfg["task"])
     per = dict((task.get("per_method") or {}).get(method.get("name")) or {})
     run = RunConfig.layered(cfg, {k: task.get(k) for k in ("seeds", "episodes", "chunk")})
@@ -157,7 +157,7 @@ def build(cfg: dict) -> Config:
                                     trace_max=mcfg.trace_max)
     loop = LoopConfig.layered(cfg.get("loop"), {"sync_actions": task.get("sync_actions")}, episodes=run.episodes)
     env = make_env(task, run.physics, run.physics_threads or 0)
-    if loop.microbatch == "auto":  # the env's cpu_microbatch on the CPU backend (wfjax.batching), else off
+    if loop.microbatch == "auto":  # the env's cpu_microbatch on the CPU backend (wfjax.core.batching), else off
         loop = dataclasses.replace(loop, microbatch=auto_cap(env))
     net, bf_info = make_basis(task, run.bf)
     if net.dim != env.obs_dim:

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from . import config as config_mod
-from .schema import CheckpointConfig, Session
+from ..core.schema import CheckpointConfig, Session
 
 
 def parse_overrides(argv: list[str]) -> list[str]:
@@ -72,7 +72,7 @@ def unknown_key_message(key: str, overrides: list[str], config_name: str = "conf
 
 def run_dir_for(cfg: dict) -> Path:
     """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise)."""
-    from .rundir import check_name
+    from ..io.rundir import check_name
 
     session = Session.from_mapping(cfg)
     name = session.name
@@ -91,7 +91,7 @@ RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices"
 
 
 def checkpoint_settings(cfg: dict) -> dict | None:
-    """The ``checkpoint:`` block as :meth:`wfjax.run.Run.train` takes it (None: off)."""
+    """The ``checkpoint:`` block as :meth:`wfjax.cli.run.Run.train` takes it (None: off)."""
     return CheckpointConfig.from_mapping(cfg.get("checkpoint")).settings()
 
 
@@ -143,7 +143,7 @@ def resume_run(argv: list[str], resume_dir: str):
     the run-time settings (defaults + the given overrides, :data:`RESUME_FREE`). Any other override
     is applied to the run's own config, which must then resolve to itself (else a one-line
     ConfigError naming the first difference); the method and task are compared by name."""
-    from .checkpoint import config_diff, config_from_resolved, normalize
+    from ..io.checkpoint import config_diff, config_from_resolved, normalize
     from .run import Run
 
     run = Run.from_dir(resume_dir)
@@ -177,7 +177,7 @@ def resume_run(argv: list[str], resume_dir: str):
 
 def prepare_run_dir(run, overwrite: bool) -> None:
     """Lock a new run's folder; an existing run folder is refused unless ``overwrite`` (then cleared)."""
-    from .rundir import clear, is_taken, refuse_existing
+    from ..io.rundir import clear, is_taken, refuse_existing
 
     if not run.dir.is_dir():
         refuse_existing(run.dir)  # a file in the way
@@ -207,7 +207,7 @@ def configure(argv: list[str]):
     """(Run, run-time options, checkpoint settings) of a new run's overrides, checked down to the
     memory its carry needs; nothing is compiled or written. Every problem is a one-line ConfigError
     (the checkpoint settings', device, basis-file and memory errors included)."""
-    from .checkpoint import CheckpointError
+    from ..io.checkpoint import CheckpointError
     from .run import Run
 
     try:
@@ -243,8 +243,8 @@ def start(argv: list[str], resume: str | None):
 
 def train_main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    from .checkpoint import CheckpointError, TrainingInterrupted
-    from .render import check_gl_env
+    from ..io.checkpoint import CheckpointError, TrainingInterrupted
+    from ..io.render import check_gl_env
 
     resume = next((a.split("=", 1)[1] for a in argv if "=" in a and _override_key(a) == "resume"), None)
     resume = None if resume in (None, "", "null", "None") else resume

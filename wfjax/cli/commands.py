@@ -4,7 +4,7 @@ in ``pyproject.toml``); ``scripts/*.py`` are thin wrappers around them (``script
 
 Nothing heavy is imported here: each command first applies the process-level settings that must
 precede JAX (``cpu_devices=``; for training and evaluation, the persistent compilation cache of
-:func:`wfjax.devices.configure_compile_cache`), then imports what it needs.
+:func:`wfjax.train.devices.configure_compile_cache`), then imports what it needs.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ TRAIN_DOC = """Train DCOB / WF-DCOB / wire-fitting learners: ``wfjax-train metho
 Writes a run folder under ``out`` (runs/)."""
 
 EVALUATE_DOC = """Evaluate a run's checkpoint: ``wfjax-evaluate run=<run dir> [step=<chunk>|latest]
-[episodes=10] [boltzmann=true] [video=<learner>]`` (see wfjax/evaluate.py)."""
+[episodes=10] [boltzmann=true] [video=<learner>]`` (see wfjax/cli/evaluate.py)."""
 
 PLOT_DOC = """Overlay learning curves of run folders (Fig. 3 / Fig. 5 style).
 
@@ -51,11 +51,11 @@ def train(argv: list[str] | None = None) -> int:
     argv = _argv(argv)
     if _help(argv, TRAIN_DOC):
         return 0
-    from .devices import configure_compile_cache, configure_from_argv
+    from ..train.devices import configure_compile_cache, configure_from_argv
 
     configure_from_argv(argv)  # cpu_devices=N must reach XLA before JAX starts
     configure_compile_cache()
-    from .cli import train_main
+    from .train import train_main
 
     return train_main(argv)
 
@@ -65,7 +65,7 @@ def evaluate(argv: list[str] | None = None) -> int:
     argv = _argv(argv)
     if _help(argv, EVALUATE_DOC):
         return 0
-    from .devices import configure_compile_cache
+    from ..train.devices import configure_compile_cache
 
     configure_compile_cache()
     from .evaluate import main
@@ -85,7 +85,7 @@ def plot(argv: list[str] | None = None) -> int:
     ap.add_argument("--ci", action="store_true", help="95%% confidence band of the mean over learners")
     ap.add_argument("--smooth", type=int, default=1, help="average each learner's returns over N episodes first")
     a = ap.parse_args(_argv(argv))
-    from .reporting import overlay_runs
+    from ..io.reporting import overlay_runs
 
     try:
         overlay_runs(a.runs, a.out, a.title, None if a.zoom_from < 0 else a.zoom_from, not a.linear_x,
@@ -113,6 +113,6 @@ def make_basis(argv: list[str] | None = None) -> int:
                          "orientation, or the full 21-D state (see benchmarks/bf_dimension_study.py)")
     ap.add_argument("--out", default=None, help="output .dat (default wfjax/data/humanoid_<kind><units>[_<dims>].dat)")
     a = ap.parse_args(argv)
-    from .basis_cli import main
+    from .make_basis import main
 
     return main(a, ["make_basis.py", *argv])  # the record names the scripts/ command

@@ -52,7 +52,7 @@ class Execution:
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class ActionSetBase:
     """Shared geometry: the NGnet, the env's C_p / C_d matrices and the control step, and the
-    trajectory options of :class:`wfjax.schema.TrajectoryConfig` (no defaults here: an action set
+    trajectory options of :class:`wfjax.core.schema.TrajectoryConfig` (no defaults here: an action set
     is built from its config section by ``from_config``).
 
     Derived constants are cached as numpy arrays (never tracers), so they fold into the compiled loop.
@@ -72,7 +72,7 @@ class ActionSetBase:
 
     @classmethod
     def from_config(cls, cfg, **geometry):
-        """The action set of a method section (``cfg``: its wfjax.schema config; ``geometry``: net,
+        """The action set of a method section (``cfg``: its wfjax.core.schema config; ``geometry``: net,
         cp_matrix, cd_matrix, dt, max_action_steps); the learner's grad_clip / trace_max stay out."""
         opts = {k: getattr(cfg, k) for k in cfg.keys() if k not in ("grad_clip", "trace_max")}
         return cls(**geometry, **opts)
@@ -310,5 +310,5 @@ class WireFitting(_WireFittingValues, ActionSetBase):
         return q_now + exe.offset
 
 
-# method name (wfjax.schema.METHODS) -> its action set
+# method name (wfjax.core.schema.METHODS) -> its action set
 ACTION_SETS = {DCOBConfig.name: DCOB, WFDCOBConfig.name: WFDCOB, WFConfig.name: WireFitting}

@@ -178,7 +178,7 @@ class LearnerConfig(Section):
 
 # -- the training loop ------------------------------------------------------------------------------
 def _microbatch(key: str, v):
-    """An int (0 = off) or "auto" (resolved against the env by wfjax.config.build)."""
+    """An int (0 = off) or "auto" (resolved against the env by wfjax.cli.config.build)."""
     if v is None or v == "auto":
         return "auto"
     n = as_int(key, v)
@@ -364,7 +364,7 @@ class Session(Section):
     resume: str | None = opt(None)  # a run folder to continue from its latest checkpoint
     overwrite: bool = opt(False, as_bool)  # clear an existing run folder first
     on_nonfinite: str = opt("stop")  # a non-finite update: stop the run, or drop that learner
-    cpu_devices: int | str | None = opt(None, _cpu_devices)  # XLA CPU devices (auto: the core count; wfjax.devices)
+    cpu_devices: int | str | None = opt(None, _cpu_devices)  # XLA CPU devices (auto: the core count; wfjax.train.devices)
 
     def check(self) -> None:
         _check(self.on_nonfinite in NONFINITE, f"on_nonfinite must be stop or drop, got {self.on_nonfinite!r}")
@@ -401,7 +401,7 @@ class CheckpointConfig(Section):
         return super().from_mapping(block)
 
     def settings(self) -> dict | None:
-        """What :meth:`wfjax.run.Run.train` takes (None: no checkpoints)."""
+        """What :meth:`wfjax.cli.run.Run.train` takes (None: no checkpoints)."""
         return {"every_episodes": self.every_episodes, "every_chunks": self.every_chunks,
                 "keep": self.keep} if self.enabled else None
 
@@ -429,7 +429,7 @@ def _run_dir(key: str, v):
 
 @dataclasses.dataclass(frozen=True)
 class EvalConfig(Section):
-    """``scripts/evaluate.py`` options (see wfjax.evaluate)."""
+    """``scripts/evaluate.py`` options (see wfjax.cli.evaluate)."""
 
     run: str | None = opt(None, _run_dir)  # the run folder (required)
     step: int | str = opt("latest", _step)  # checkpoint step, or latest

@@ -47,11 +47,11 @@ import chex
 import jax
 import jax.numpy as jnp
 
-from .action_sets import Execution
-from .batching import microbatched
-from .envs.base import OUTCOME_INVALID, EpisodeFlags
-from .learner import Hyper, LearnerConfig, boltzmann, clip_scale, decayed, hyper, q_lambda_update
-from .schema import LoopConfig
+from ..core.action_sets import Execution
+from ..core.batching import microbatched
+from ..envs.base import OUTCOME_INVALID, EpisodeFlags
+from ..core.learner import Hyper, LearnerConfig, boltzmann, clip_scale, decayed, hyper, q_lambda_update
+from ..core.schema import LoopConfig
 
 
 @chex.dataclass
@@ -476,7 +476,7 @@ class Trainer:
     def run_chunk(self, carry: Carry, iterations: int) -> Carry:
         """``iterations`` scan iterations of the whole batch (jit with ``iterations`` static), in
         consecutive micro-batches of learners where ``loop.microbatch`` asks for them (see
-        :mod:`wfjax.batching`; each learner's results do not change)."""
+        :mod:`wfjax.core.batching`; each learner's results do not change)."""
         def scan(batch, rec):
             return jax.lax.scan(lambda c, _: (self.iteration(c), None), Carry(batch, rec), None, length=iterations)[0]
         return microbatched(scan, self.loop.microbatch)(*carry)

@@ -1,0 +1,4 @@
+"""The commands on top of everything else: the console entry points (:mod:`.commands`), the train
+command (:mod:`.train`: key=value composition and run-folder checks), configs → objects
+(:mod:`.config`), the run driver (:mod:`.run`), the evaluate command (:mod:`.evaluate`) and the
+basis-function generator (:mod:`.make_basis`)."""
