@@ -172,6 +172,13 @@ def test_wfdcob_projection_norm_example(project_norm):
     np.testing.assert_allclose(out[1:], np.asarray(p.U)[1:], rtol=1e-6, atol=1e-7)  # the others at init
 
 
+def q_and_grad(aset, params, phi, i, u):
+    """Q(x, u) and the full gradient ∇_θ Q(x, u) from the factored form the training loop uses
+    (``value_factors``, then ``grad_tree``)."""
+    Q, dq, rest = aset.value_factors(params, aset.choice_values(params, phi), i, u)
+    return Q, aset.grad_tree(dq, phi, rest)
+
+
 def test_wfdcob_q_and_grad_is_wirefit():
     aset = wfdcob()
     p = aset.init_params(jax.random.PRNGKey(0))
@@ -179,10 +186,10 @@ def test_wfdcob_q_and_grad_is_wirefit():
     p = wirefit.Wires(jnp.asarray(rng.normal(size=p.theta.shape), jnp.float32), p.U)
     phi = aset.features(jnp.array([0.1, -0.2, 0.3]))
     u = aset.control(p, 4)
-    Q, g = aset.q_and_grad(p, phi, 4, u)
-    Q2, g2 = wirefit.value_and_grad(p, phi, u, aset.C, aset.eps)
-    assert float(Q) == pytest.approx(float(Q2))
-    np.testing.assert_allclose(np.asarray(g.theta), np.asarray(g2.theta))
+    Q, g = q_and_grad(aset, p, phi, 4, u)
+    auto_Q, auto = jax.value_and_grad(wirefit.value)(p, phi, u, aset.C, aset.eps)
+    assert float(Q) == pytest.approx(float(auto_Q))
+    np.testing.assert_allclose(np.asarray(g.theta), np.asarray(auto.theta), rtol=1e-3, atol=1e-5)
     np.testing.assert_allclose(np.asarray(aset.choice_values(p, phi)), np.asarray(p.theta @ phi), rtol=1e-6)
 
 
@@ -309,7 +316,7 @@ def test_dcob_q_and_grad_one_hot():
     theta = jnp.asarray(rng.normal(size=(aset.n_choices, NET.size)), jnp.float32)
     phi = aset.features(jnp.array([0.2, 0.0, -0.4]))
     for i in (0, 7, aset.n_choices - 1):
-        q, g = aset.q_and_grad(theta, phi, i, aset.control(theta, i))
+        q, g = q_and_grad(aset, theta, phi, i, aset.control(theta, i))
         assert float(q) == pytest.approx(float(np.asarray(theta)[i] @ np.asarray(phi)), rel=1e-5)
         want = np.zeros((aset.n_choices, NET.size), np.float32)
         want[i] = np.asarray(phi)

@@ -106,15 +106,21 @@ def test_q_lambda_update_matches_numpy(seed):
 # Gradient clip, eq. (17)
 
 
+def clipped(g, max_norm):
+    """∇_θ Q scaled by :func:`learner.clip_scale` of its global norm, as the training loop does."""
+    norm = jnp.sqrt(sum(jnp.sum(x * x) for x in jax.tree.leaves(g)))
+    return jax.tree.map(lambda x: x * learner.clip_scale(norm, max_norm), g)
+
+
 def test_clip_grad_examples():
     g = Wires(jnp.array([[3.0]]), jnp.array([[4.0]]))  # global norm 5
-    c = learner.clip_grad(g, 1.0)
+    c = clipped(g, 1.0)
     np.testing.assert_allclose(np.asarray(c.theta), [[0.6]], rtol=1e-6)
     np.testing.assert_allclose(np.asarray(c.U), [[0.8]], rtol=1e-6)
-    same = learner.clip_grad(g, 10.0)
+    same = clipped(g, 10.0)
     np.testing.assert_array_equal(np.asarray(same.theta), [[3.0]])
     np.testing.assert_array_equal(np.asarray(same.U), [[4.0]])
-    off = learner.clip_grad(g, math.inf)
+    off = clipped(g, math.inf)
     np.testing.assert_array_equal(np.asarray(off.U), [[4.0]])
 
 
@@ -125,7 +131,7 @@ def test_clip_grad_property(seed, max_norm, scale):
     a, b = rng.normal(size=(3, 4)) * scale, rng.normal(size=(2,)) * scale
     g = (jnp.asarray(a, jnp.float32), jnp.asarray(b, jnp.float32))
     norm = math.sqrt(np.sum(np.asarray(g[0], np.float64) ** 2) + np.sum(np.asarray(g[1], np.float64) ** 2))
-    c = learner.clip_grad(g, max_norm)
+    c = clipped(g, max_norm)
     cnorm = math.sqrt(np.sum(np.asarray(c[0], np.float64) ** 2) + np.sum(np.asarray(c[1], np.float64) ** 2))
     assert cnorm <= max_norm * (1 + 1e-5)
     if norm <= max_norm:
@@ -211,11 +217,21 @@ def test_boltzmann_equal_values_uniform():
 # Schedules
 
 
+def alpha_schedule(h):
+    """α(N_eps) as the training loop computes it (``h``: a LearnerConfig or a Hyper)."""
+    return lambda n: learner.decayed(h.alpha0, h.alpha_decay, h.alpha_min, n)
+
+
+def tau_schedule(h):
+    """τ(N_eps) as the training loop computes it (:meth:`Trainer.tau`)."""
+    return lambda n: learner.decayed(h.tau0, h.tau_decay, h.tau_min, n)
+
+
 @pytest.mark.parametrize("alpha0,decay,floor", [(0.7, 0.002, 0.0), (0.3, 0.002, 0.05), (0.5, 0.0, 0.1),
                                                 (0.7, 0.05, 0.2)])
 def test_step_size_schedule(alpha0, decay, floor):
     cfg = LearnerConfig(alpha0=alpha0, alpha_decay=decay, alpha_min=floor)
-    sched = learner.step_size(cfg)
+    sched = alpha_schedule(cfg)
     for N in (0, 1, 10, 100, 1000, 5000):
         want = max(alpha0 * math.exp(-decay * N), min(floor, alpha0))
         assert float(sched(N)) == pytest.approx(want, rel=1e-5), N
@@ -229,7 +245,7 @@ def test_step_size_schedule(alpha0, decay, floor):
                                               (0.1, 0.0, 1e-30)])
 def test_temperature_schedule(tau0, decay, floor):
     cfg = LearnerConfig(tau0=tau0, tau_decay=decay, tau_min=floor)
-    sched = learner.temperature(cfg)
+    sched = tau_schedule(cfg)
     for N in (0, 3, 100, 999, 10000):
         want = max(tau0 * math.exp(-decay * N), min(floor, tau0))
         assert float(sched(N)) == pytest.approx(want, rel=1e-5), N
@@ -241,8 +257,8 @@ def test_schedule_from_hyper_matches_config():
     cfg = LearnerConfig(alpha0=0.3, alpha_decay=0.002, alpha_min=0.05, tau0=5.0, tau_decay=0.004, tau_min=0.1)
     h = learner.hyper(cfg)
     for N in (0, 50, 500, 2000):
-        assert float(learner.step_size(h)(N)) == pytest.approx(float(learner.step_size(cfg)(N)), rel=1e-6)
-        assert float(learner.temperature(h)(N)) == pytest.approx(float(learner.temperature(cfg)(N)), rel=1e-6)
+        assert float(alpha_schedule(h)(N)) == pytest.approx(float(alpha_schedule(cfg)(N)), rel=1e-6)
+        assert float(tau_schedule(h)(N)) == pytest.approx(float(tau_schedule(cfg)(N)), rel=1e-6)
 
 
 def test_config_validation():

@@ -34,6 +34,13 @@ def random_wires(rng, W, K, du, q_gap=1e-2):
             return theta, rng.uniform(-1, 1, size=(W, du)), phi
 
 
+def value_and_grad(params: Wires, phi, u, C: float = 1e-3, eps: float = 1e-4):
+    """Q(x, u) and the full gradient of eq. (8) with respect to (θ_i, U_i), built from the factors
+    that the training loop uses (∂Q/∂θ_j = (∂Q/∂q_j) φ(x))."""
+    Q, dq, g_U = wirefit.value_and_factors(wirefit.wire_values(params, phi), params.U, u, C, eps)
+    return Q, Wires(dq[:, None] * phi[None, :], g_U)
+
+
 @pytest.mark.parametrize("C", [1e-3, 0.7])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_value_and_grad_against_autodiff_and_finite_differences(C, seed):
@@ -45,7 +52,7 @@ def test_value_and_grad_against_autodiff_and_finite_differences(C, seed):
         for _ in range(3):
             # u near one wire (large weights) or anywhere
             u = U[rng.integers(W)] + rng.normal(scale=0.05, size=du) if rng.random() < 0.5 else rng.uniform(-1, 1, du)
-            Q, g = wirefit.value_and_grad(params, jnp.asarray(phi), jnp.asarray(u), C, eps)
+            Q, g = value_and_grad(params, jnp.asarray(phi), jnp.asarray(u), C, eps)
             assert float(Q) == pytest.approx(np_value(theta, U, phi, u, C, eps), rel=1e-12, abs=1e-12)
             assert float(wirefit.value(params, jnp.asarray(phi), jnp.asarray(u), C, eps)) == pytest.approx(float(Q),
                                                                                                            rel=1e-12)
@@ -80,7 +87,7 @@ def test_max_term_gradient_is_exercised():
     u = rng.uniform(-1, 1, 2)
     C, eps = 0.7, 1e-4
     with jax.enable_x64(True):
-        _, g = wirefit.value_and_grad(Wires(jnp.asarray(theta), jnp.asarray(U)), jnp.asarray(phi), jnp.asarray(u),
+        _, g = value_and_grad(Wires(jnp.asarray(theta), jnp.asarray(U)), jnp.asarray(phi), jnp.asarray(u),
                                       C, eps)
     q = theta @ phi
     m = int(np.argmax(q))
@@ -96,7 +103,7 @@ def test_float32_grad_matches_autodiff():
     theta, U, phi = random_wires(rng, 8, 5, 2)
     params = Wires(jnp.asarray(theta, jnp.float32), jnp.asarray(U, jnp.float32))
     u = jnp.asarray(U[2] + 0.01, jnp.float32)
-    Q, g = jax.jit(wirefit.value_and_grad)(params, jnp.asarray(phi, jnp.float32), u)
+    Q, g = jax.jit(value_and_grad)(params, jnp.asarray(phi, jnp.float32), u)
     auto = jax.grad(wirefit.value)(params, jnp.asarray(phi, jnp.float32), u)
     np.testing.assert_allclose(np.asarray(g.theta), np.asarray(auto.theta), rtol=1e-3, atol=1e-5)
     np.testing.assert_allclose(np.asarray(g.U), np.asarray(auto.U), rtol=1e-3, atol=1e-4)

@@ -9,7 +9,6 @@ which one they drive:
 * ``value_factors(θ, q, i, u)``   -> Q(x, u) from the choice values q = q_i(x), and ∇_θ Q in factored
   form (∂Q/∂q_i, the gradient of the other parameters): ∇ of the value weights is (∂Q/∂q) ⊗ φ(x)
 * ``grad_tree(dq, φ, rest)``       -> the factored gradient as a pytree like θ
-* ``q_and_grad(θ, φ, i, u)``      -> Q(x, u) and ∇_θ Q(x, u) (DCOB uses the index i)
 * ``control(θ, i)``               -> the action vector u of choice i (DCOB: (g_ℓ, C_p(μ_k)))
 * ``project(θ)``                  -> θ with the constraints applied (after every update)
 * ``begin(θ, i, q_now, φ)``       -> :class:`Execution` of the chosen action from the current state
@@ -99,12 +98,6 @@ class ActionSetBase:
 
     def features(self, x):
         return features(self.net, x)
-
-    def q_and_grad(self, params, phi, i, u):
-        """Q(x, u) and the full gradient ∇_θ Q(x, u) (for tests and tools; the training loop uses
-        the factored form)."""
-        Q, dq, rest = self.value_factors(params, self.choice_values(params, phi), i, u)
-        return Q, self.grad_tree(dq, phi, rest)
 
     # -- execution ---------------------------------------------------------------------------
     def _trajectory(self, q_now, qf, dqf, T, phi, d=None) -> Execution:

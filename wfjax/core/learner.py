@@ -17,7 +17,6 @@ import math
 import chex
 import jax
 import jax.numpy as jnp
-import optax
 
 from .schema import LearnerConfig
 
@@ -51,16 +50,6 @@ def decayed(init, rate, floor, n):
     return jnp.maximum(init * jnp.exp(-rate * n), jnp.minimum(floor, init))
 
 
-def step_size(h) -> optax.Schedule:
-    """α = α0·exp(−δα·N_eps), clipped below at α_min (``h``: a LearnerConfig or a Hyper)."""
-    return lambda n: decayed(h.alpha0, h.alpha_decay, h.alpha_min, n)
-
-
-def temperature(h) -> optax.Schedule:
-    """τ = τ0·exp(−δτ·N_eps), clipped below at τ_min (``h``: a LearnerConfig or a Hyper)."""
-    return lambda n: decayed(h.tau0, h.tau_decay, h.tau_min, n)
-
-
 def boltzmann(key: jax.Array, q: jax.Array, tau) -> jax.Array:
     """Sample i with probability exp(q_i/τ)/Σ exp(q_i'/τ) (eq. 18; the max is subtracted), by
     inverting the cumulative distribution with one uniform number."""
@@ -68,14 +57,6 @@ def boltzmann(key: jax.Array, q: jax.Array, tau) -> jax.Array:
     c = jnp.cumsum(p)
     u = (1.0 - jax.random.uniform(key)) * c[-1]  # in (0, total]: a zero-probability first entry is never drawn
     return jnp.minimum(jnp.sum(c < u), q.shape[0] - 1).astype(jnp.int32)
-
-
-def clip_grad(grad, max_norm: float):
-    """Eq. (17): rescale ∇_θ Q to norm C_maxgrad when it is longer (global norm over all parameters)."""
-    if math.isinf(max_norm):
-        return grad
-    clipped, _ = optax.clip_by_global_norm(max_norm).update(grad, optax.EmptyState())
-    return clipped
 
 
 def clip_scale(norm, max_norm: float):

@@ -58,13 +58,6 @@ def value_and_factors(q, U, u, C: float = 1e-3, eps: float = 1e-4):
     return Q, dq, 2.0 * b[:, None] * (u[None, :] - U)
 
 
-def value_and_grad(params: Wires, phi, u, C: float = 1e-3, eps: float = 1e-4):
-    """Q(x, u) and its analytic gradient with respect to (θ_i, U_i) of eq. (8) (see
-    :func:`value_and_factors`)."""
-    Q, dq, g_U = value_and_factors(wire_values(params, phi), params.U, u, C, eps)
-    return Q, Wires(dq[:, None] * phi[None, :], g_U)
-
-
 def greedy(params: Wires, phi):
     """Eqs. (4)-(5): (max_u Q(x,u), index of the best wire); its control is U[index]."""
     q = wire_values(params, phi)

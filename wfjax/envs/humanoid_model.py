@@ -36,7 +36,6 @@ JOINT_LOW = (-np.pi / 2, -np.pi / 2, -np.pi / 2, -0.78 * np.pi, -np.pi)
 JOINT_HIGH = (0.99 * np.pi, np.pi / 2, np.pi / 2, np.pi / 18, np.pi)
 
 TORSO, HEAD = 0, 1
-FEET = (12, 17)
 # Jump task "other link" group (ref. §4.1): arms, hip spheres, thighs, shanks, ankle spheres.
 JUMP_LIMB_LINKS = (2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 14, 15, 16)
 
