@@ -3,6 +3,7 @@ run identical to an uninterrupted one, one-line errors, atomic saves under SIGKI
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -347,8 +348,11 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
         assert np.array_equal(np.asarray(getattr(carry.records, name)), np.asarray(raw["1"][name]))
     L0 = carry.learners
     assert int(np.asarray(L0.episode).min()) == meta["episodes_min"]
-    # train on: every learner that has not finished keeps stepping, its counters and θ move on
-    after = jax.jit(lambda c: run.trainer.run_chunk(c, 60))(carry)
+    # train on: every learner keeps stepping, its counters and θ move on (the committed run has
+    # finished its episodes, so the budget is raised here; records past the buffer are dropped)
+    loop = dataclasses.replace(run.loop, episodes=run.loop.episodes + 100)
+    trainer = training.Trainer(run.trainer.env, run.trainer.aset, run.trainer.lcfg, loop)
+    after = jax.jit(lambda c: trainer.run_chunk(c, 60))(carry)
     L1 = after.learners
     n = run.n
     steps0, steps1 = np.asarray(L0.env_steps)[:n], np.asarray(L1.env_steps)[:n]
