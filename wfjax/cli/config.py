@@ -18,9 +18,9 @@ import numpy as np
 from ..core import ngnet
 from ..core.action_sets import ACTION_SETS
 from ..core.batching import auto_cap
+from ..core.schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool,
+                           as_float, as_int, as_list, as_str, method_config)
 from ..envs import TASKS, build_env
-from ..core.schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool, as_float,
-                     as_int, as_list, as_str, method_config)
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"  # wfjax/configs, package data (also in a wheel)
 

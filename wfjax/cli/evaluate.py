@@ -20,9 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..io.checkpoint import CheckpointError
-from ..envs.base import OUTCOME_FAILURE, OUTCOME_NAMES, OUTCOME_SUCCESS
 from ..core.schema import EvalConfig
+from ..envs.base import OUTCOME_FAILURE, OUTCOME_NAMES, OUTCOME_SUCCESS
+from ..io.checkpoint import CheckpointError
 
 
 class EvaluationError(CheckpointError):

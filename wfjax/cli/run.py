@@ -20,13 +20,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import config as config_mod
-from ..train import hostloop, sharding
+from ..core.learner import SWEEPABLE, Hyper
 from ..io import plotting, runfiles, sweep
 from ..io.checkpoint import TrainingInterrupted
-from ..core.learner import SWEEPABLE, Hyper
 from ..io.rundir import RunLock
+from ..train import hostloop, sharding
 from ..train.trainer import Trainer
+from . import config as config_mod
 
 
 class NonFiniteError(RuntimeError):

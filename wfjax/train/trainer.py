@@ -49,9 +49,9 @@ import jax.numpy as jnp
 
 from ..core.action_sets import Execution
 from ..core.batching import microbatched
-from ..envs.base import OUTCOME_INVALID, EpisodeFlags
 from ..core.learner import Hyper, LearnerConfig, boltzmann, clip_scale, decayed, hyper, q_lambda_update
 from ..core.schema import LoopConfig
+from ..envs.base import OUTCOME_INVALID, EpisodeFlags
 
 
 @chex.dataclass
