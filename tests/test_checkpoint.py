@@ -3,6 +3,7 @@ run identical to an uninterrupted one, one-line errors, atomic saves under SIGKI
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import shutil
@@ -17,9 +18,9 @@ import jax
 import numpy as np
 import pytest
 
-from wfjax import checkpoint as ck
-from wfjax.cli import compose, train_main
-from wfjax.run import Run
+from wfjax.io import checkpoint as ck
+from wfjax.cli.train import compose, train_main
+from wfjax.cli.run import Run
 from _shared import shared_once  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("xla_cache")
@@ -213,7 +214,7 @@ def test_corrupt_and_partial_checkpoints(runs, tmp_path):
 KILLER = textwrap.dedent("""
     import sys
     import numpy as np
-    from wfjax import checkpoint as ck
+    from wfjax.io import checkpoint as ck
     ckpts = ck.Checkpoints(sys.argv[1], keep=None)
     tree = {"w": np.arange(2_000_000, dtype=np.float32), "k": np.arange(7, dtype=np.uint32)}
     for s in range(1, 100000):
@@ -332,8 +333,8 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     """A committed Fig. 5 checkpoint (written with the flat 21-field learner state) restores into
     the nested state: every stored field, read back raw by its stored name, is the field that
     ``training.STORED`` maps it to; the learners then train on and their greedy policy evaluates."""
-    from wfjax import training
-    from wfjax.evaluation import rollouts
+    from wfjax.train import trainer as training
+    from wfjax.train.rollout import rollouts
 
     COMMITTED = _unfinished_committed_run()
     cfg = ck.load_config(COMMITTED)
@@ -359,8 +360,11 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
         assert np.array_equal(np.asarray(getattr(carry.records, name)), np.asarray(raw["1"][name]))
     L0 = carry.learners
     assert int(np.asarray(L0.episode).min()) == meta["episodes_min"]
-    # train on: every learner that has not finished keeps stepping, its counters and θ move on
-    after = jax.jit(lambda c: run.trainer.run_chunk(c, 60))(carry)
+    # train on: every learner keeps stepping, its counters and θ move on (the committed run has
+    # finished its episodes, so the budget is raised here; records past the buffer are dropped)
+    loop = dataclasses.replace(run.loop, episodes=run.loop.episodes + 100)
+    trainer = training.Trainer(run.trainer.env, run.trainer.aset, run.trainer.lcfg, loop)
+    after = jax.jit(lambda c: trainer.run_chunk(c, 60))(carry)
     L1 = after.learners
     n = run.n
     steps0, steps1 = np.asarray(L0.env_steps)[:n], np.asarray(L1.env_steps)[:n]
@@ -387,7 +391,7 @@ FORMAT1_FIELDS = ("params", "trace", "hyper", "key", "env", "x", "phi", "choice"
 def test_stored_layout_maps_every_field_once(tmp_path):
     """The nested state and the stored flat layout map one to one: every leaf once, the names of
     format 1, and back to the same state; a carry saved and restored by orbax comes back equal."""
-    from wfjax import training
+    from wfjax.train import trainer as training
 
     run = make_run(tmp_path, "lay", ["method=wfdcob"])
     carry = run.init()

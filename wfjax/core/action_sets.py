@@ -9,7 +9,6 @@ which one they drive:
 * ``value_factors(θ, q, i, u)``   -> Q(x, u) from the choice values q = q_i(x), and ∇_θ Q in factored
   form (∂Q/∂q_i, the gradient of the other parameters): ∇ of the value weights is (∂Q/∂q) ⊗ φ(x)
 * ``grad_tree(dq, φ, rest)``       -> the factored gradient as a pytree like θ
-* ``q_and_grad(θ, φ, i, u)``      -> Q(x, u) and ∇_θ Q(x, u) (DCOB uses the index i)
 * ``control(θ, i)``               -> the action vector u of choice i (DCOB: (g_ℓ, C_p(μ_k)))
 * ``project(θ)``                  -> θ with the constraints applied (after every update)
 * ``begin(θ, i, q_now, φ)``       -> :class:`Execution` of the chosen action from the current state
@@ -52,7 +51,7 @@ class Execution:
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
 class ActionSetBase:
     """Shared geometry: the NGnet, the env's C_p / C_d matrices and the control step, and the
-    trajectory options of :class:`wfjax.schema.TrajectoryConfig` (no defaults here: an action set
+    trajectory options of :class:`wfjax.core.schema.TrajectoryConfig` (no defaults here: an action set
     is built from its config section by ``from_config``).
 
     Derived constants are cached as numpy arrays (never tracers), so they fold into the compiled loop.
@@ -72,7 +71,7 @@ class ActionSetBase:
 
     @classmethod
     def from_config(cls, cfg, **geometry):
-        """The action set of a method section (``cfg``: its wfjax.schema config; ``geometry``: net,
+        """The action set of a method section (``cfg``: its wfjax.core.schema config; ``geometry``: net,
         cp_matrix, cd_matrix, dt, max_action_steps); the learner's grad_clip / trace_max stay out."""
         opts = {k: getattr(cfg, k) for k in cfg.keys() if k not in ("grad_clip", "trace_max")}
         return cls(**geometry, **opts)
@@ -99,12 +98,6 @@ class ActionSetBase:
 
     def features(self, x):
         return features(self.net, x)
-
-    def q_and_grad(self, params, phi, i, u):
-        """Q(x, u) and the full gradient ∇_θ Q(x, u) (for tests and tools; the training loop uses
-        the factored form)."""
-        Q, dq, rest = self.value_factors(params, self.choice_values(params, phi), i, u)
-        return Q, self.grad_tree(dq, phi, rest)
 
     # -- execution ---------------------------------------------------------------------------
     def _trajectory(self, q_now, qf, dqf, T, phi, d=None) -> Execution:
@@ -310,5 +303,5 @@ class WireFitting(_WireFittingValues, ActionSetBase):
         return q_now + exe.offset
 
 
-# method name (wfjax.schema.METHODS) -> its action set
+# method name (wfjax.core.schema.METHODS) -> its action set
 ACTION_SETS = {DCOBConfig.name: DCOB, WFDCOBConfig.name: WFDCOB, WFConfig.name: WireFitting}
