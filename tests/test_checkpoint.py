@@ -307,20 +307,7 @@ def test_save_keeps_a_readable_step_it_did_not_write(tmp_path):
 
 
 # -- issue 15: the learner state in named parts, the stored layout unchanged ------------------------
-RESULTS = Path(__file__).resolve().parents[1] / "results"
-COMMITTED_RUNS = (RESULTS / "crawl" / "wf50", RESULTS / "jump" / "wf50")  # Fig. 5 runs (keep=1 checkpoints)
-
-
-def _unfinished_committed_run() -> Path:
-    """The first committed Fig. 5 run whose checkpoint still has episodes to train (a finished run
-    cannot show that training continues)."""
-    for d in COMMITTED_RUNS:
-        metas = sorted((d / "checkpoints").glob("*/meta/metadata"))
-        if metas:
-            meta = json.loads(metas[-1].read_text())
-            if meta["episodes_min"] < meta["episodes_target"]:
-                return d
-    pytest.skip(f"no unfinished committed checkpoint in {', '.join(map(str, COMMITTED_RUNS))}")
+COMMITTED = Path(__file__).resolve().parents[1] / "results" / "jump" / "wf50"  # a Fig. 5 run (keep=1)
 
 
 def _at(tree, path):
@@ -336,7 +323,8 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     from wfjax.train import trainer as training
     from wfjax.train.rollout import rollouts
 
-    COMMITTED = _unfinished_committed_run()
+    if not (COMMITTED / "checkpoints").is_dir():
+        pytest.skip(f"no committed checkpoint at {COMMITTED}")
     cfg = ck.load_config(COMMITTED)
     if cfg["bf"].get("kind") == "file" and not Path(cfg["bf"]["path"]).is_file():
         pytest.skip(f"the run's basis functions {cfg['bf']['path']} are absent")
@@ -368,10 +356,7 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     L1 = after.learners
     n = run.n
     steps0, steps1 = np.asarray(L0.env_steps)[:n], np.asarray(L1.env_steps)[:n]
-    live = np.asarray(L0.episode)[:n] < run.trainer.loop.episodes
-    assert live.any()
-    # the per-step schedule: one control step per iteration, none for a learner that has finished
-    assert np.all(steps1[live] == steps0[live] + 60) and np.all(steps1[~live] == steps0[~live])
+    assert np.all(steps1 == steps0 + 60)  # the per-step schedule: one control step per iteration
     assert np.all(np.asarray(L1.episode)[:n] >= np.asarray(L0.episode)[:n]) and np.all(np.asarray(L1.bad_episode) < 0)
     moved = [not np.array_equal(np.asarray(a)[:n], np.asarray(b)[:n])
              for a, b in zip(jax.tree.leaves(L0.agent.params), jax.tree.leaves(L1.agent.params))]

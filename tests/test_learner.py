@@ -112,6 +112,20 @@ def clipped(g, max_norm):
     return jax.tree.map(lambda x: x * learner.clip_scale(norm, max_norm), g)
 
 
+@given(seed=st.integers(0, 2**31 - 1), max_norm=st.floats(0.01, 10.0), scale=st.floats(0.0, 20.0))
+@FAST
+def test_clip_scale_agrees_with_optax_clip_by_global_norm(seed, max_norm, scale):
+    """The loop's eq. (17) factor against an independent implementation of the same rule."""
+    optax = pytest.importorskip("optax")
+    rng = np.random.default_rng(seed)
+    g = {"a": jnp.asarray(rng.normal(size=(3, 4)) * scale, jnp.float32),
+         "b": jnp.asarray(rng.normal(size=(5,)) * scale, jnp.float32)}
+    want, _ = optax.clip_by_global_norm(max_norm).update(g, optax.EmptyState())
+    got = clipped(g, max_norm)
+    for k in g:
+        np.testing.assert_allclose(np.asarray(got[k]), np.asarray(want[k]), rtol=1e-5, atol=1e-6)
+
+
 def test_clip_grad_examples():
     g = Wires(jnp.array([[3.0]]), jnp.array([[4.0]]))  # global norm 5
     c = clipped(g, 1.0)
@@ -249,6 +263,16 @@ def test_temperature_schedule(tau0, decay, floor):
     for N in (0, 3, 100, 999, 10000):
         want = max(tau0 * math.exp(-decay * N), min(floor, tau0))
         assert float(sched(N)) == pytest.approx(want, rel=1e-5), N
+
+
+@pytest.mark.parametrize("init,decay,floor", [(0.7, 0.002, 0.0), (0.3, 0.002, 0.05), (5.0, 0.004, 0.5)])
+def test_schedules_agree_with_optax_exponential_decay(init, decay, floor):
+    """α and τ = init·exp(−δ·N_eps) floored at the minimum: optax's exponential_decay with decay
+    rate exp(−δ) per episode and end value the floor is the same schedule (floor ≤ init)."""
+    optax = pytest.importorskip("optax")
+    ref = optax.exponential_decay(init, transition_steps=1, decay_rate=math.exp(-decay), end_value=floor)
+    for N in (0, 1, 10, 100, 1000, 5000):
+        assert float(learner.decayed(init, decay, floor, N)) == pytest.approx(float(ref(N)), rel=1e-4), N  # optax: float32 rate**N
 
 
 def test_schedule_from_hyper_matches_config():
