@@ -326,7 +326,7 @@ def test_gl_backend_without_its_library_is_one_line(capsys):
 
 @pytest.mark.skipif(ctypes.util.find_library("OSMesa") is not None, reason="libOSMesa is installed here")
 def test_osmesa_missing_for_real():
-    code = "from wfjax import render\ntry:\n    render.gl_backend('osmesa')\nexcept render.RenderError as e:\n" \
+    code = "from wfjax.io import render\ntry:\n    render.gl_backend('osmesa')\nexcept render.RenderError as e:\n" \
            "    print('error:', e)\n"
     env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
