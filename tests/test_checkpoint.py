@@ -18,6 +18,7 @@ import jax
 import numpy as np
 import pytest
 
+from wfjax.core import ngnet
 from wfjax.io import checkpoint as ck
 from wfjax.cli.train import compose, train_main
 from wfjax.cli.run import Run
@@ -214,7 +215,8 @@ def test_corrupt_and_partial_checkpoints(runs, tmp_path):
 KILLER = textwrap.dedent("""
     import sys
     import numpy as np
-    from wfjax.io import checkpoint as ck
+    from wfjax.core import ngnet
+from wfjax.io import checkpoint as ck
     ckpts = ck.Checkpoints(sys.argv[1], keep=None)
     tree = {"w": np.arange(2_000_000, dtype=np.float32), "k": np.arange(7, dtype=np.uint32)}
     for s in range(1, 100000):
@@ -306,6 +308,32 @@ def test_save_keeps_a_readable_step_it_did_not_write(tmp_path):
     assert again.read_meta(1)["n"] == 1 and not list(again.path.glob("unreadable-*"))
 
 
+def test_basis_files_are_recorded_so_that_a_run_folder_resumes_from_any_checkout(tmp_path, monkeypatch):
+    """A task's set from the package's data folder is named by its file name, a ``bf=`` file by its
+    absolute path (even when given relative to the cwd), and ``config_from_resolved`` turns each back
+    into the config that loads the same file; relative paths of older run folders stay ``bf=`` paths."""
+    from wfjax.cli.config import make_basis
+
+    net = ngnet.grid_set(jax.random.PRNGKey(0), per_axis=3)
+    ngnet.save_dat(net, tmp_path / "mine.dat")
+    monkeypatch.chdir(tmp_path)
+    _, given = make_basis({}, "mine.dat")
+    assert given == {"kind": "file", "path": str(tmp_path / "mine.dat")}
+    assert ck.config_from_resolved({"bf": given})["bf"] == str(tmp_path / "mine.dat")
+    task = {"bf": {"kind": "file", "path": "humanoid_bubble300.dat"}}
+    if not ngnet.package_data("humanoid_bubble300.dat").is_file():
+        pytest.skip("the package's humanoid_bubble300.dat is absent")
+    loaded, own = make_basis(task, None)
+    assert own == task["bf"] and loaded.size == 300
+    cfg = ck.config_from_resolved({"bf": own, "task": {"name": "jump"}})
+    assert cfg["bf"] is None and cfg["task"]["bf"] == own
+    # older run folders: a package file by another checkout's absolute path, a bf= file relative to the cwd
+    other = {"kind": "file", "path": "/elsewhere/wfjax/data/humanoid_bubble300.dat"}
+    assert ck.config_from_resolved({"bf": other, "task": {"name": "jump"}})["task"]["bf"] == own
+    assert ck.normalize({"bf": other}) == ck.normalize({"bf": own})
+    assert ck.config_from_resolved({"bf": {"kind": "file", "path": "mine.dat"}})["bf"] == "mine.dat"
+
+
 # -- issue 15: the learner state in named parts, the stored layout unchanged ------------------------
 COMMITTED = Path(__file__).resolve().parents[1] / "results" / "jump" / "wf50"  # a Fig. 5 run (keep=1)
 
@@ -326,7 +354,8 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     if not (COMMITTED / "checkpoints").is_dir():
         pytest.skip(f"no committed checkpoint at {COMMITTED}")
     cfg = ck.load_config(COMMITTED)
-    if cfg["bf"].get("kind") == "file" and not Path(cfg["bf"]["path"]).is_file():
+    assert ck.package_name(cfg["bf"]) == {"kind": "file", "path": "humanoid_bubble300.dat"}  # any checkout
+    if not ngnet.package_data(ck.package_name(cfg["bf"])["path"]).is_file():
         pytest.skip(f"the run's basis functions {cfg['bf']['path']} are absent")
     run_dir = tmp_path / "wf50"  # a copy: nothing is written under results/
     run_dir.mkdir()

@@ -185,6 +185,8 @@ def test_render_humanoid_frames_video_and_strip(tmp_path):
     except render.RenderError as e:
         pytest.skip(f"no offscreen GL here: {e}")
     assert frames.shape == (6, 120, 160, 3) and frames.dtype == np.uint8 and frames.std() > 1
+    far = render.render_frames(model, np.stack([q0, q0 + np.eye(len(q0))[0] * 4.0]), width=160, height=120)
+    assert far[1].mean() > 0.9 * far[0].mean()  # 4 m from the origin the robot is lit as at the start
     gif = render.write_video(frames, tmp_path / "v.gif", fps=20)
     from PIL import Image
 

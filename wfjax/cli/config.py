@@ -77,22 +77,21 @@ def cd_matrix(env) -> np.ndarray:
 
 def make_basis(task: dict, bf_override: str | None, root: Path | None = None) -> tuple[ngnet.NGnet, dict]:
     """The task's basis-function set (or the .dat file ``bf_override``, checked by
-    :class:`wfjax.core.schema.RunConfig`) and a description of where it came from."""
+    :class:`wfjax.core.schema.RunConfig`) and a description of where it came from: a file of the
+    package's data folder by its name alone (so a run folder resumes from any checkout), any other
+    file by its absolute path."""
     if bf_override:
         path = Path(bf_override)
         if not path.is_absolute() and root is not None and not path.exists():
             path = root / path
-        return ngnet.load_dat(path), {"kind": "file", "path": str(path)}
+        return ngnet.load_dat(path), {"kind": "file", "path": str(path.resolve())}
     spec = dict(task["bf"])
     kind = spec.pop("kind")
     if kind == "grid":
         seed = int(spec.pop("seed", 0))
         return ngnet.grid_set(jax.random.PRNGKey(seed), **spec), {"kind": "grid", "seed": seed, **spec}
     if kind == "file":
-        path = Path(spec["path"])
-        if not path.is_absolute():
-            path = Path(__file__).resolve().parents[1] / "data" / path
-        return ngnet.load_dat(path), {"kind": "file", "path": str(path)}
+        return ngnet.load_dat(ngnet.package_data(spec["path"])), {"kind": "file", "path": str(spec["path"])}
     raise ConfigError(f"unknown basis-function kind {kind!r}; choose grid or file")
 
 

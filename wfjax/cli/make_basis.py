@@ -16,7 +16,7 @@ from ..io.runfiles import atomic_write
 
 # state dimensions an EM set may cover (benchmarks/bf_dimension_study.py compares them)
 EM_DIMS = {"joints": JOINT_DIMS, "pose": tuple(range(10)), "full": tuple(range(OBS_DIM))}
-DATA_DIR = Path(__file__).resolve().parents[1] / "data"  # wfjax/data
+DATA_DIR = ngnet.DATA_DIR  # wfjax/data
 
 
 def stats(net: ngnet.NGnet) -> dict:

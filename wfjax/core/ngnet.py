@@ -162,6 +162,15 @@ class DatFormatError(ValueError):
     """A malformed basis-function file; the message names the file and line."""
 
 
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"  # wfjax/data: the project's generated sets
+
+
+def package_data(path) -> Path:
+    """``path`` itself when absolute, else the file of that name in the package's data folder."""
+    path = Path(path)
+    return path if path.is_absolute() else DATA_DIR / path
+
+
 def load_dat(path, dtype=jnp.float32) -> NGnet:
     """Read a basis-function set in the reference ``.dat`` text format (units in file order)."""
     path = Path(path)

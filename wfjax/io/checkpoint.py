@@ -36,6 +36,7 @@ import jax
 import numpy as np
 import yaml
 
+from ..core import ngnet
 from ..train.trainer import Carry, LearnerState, from_stored, stored
 
 FORMAT = 1
@@ -94,8 +95,22 @@ def clean_tmp(run_dir) -> list[Path]:
 
 
 def normalize(tree: Any) -> Any:
-    """A config as it reads back from YAML (tuples become lists, numpy scalars plain numbers)."""
-    return yaml.safe_load(yaml.safe_dump(json.loads(json.dumps(tree, default=float)), sort_keys=True))
+    """A config as it reads back from YAML (tuples become lists, numpy scalars plain numbers), its
+    basis file named as :func:`package_name` names it."""
+    tree = yaml.safe_load(yaml.safe_dump(json.loads(json.dumps(tree, default=float)), sort_keys=True))
+    if isinstance(tree, dict) and isinstance(tree.get("bf"), dict):
+        tree["bf"] = package_name(tree["bf"])
+    return tree
+
+
+def package_name(bf: dict) -> dict:
+    """A basis-file description with a file of a ``wfjax/data`` folder named by its file name: run
+    folders written before such files were recorded by name hold the absolute path on the machine
+    that started them, which names the same package file in any other checkout."""
+    path = Path(bf["path"]) if bf.get("kind") == "file" else None
+    if path is not None and path.is_absolute() and path.parent.parts[-2:] == ("wfjax", "data"):
+        return {**bf, "path": path.name}
+    return bf
 
 
 def config_hash(resolved: dict) -> str:
@@ -424,11 +439,13 @@ def config_from_resolved(resolved: dict) -> dict:
     """A config that :func:`wfjax.cli.config.build` resolves to ``resolved`` again (the resolved config
     of a run folder's ``config.yaml`` names its basis functions by kind, not as a task default)."""
     cfg = json.loads(json.dumps(resolved, default=float))
-    bf = dict(cfg.get("bf") or {})
+    bf = package_name(dict(cfg.get("bf") or {}))
     cfg["task"] = dict(cfg.get("task") or {})
-    if bf.get("kind") == "file":
+    if bf.get("kind") == "file" and Path(bf["path"]).is_absolute():  # any file: the bf= override
         cfg["bf"] = bf["path"]
-    else:
+    elif bf.get("kind") == "file" and not ngnet.package_data(bf["path"]).is_file():  # bf= relative to the cwd
+        cfg["bf"] = bf["path"]  # (run folders written before package files were named relatively)
+    else:  # a grid, or a file of the package's data folder by name: the task's own set
         cfg["task"]["bf"] = bf
         cfg["bf"] = None
     return cfg
