@@ -215,8 +215,7 @@ def test_corrupt_and_partial_checkpoints(runs, tmp_path):
 KILLER = textwrap.dedent("""
     import sys
     import numpy as np
-    from wfjax.core import ngnet
-from wfjax.io import checkpoint as ck
+    from wfjax.io import checkpoint as ck
     ckpts = ck.Checkpoints(sys.argv[1], keep=None)
     tree = {"w": np.arange(2_000_000, dtype=np.float32), "k": np.arange(7, dtype=np.uint32)}
     for s in range(1, 100000):
@@ -233,8 +232,11 @@ def test_sigkill_during_save_keeps_latest_readable(tmp_path):
     p = subprocess.Popen([sys.executable, "-c", KILLER, str(tmp_path)], stdout=subprocess.PIPE,
                          stderr=subprocess.DEVNULL, env=env)
     root = tmp_path / "checkpoints"
-    while int(p.stdout.readline() or 0) < 3:  # three complete saves first
-        pass
+    while True:  # three complete saves first
+        line = p.stdout.readline()
+        assert line or p.poll() is None, f"the saving process ended early (exit code {p.wait()})"
+        if line and int(line) >= 3:
+            break
     deadline = time.time() + 30
     while time.time() < deadline and not list(root.glob("*.orbax-checkpoint-tmp*")):
         time.sleep(0.0005)
