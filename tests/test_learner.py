@@ -138,7 +138,9 @@ def test_clip_grad_examples():
     np.testing.assert_array_equal(np.asarray(off.U), [[4.0]])
 
 
-@given(seed=st.integers(0, 2**31 - 1), max_norm=st.floats(0.01, 10.0), scale=st.floats(0.0, 20.0))
+# scale 0 or ≥ 1e-20: smaller scales make float32 subnormals, which XLA's CPU code flushes to zero
+@given(seed=st.integers(0, 2**31 - 1), max_norm=st.floats(0.01, 10.0),
+       scale=st.one_of(st.just(0.0), st.floats(1e-20, 20.0)))
 @FAST
 def test_clip_grad_property(seed, max_norm, scale):
     rng = np.random.default_rng(seed)
