@@ -441,10 +441,9 @@ def config_from_resolved(resolved: dict) -> dict:
     cfg = json.loads(json.dumps(resolved, default=float))
     bf = package_name(dict(cfg.get("bf") or {}))
     cfg["task"] = dict(cfg.get("task") or {})
-    if bf.get("kind") == "file" and Path(bf["path"]).is_absolute():  # any file: the bf= override
+    # a bf= file: by absolute path, or (older run folders) relative to the cwd and not a package file
+    if bf.get("kind") == "file" and (Path(bf["path"]).is_absolute() or not ngnet.package_data(bf["path"]).is_file()):
         cfg["bf"] = bf["path"]
-    elif bf.get("kind") == "file" and not ngnet.package_data(bf["path"]).is_file():  # bf= relative to the cwd
-        cfg["bf"] = bf["path"]  # (run folders written before package files were named relatively)
     else:  # a grid, or a file of the package's data folder by name: the task's own set
         cfg["task"]["bf"] = bf
         cfg["bf"] = None
