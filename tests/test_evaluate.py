@@ -180,11 +180,14 @@ def test_render_humanoid_frames_video_and_strip(tmp_path):
     q0 = d.qpos.copy()
     qpos = np.repeat(q0[None], 6, 0)
     qpos[:, 0] = np.linspace(0, 0.3, 6)  # slide the root forward
+    lights, offwidth = model.light_mode.copy(), model.vis.global_.offwidth
     try:
         frames = render.render_frames(model, qpos, width=160, height=120)
     except render.RenderError as e:
         pytest.skip(f"no offscreen GL here: {e}")
     assert frames.shape == (6, 120, 160, 3) and frames.dtype == np.uint8 and frames.std() > 1
+    np.testing.assert_array_equal(model.light_mode, lights)  # the caller's model is not changed
+    assert model.vis.global_.offwidth == offwidth
     far = render.render_frames(model, np.stack([q0, q0 + np.eye(len(q0))[0] * 4.0]), width=160, height=120)
     assert far[1].mean() > 0.9 * far[0].mean()  # 4 m from the origin the robot is lit as at the start
     gif = render.write_video(frames, tmp_path / "v.gif", fps=20)

@@ -303,7 +303,7 @@ def method_config(name, *layers: Mapping | None) -> MethodConfig:
 
 
 # -- run options (the batch, devices, physics) ------------------------------------------------------
-PHYSICS = ("auto", "mujoco", "mjx")
+PHYSICS = ("auto", "mujoco", "mjx")  # also in envs.humanoid_physics (envs import no other layer; a test keeps them equal)
 
 
 def _cpu_devices(key: str, v):

@@ -86,13 +86,17 @@ def render_frames(model, qpos: np.ndarray, width: int = 480, height: int = 360, 
     """RGB frames (T, height, width, 3) uint8 of a C MuJoCo ``model`` at the positions ``qpos`` (T, nq),
     seen by a camera that follows the torso (``track_body``) at ``distance`` metres, so that the
     0.35 m robot fills most of the frame whether it stands, crawls or jumps. The model's lights follow
-    its centre of mass while rendering (a crawl ends metres from the light over the origin)."""
+    its centre of mass while rendering (a crawl ends metres from the light over the origin); the
+    caller's ``model`` is left unchanged (the settings go to a copy)."""
+    import copy
+
     import mujoco
 
     gl_backend(backend)
     qpos = np.asarray(qpos, np.float64)
     if qpos.ndim != 2 or qpos.shape[1] != model.nq:
         raise RenderError(f"qpos must have shape (T, {model.nq}), got {qpos.shape}")
+    model = copy.copy(model)  # MjModel's copy is a full copy
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, height)
     model.light_mode[:] = mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM  # rendering only: lights do not act on physics
