@@ -29,7 +29,7 @@ task:
     max_time: null
 bf:
   kind: file
-  path: /work/main/wfjax/data/humanoid_bubble300.dat
+  path: humanoid_bubble300.dat
 seeds: 10
 seed: 0
 episodes: 2000
