@@ -180,6 +180,7 @@ def test_render_humanoid_frames_video_and_strip(tmp_path):
     q0 = d.qpos.copy()
     qpos = np.repeat(q0[None], 6, 0)
     qpos[:, 0] = np.linspace(0, 0.3, 6)  # slide the root forward
+    model.vis.global_.offwidth = 120  # narrower than the frames: render_frames must widen its own copy
     lights, offwidth = model.light_mode.copy(), model.vis.global_.offwidth
     try:
         frames = render.render_frames(model, qpos, width=160, height=120)
