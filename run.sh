@@ -3,7 +3,7 @@
 #
 #   ./run.sh train [key=value ...]   create .venv when missing, install wfjax (editable, with the test
 #                                    tools), then train (default: WF-DCOB on the navigation maze)
-#   ./run.sh test [pytest args ...]  the same set-up, then the test suite: python -m pytest -q -n 2
+#   ./run.sh test [pytest args ...]  the same set-up, then the test suite: python -m pytest -q -n 2 --dist loadgroup
 #
 # The install is skipped while .venv/.installed is newer than pyproject.toml.
 set -euo pipefail
@@ -24,6 +24,6 @@ cmd="${1:-}"
 [ $# -gt 0 ] && shift
 case "$cmd" in
     train) setup; exec .venv/bin/python scripts/train.py "$@" ;;
-    test) setup; exec .venv/bin/python -m pytest -q -n 2 "$@" ;;
+    test) setup; exec .venv/bin/python -m pytest -q -n 2 --dist loadgroup "$@" ;;
     *) echo "usage: ./run.sh train [key=value ...] | ./run.sh test [pytest args ...]" >&2; exit 2 ;;
 esac

@@ -27,7 +27,6 @@ from wfjax.cli.run import NonFiniteError, Run
 from wfjax.io.rundir import RunFolderError, RunLock
 from _shared import shared_once  # noqa: E402
 
-pytestmark = pytest.mark.usefixtures("xla_cache")
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["seeds=2", "episodes=5", "chunk=50", "progress=false"]

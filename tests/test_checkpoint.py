@@ -24,7 +24,6 @@ from wfjax.cli.train import compose, train_main
 from wfjax.cli.run import Run
 from _shared import shared_once  # noqa: E402
 
-pytestmark = pytest.mark.usefixtures("xla_cache")
 
 ARGS = ["seeds=3", "episodes=30", "chunk=50", "progress=false"]
 CKPT = {"every_episodes": 10, "every_chunks": 0, "keep": 3}

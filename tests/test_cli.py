@@ -43,16 +43,10 @@ def cli(args, out: Path, env_extra=None, timeout=120):
 
 
 # Each case: the overrides and the words the error must contain (the problem and the allowed values).
+# These run the real script in a fresh process (nothing but the one line reaches stderr, e.g. no import
+# warnings); the other config errors are checked in-process below (a process start costs ~3 s).
 ERRORS = {
     "unknown_method": (["method=foo"], ["unknown method 'foo'", "dcob", "wfdcob", "wf"]),
-    "unknown_task": (["task=walk"], ["unknown task 'walk'", "nav", "crawl", "jump"]),
-    "unknown_top_key": (["sedes=3"], ["unknown option 'sedes'", "top level", "seeds", "episodes"]),
-    "unknown_method_key": (["method=dcob", "method.wires=3"], ["unknown option 'method.wires'", "dcob",
-                                                                 "intervals", "trace_max"]),
-    "seeds_zero": (["seeds=0"], ["seeds", ">= 1", "got 0"]),
-    "wires_zero": (["method=wf", "method.wires=0"], ["method.wires", ">= 1", "got 0"]),
-    "interval_range_reversed": (["method.interval_ranges=[[0.5,0.1]]"], ["interval_ranges", "start <= end", "0.5"]),
-    "gamma_one": (["learner.gamma=1.0"], ["gamma", "[0, 1)", "1.0"]),
     "malformed_dat": (["bf={dat}"], ["{dat}:5:", "expected a number", "oops"]),
     "not_key_value": (["seeds=2", "wfdcob"], ["key=value", "'wfdcob'"]),
 }
@@ -77,6 +71,13 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
 
 
 @pytest.mark.parametrize("args, words", [
+    (["task=walk"], ["unknown task 'walk'", "nav", "crawl", "jump"]),
+    (["sedes=3"], ["unknown option 'sedes'", "top level", "seeds", "episodes"]),
+    (["method=dcob", "method.wires=3"], ["unknown option 'method.wires'", "dcob", "intervals", "trace_max"]),
+    (["seeds=0"], ["seeds", ">= 1", "got 0"]),
+    (["method=wf", "method.wires=0"], ["method.wires", ">= 1", "got 0"]),
+    (["method.interval_ranges=[[0.5,0.1]]"], ["interval_ranges", "start <= end", "0.5"]),
+    (["learner.gamma=1.0"], ["gamma", "[0, 1)", "1.0"]),
     (["episodes=0"], ["episodes", ">= 1"]),
     (["chunk=0"], ["chunk", ">= 1"]),
     (["loop.decide_fraction=0"], ["decide_fraction", "(0, 1]"]),

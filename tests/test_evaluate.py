@@ -21,7 +21,6 @@ from wfjax.cli.run import Run
 from wfjax.train.trainer import Trainer
 from _shared import shared_once
 
-pytestmark = pytest.mark.usefixtures("xla_cache")
 
 
 EPISODES, MAX_STEPS = "episodes=2", "max_steps=2000"  # one roll-out program for every evaluation

@@ -21,6 +21,11 @@ from wfjax.envs.humanoid import Humanoid, HumanoidState
 
 DT = 0.001
 
+# One worker runs the whole module (``--dist loadgroup``, see run.sh), so that with the session's
+# compilation cache (conftest) the MJX steps several tests build (crawl and jump, ~40 s each to compile
+# on a CPU) are compiled once, not once per test and worker.
+pytestmark = pytest.mark.xdist_group("humanoid_env")
+
 
 def _commit(tree):
     """Hand-built states are left uncommitted, like ``reset``'s (``jax.device_put`` to a device would
@@ -28,7 +33,13 @@ def _commit(tree):
     return tree
 
 
-ENGINES = ["mujoco", "mjx"]  # every env test runs on both physics engines (issue 12)
+ENGINES = ["mujoco", "mjx"]  # every env test runs on both physics engines (issue 12) ...
+# ... but compiling an MJX step takes ~35 s on a CPU, so the default run compiles two: the crawl step
+# (every crawl test, the MJX-vs-C checks) and nothing else. The MJX twins of the jump tests and of the
+# batched test run with ``-m slow``: the rewards, termination and batching they check are written once
+# for both engines (envs/humanoid.py) and run on C MuJoCo by default; the engines' agreement on a
+# jump-like script is slow too.
+SLOW_MJX = pytest.param("mjx", marks=pytest.mark.slow)
 
 
 @pytest.fixture(scope="module", params=ENGINES)
@@ -37,7 +48,7 @@ def crawl(request):
     return env, jax.jit(env.step)
 
 
-@pytest.fixture(scope="module", params=ENGINES)
+@pytest.fixture(scope="module", params=["mujoco", SLOW_MJX])
 def jump(request):
     env = Humanoid(task="jump", physics_dt=DT, physics=request.param)
     return env, jax.jit(env.step)
@@ -325,8 +336,9 @@ def test_nan_command_ends_episode_invalid_with_finite_outputs(crawl):
     assert bool(s.invalid) and bool(done) and np.all(np.isfinite(np.asarray(x))) and float(r) == 0.0
 
 
-def test_vmap_batch_isolates_invalid_learner(crawl):
-    env, _ = crawl
+@pytest.mark.parametrize("physics", ["mujoco", SLOW_MJX])
+def test_vmap_batch_isolates_invalid_learner(physics):
+    env = Humanoid(task="crawl", physics_dt=DT, physics=physics)
     keys = jax.random.split(jax.random.PRNGKey(0), 3)
     states = jax.vmap(env.reset)(keys)
     cmds = jnp.zeros((3, 5), jnp.float32).at[1].set(jnp.nan)
@@ -356,7 +368,8 @@ def _jump_script(t):
     return np.array([-1.5, 0.0, 0.3, -0.2, 0.6], np.float32)
 
 
-@pytest.mark.parametrize("task,script", [("crawl", _crawl_script), ("jump", _jump_script)], ids=["crawl", "jump"])
+@pytest.mark.parametrize("task,script", [("crawl", _crawl_script), pytest.param("jump", _jump_script, marks=pytest.mark.slow)],
+                         ids=["crawl", "jump"])
 def test_engines_agree_over_half_a_second(task, script):
     """Same state, same command sequence: C MuJoCo and MJX stay within the MJX-vs-C tolerance over
     0.5 s, and give the same rewards and contact flags where the trajectories agree."""

@@ -19,7 +19,6 @@ from wfjax.cli.config import ConfigError
 from wfjax.cli.run import Run
 from _shared import shared_once  # noqa: E402
 
-pytestmark = pytest.mark.usefixtures("xla_cache")
 
 SMALL = ["seeds=2", "episodes=20", "chunk=50"]  # same compiled chunk as tests/test_training.py's reference run
 VALUES = (0.03, 0.1)

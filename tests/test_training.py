@@ -27,7 +27,6 @@ from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
 from wfjax.cli.run import NonFiniteError, Run
 from _shared import shared_once  # noqa: E402
 
-pytestmark = pytest.mark.usefixtures("xla_cache")
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = ["seeds=2", "episodes=20", "chunk=50"]  # the reference run of most checks
