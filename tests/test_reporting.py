@@ -89,3 +89,13 @@ def test_two_panel_overlay_puts_the_title_above_both_panels(monkeypatch, tmp_pat
     fig = seen["fig"]
     assert fig._suptitle.get_text() == "a long title"
     assert [ax.get_title() for ax in fig.axes] == ["", "zoom on the converged part"]
+
+
+def test_zoom_limits_keep_the_close_curves_or_else_all():
+    from wfjax.io import plotting
+
+    flat = lambda v: np.full(10, float(v))
+    lo, hi = plotting.zoom_limits([flat(1.0), flat(0.95), flat(0.1)])  # 0.1 is far: left out
+    assert 0.9 < lo < 0.95 and 1.0 < hi < 1.01
+    lo, hi = plotting.zoom_limits([flat(320.0), flat(190.0), flat(110.0)])  # none close to the best: all
+    assert lo < 110.0 and hi > 320.0 and hi - lo < 1.2 * 210.0

@@ -61,6 +61,18 @@ def learning_curve(returns: np.ndarray, path, title: str = "", log_x: bool = Tru
     _save(fig, path)
 
 
+def zoom_limits(tails: list[np.ndarray]) -> tuple[float, float]:
+    """y-limits of the zoom panel: the curves whose median converged value lies within 10 % of the
+    best one (to see small differences, as in Fig. 3), or every curve when no other is that close (a
+    zoom on one curve alone would hide the comparison, as in Fig. 5a)."""
+    best = max(float(np.median(t)) for t in tails)
+    close = [t for t in tails if float(np.median(t)) >= best - 0.1 * max(abs(best), 1e-3)]
+    vals = np.concatenate(close if len(close) > 1 else tails)
+    lo, hi = float(np.percentile(vals, 2)), float(vals.max())
+    pad = 0.05 * (hi - lo + 1e-9)
+    return lo - pad, hi + pad
+
+
 def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: float | None = 0.5,
             log_x: bool = True, bands: dict[str, tuple[np.ndarray, np.ndarray]] | None = None):
     """Fig. 3 / Fig. 5: mean return per episode of several runs; with ``zoom_from`` a second panel
@@ -87,12 +99,7 @@ def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: flo
     axes[0, 0].legend(fontsize=8)
     if panels == 2:
         axes[0, 1].set(xlabel="episode", title="zoom on the converged part")
-        tails = {k: m[int(len(m) * zoom_from):] for k, m in curves.items()}
-        best = max(float(np.median(t)) for t in tails.values())
-        close = [t for t in tails.values() if float(np.median(t)) >= best - 0.1 * max(abs(best), 1e-3)]
-        vals = np.concatenate(close)  # zoom on the curves near the best converged value
-        lo, hi = np.percentile(vals, 2), vals.max()
-        axes[0, 1].set_ylim(lo - 0.05 * (hi - lo + 1e-9), hi + 0.05 * (hi - lo + 1e-9))
+        axes[0, 1].set_ylim(*zoom_limits([m[int(len(m) * zoom_from):] for m in curves.values()]))
     for ax in axes.ravel():
         ax.grid(alpha=0.3)
     _save(fig, path)
