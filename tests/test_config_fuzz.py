@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import string
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -40,9 +41,7 @@ OVERRIDE = st.one_of(st.tuples(st.sampled_from(KEYS), VALUES), st.tuples(UNKNOWN
 BASE = ["seeds=2", "episodes=3", "progress=false", "out=/tmp/wfjax-fuzz-never-written", "name=x"]
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(OVERRIDE, min_size=1, max_size=3))
-def test_overrides_give_a_config_or_a_one_line_config_error(overrides):
+def _config_or_one_line_error(overrides):
     try:
         run, opts, ckpt = configure(BASE + overrides)
     except ConfigError as e:
@@ -51,3 +50,19 @@ def test_overrides_give_a_config_or_a_one_line_config_error(overrides):
         return
     assert run.n >= 1 and run.loop.episodes >= 1 and opts.on_nonfinite in ("stop", "drop")
     assert not run.dir.exists()
+
+
+FUZZ = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@settings(max_examples=40, **FUZZ)  # ~0.2 s per example (hydra composes the config each time)
+@given(st.lists(OVERRIDE, min_size=1, max_size=3))
+def test_overrides_give_a_config_or_a_one_line_config_error(overrides):
+    _config_or_one_line_error(overrides)
+
+
+@pytest.mark.slow
+@settings(max_examples=400, **FUZZ)
+@given(st.lists(OVERRIDE, min_size=1, max_size=3))
+def test_many_overrides_give_a_config_or_a_one_line_config_error(overrides):
+    _config_or_one_line_error(overrides)
