@@ -33,9 +33,11 @@ def shared_once(factory, name: str, build) -> Path:
     return path
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="module", autouse=True)
 def xla_cache(tmp_path_factory):
-    """One persistent compilation cache for the session (all workers, all training test modules)."""
+    """One persistent compilation cache for the session, used by every test module (conftest imports
+    it) and every xdist worker: a computation that several tests compile, e.g. the same training chunk
+    or MJX step, compiles once. Tests that start subprocesses pass its path on."""
     from jax.experimental.compilation_cache import compilation_cache as cc
 
     path = shared_root(tmp_path_factory) / "wfjax-xla-cache"

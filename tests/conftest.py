@@ -3,14 +3,7 @@
 from pathlib import Path
 
 import pytest
-from _shared import xla_cache  # noqa: F401  (requested below and by tests that pass it to subprocesses)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _session_compilation_cache(xla_cache):  # noqa: F811
-    """Every test module shares the session's persistent compilation cache: a computation that several
-    tests (or xdist workers) compile, e.g. the same training chunk or MJX step, compiles once."""
-    yield xla_cache
+from _shared import xla_cache  # noqa: F401  (autouse: every module shares the session's compilation cache)
 
 
 @pytest.fixture

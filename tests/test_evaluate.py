@@ -22,7 +22,6 @@ from wfjax.train.trainer import Trainer
 from _shared import shared_once
 
 
-
 EPISODES, MAX_STEPS = "episodes=2", "max_steps=2000"  # one roll-out program for every evaluation
 
 

@@ -22,8 +22,8 @@ from wfjax.envs.humanoid import Humanoid, HumanoidState
 DT = 0.001
 
 # One worker runs the whole module (``--dist loadgroup``, see run.sh), so that with the session's
-# compilation cache (conftest) the MJX steps several tests build (crawl and jump, ~40 s each to compile
-# on a CPU) are compiled once, not once per test and worker.
+# compilation cache (tests/_shared.py) the MJX crawl step that several tests build (~35 s to compile on
+# a CPU) is compiled once, not once per test and worker.
 pytestmark = pytest.mark.xdist_group("humanoid_env")
 
 
@@ -33,12 +33,10 @@ def _commit(tree):
     return tree
 
 
-ENGINES = ["mujoco", "mjx"]  # every env test runs on both physics engines (issue 12) ...
-# ... but compiling an MJX step takes ~35 s on a CPU, so the default run compiles two: the crawl step
-# (every crawl test, the MJX-vs-C checks) and nothing else. The MJX twins of the jump tests and of the
-# batched test run with ``-m slow``: the rewards, termination and batching they check are written once
-# for both engines (envs/humanoid.py) and run on C MuJoCo by default; the engines' agreement on a
-# jump-like script is slow too.
+ENGINES = ["mujoco", "mjx"]  # the crawl-env tests run on both physics engines (issue 12); the default
+# run compiles one MJX step (crawl). The MJX twins of the jump tests, of the batched test and of the
+# jump-script agreement run with ``-m slow``: the rewards, termination and batching they check are
+# written once for both engines (envs/humanoid.py) and run on C MuJoCo by default.
 SLOW_MJX = pytest.param("mjx", marks=pytest.mark.slow)
 
 
