@@ -74,6 +74,21 @@ def test_rollout_records_match_observations(nav_run):
     assert np.allclose(b.records, b.observations)  # nav: observation == position
 
 
+def test_map_rollout_compiled_ahead_is_the_same_program(nav_run):
+    """map.png's greedy roll-out, compiled from abstract shapes in a background thread while
+    training runs (Run.compile_map), gives exactly the episodes of the roll-out traced at the end."""
+    carry = nav_run.restore()[0]
+    params = jax.tree.map(lambda a: np.asarray(a)[: nav_run.n], carry[0].params)
+    keys = nav_run.map_keys()
+    ahead = rollouts(nav_run.trainer, params, keys, Run.MAP_STEPS, observations=True,
+                     compiled=nav_run.compile_map(carry))
+    plain = rollouts(nav_run.trainer, params, keys, Run.MAP_STEPS, observations=True)
+    assert ahead.observations.shape == (nav_run.n, 1, Run.MAP_STEPS + 1, 2)
+    for x, y in zip(ahead[:4], plain[:4]):
+        assert np.array_equal(x, y)
+    assert (plain.steps > 0).all()
+
+
 def test_rollouts_batch_the_single_episode(nav_run):
     """The batched, micro-batched roll-outs are per learner and episode the unbatched episode: the
     return is the sum of the rewards of its steps (the greedy path's reward summed by hand), and

@@ -12,6 +12,7 @@ import os
 import platform
 import sys
 import time
+from concurrent import futures
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -170,14 +171,28 @@ class Run:
         sweep_of = (self.settings, self.seeds) if len(self.settings) > 1 or c.sweep else None
         return runfiles.write_logs(self.dir, eps, summary_extra, f"{c.method.name} on {c.task}", sweep_of)
 
-    def nav_figure(self, params, max_steps: int = 2000):
-        """map.png: every learner's greedy path from its own start (key of learner s:
-        ``learner_keys(seed + 7919)``)."""
+    MAP_STEPS = 2000  # control steps of each greedy path in map.png
+
+    def map_keys(self) -> jax.Array:
+        """The keys of the map's greedy paths, (n, 1, 2): learner s's is ``learner_keys(seed + 7919)[s]``."""
+        return learner_keys(self.resolved["seed"] + 7919, self.n)[:, None]
+
+    def compile_map(self, carry):
+        """The map's greedy roll-out compiled for this run's shapes (:func:`compile_rollouts`); the
+        training command runs it in a background thread while the chunks train."""
+        from ..train.rollout import compile_rollouts
+
+        params = jax.tree.map(lambda a: jax.ShapeDtypeStruct((self.n, *a.shape[1:]), a.dtype), carry[0].params)
+        return compile_rollouts(self.trainer, params, jax.eval_shape(self.map_keys), self.MAP_STEPS,
+                                observations=True)
+
+    def nav_figure(self, params, compiled=None):
+        """map.png: every learner's greedy path from its own start (keys: :meth:`map_keys`);
+        ``compiled``: :meth:`compile_map`'s result."""
         from ..train.rollout import rollouts
 
         params = jax.tree.map(lambda a: np.asarray(a)[: self.n], params)
-        keys = learner_keys(self.resolved["seed"] + 7919, self.n)[:, None]
-        ep = rollouts(self.trainer, params, keys, max_steps, observations=True)
+        ep = rollouts(self.trainer, params, self.map_keys(), self.MAP_STEPS, observations=True, compiled=compiled)
         steps = ep.steps[:, 0]
         paths = [ep.observations[s, 0, : int(steps[s]) + 1] for s in range(self.n)]
         ok = int((ep.outcomes == 2).sum())
@@ -304,6 +319,11 @@ class Run:
         saver, state = self._start(opts, carry)
         finished = lambda c: self._done(c[0], opts.on_nonfinite)  # noqa: E731
         compiled, compile_s = (None, 0.0) if finished(state.carry) else self.compile(state.carry)  # resumed a finished run
+        map_rollout = None
+        if self.env.capabilities.draws_map:  # compiles while the chunks train (the GIL is free then)
+            pool = futures.ThreadPoolExecutor(1, "wfjax-map")
+            map_rollout = pool.submit(self.compile_map, state.carry)
+            pool.shutdown(wait=False)
         if opts.checkpoint is not None and not opts.resume:
             saver = hostloop.Saver(self.checkpoints(keep=opts.keep, create=True), self.checkpoint_meta)
         chunks0, steps0 = state.chunks, int(np.asarray(state.carry[0].env_steps).sum())
@@ -322,7 +342,7 @@ class Run:
                  "chunk_iterations": self.chunk, "machine": machine()}
         if opts.resume:
             extra.update(resumed_from_chunk=chunks0, chunks_this_session=state.chunks - chunks0)
-        return self._finish(opts, state, saver, reason, extra)
+        return self._finish(opts, state, saver, reason, extra, map_rollout)
 
     def _start(self, opts: TrainOptions, carry) -> tuple[hostloop.Saver | None, hostloop.LoopState]:
         """(saver, loop state) to start from: the latest checkpoint on resume (its saver), else
@@ -360,8 +380,10 @@ class Run:
             hooks.append(hostloop.TimeLimit(opts.time_limit))
         return hooks
 
-    def _finish(self, opts: TrainOptions, state: hostloop.LoopState, saver, reason: str, extra: dict) -> dict:
-        """Save the last checkpoint, write the logs (and, at the end, the nav map); raise
+    def _finish(self, opts: TrainOptions, state: hostloop.LoopState, saver, reason: str, extra: dict,
+                map_rollout: futures.Future | None = None) -> dict:
+        """Save the last checkpoint, write the logs (and, at the end, the nav map, with the roll-out
+        compiled by ``map_rollout`` where given); raise
         TrainingInterrupted after a Ctrl-C and NonFiniteError after a stop on a non-finite update."""
         L, rec = state.carry
         live = self._live(L)
@@ -388,7 +410,7 @@ class Run:
             raise TrainingInterrupted(f"interrupted: checkpoint step {state.chunks} saved in {saver.checkpoints.path}; "
                                       f"continue with python scripts/train.py resume={self.dir}", state.chunks)
         if self.env.capabilities.draws_map:
-            self.nav_figure(L.params)
+            self.nav_figure(L.params, None if map_rollout is None else map_rollout.result())
         if stopped:
             raise self._nonfinite_error(L)
         return summary

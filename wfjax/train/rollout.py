@@ -63,22 +63,39 @@ def episode(trainer: Trainer, params, key, max_steps: int, tau=None, record=None
                     records=jax.tree.map(lambda a, b: jnp.concatenate([a[None], b], axis=0), rec0, recs))
 
 
-def rollouts(trainer: Trainer, params, keys, max_steps: int, taus=None, observations: bool = False,
-             record=None) -> Episodes:
-    """Episodes of every learner: ``params`` batched over n learners, ``keys`` (n, E, 2) one key
-    per learner and episode; greedy when ``taus`` is None, else Boltzmann at each learner's
-    ``taus[s]``. Returns numpy :class:`Episodes` of shape (n, E, ...), with the observations when
-    ``observations`` and the records when ``record`` is given (else None). The learners × episodes
-    stepped at once stay within ``trainer.loop.microbatch`` (see :mod:`wfjax.core.batching`)."""
+def batched(trainer: Trainer, episodes: int, max_steps: int, greedy: bool = True, observations: bool = False,
+            record=None):
+    """The jitted batched roll-out ``(params, keys, taus) -> Episodes`` behind :func:`rollouts`
+    (``keys`` (n, episodes, 2); ``taus`` (n,) float32, ignored when ``greedy``). The learners ×
+    episodes stepped at once stay within ``trainer.loop.microbatch`` (see :mod:`wfjax.core.batching`)."""
     cap = trainer.loop.microbatch
-    inner = chunk_size(keys.shape[1], cap)
+    inner = chunk_size(episodes, cap)
 
     def learner(p, ks, tau):
-        one = lambda k: episode(trainer, p, k, int(max_steps), None if taus is None else tau, record)
+        one = lambda k: episode(trainer, p, k, int(max_steps), None if greedy else tau, record)
         out = microbatched(jax.vmap(one), cap)(ks)
         return out._replace(observations=out.observations if observations else None,
                             records=out.records if record is not None else None)
 
+    return jax.jit(microbatched(jax.vmap(learner), max(1, cap // inner) if cap else 0))
+
+
+def compile_rollouts(trainer: Trainer, params, keys, max_steps: int, greedy: bool = True,
+                     observations: bool = False, record=None):
+    """:func:`batched` compiled ahead of time for the shapes of ``params`` and ``keys`` (arrays or
+    ``jax.ShapeDtypeStruct``), e.g. in a background thread while training runs; pass the result
+    to :func:`rollouts` as ``compiled``."""
+    fn = batched(trainer, keys.shape[1], max_steps, greedy, observations, record)
+    return fn.lower(params, keys, jax.ShapeDtypeStruct((keys.shape[0],), jnp.float32)).compile()
+
+
+def rollouts(trainer: Trainer, params, keys, max_steps: int, taus=None, observations: bool = False,
+             record=None, compiled=None) -> Episodes:
+    """Episodes of every learner: ``params`` batched over n learners, ``keys`` (n, E, 2) one key
+    per learner and episode; greedy when ``taus`` is None, else Boltzmann at each learner's
+    ``taus[s]``. Returns numpy :class:`Episodes` of shape (n, E, ...), with the observations when
+    ``observations`` and the records when ``record`` is given (else None); ``compiled`` (from
+    :func:`compile_rollouts` with the same arguments) skips tracing and compiling."""
+    fn = compiled or batched(trainer, keys.shape[1], max_steps, taus is None, observations, record)
     t = jnp.zeros(keys.shape[0], jnp.float32) if taus is None else jnp.asarray(taus, jnp.float32)
-    outer = microbatched(jax.vmap(learner), max(1, cap // inner) if cap else 0)
-    return jax.tree.map(np.asarray, jax.jit(outer)(params, keys, t))
+    return jax.tree.map(np.asarray, fn(params, keys, t))
