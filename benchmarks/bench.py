@@ -253,9 +253,9 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
                 c = jax.block_until_ready(compiled(c))
                 dt = min(dt, time.perf_counter() - t0)
             steps = int(np.asarray(c[0].env_steps).sum()) - s0
-            rep = replay_rate(run.env, env0, window, run.trainer.loop.microbatch)
+            rep = replay_rate(run.env, env0, window, run.trainer.loop.microbatch, repeats)
             if run.env.capabilities.physics_engine and run.env.physics == "mujoco":
-                c_rep = replay_c_rate(run.env, env0, window)
+                c_rep = replay_c_rate(run.env, env0, window, repeats)
                 out |= {"replay_c_seconds": c_rep["seconds"],
                         "overhead_vs_raw_c": round((dt / steps) / (c_rep["seconds"] / c_rep["control_steps"]) - 1, 4)}
             # per control step: the recording (same code, compiled apart) may round differently
@@ -267,13 +267,14 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
 
 def bench_throughput(task: str, methods: list[str], batches: list[int], iterations: int, out: Path | None,
                      overrides: list[str] = (), baselines: tuple[str, ...] = ("replay", "hold"),
-                     physics: tuple[str, ...] = ("auto",)) -> dict:
+                     physics: tuple[str, ...] = ("auto",), repeats: int = 2) -> dict:
     """Trainer vs raw env throughput per batch size; physics steps/s where the env has substeps.
     ``overrides`` (key=value) apply to every trainer. ``baselines`` (physics envs): "replay" (the
     bare env replaying the trainer's own window: the overhead that counts), "hold" (a standing
     robot), "random" (random DCOB-style motions); the maze is compared with its "hold" rollout.
     ``physics``: the humanoid engines to measure side by side (``physics=`` of each trainer); on the
-    C backend ``overhead_vs_raw_c`` compares with raw C MuJoCo replaying the same window."""
+    C backend ``overhead_vs_raw_c`` compares with raw C MuJoCo replaying the same window. Every
+    rate is the best of ``repeats`` timed chunks (a shared machine only ever slows a run down)."""
     unknown = set(baselines) - {"replay", "hold", "random"}
     if unknown:
         raise ValueError(f"unknown baselines {sorted(unknown)}; choose from replay, hold, random")
@@ -284,13 +285,13 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
         for m in methods:
             ov = [f"task={task}"] + NAV_METHODS.get(m, [f"method={m}"]) + list(overrides)
             ov += [f"physics={engine}"] if has_engine else []
-            t = trainer_rate(ov, b, iterations, with_replay=has_engine and "replay" in baselines)
+            t = trainer_rate(ov, b, iterations, repeats, with_replay=has_engine and "replay" in baselines)
             env = t.pop("env")
             n_sub = env.n_sub if has_engine else 1
             steps = iterations if has_engine else iterations * 10
             for motion in [x for x in ("hold", "random") if x in baselines] if has_engine else ["hold"]:
                 if motion not in raw:
-                    raw[motion] = raw_env_rate(env, b, steps, motion=motion)["control_steps_per_s"]
+                    raw[motion] = raw_env_rate(env, b, steps, repeats, motion=motion)["control_steps_per_s"]
             tr = t["control_steps_per_s"]
             row = {"task": task, "method": m, "batch": b, "physics": env.physics if has_engine else None, "n_substeps": n_sub, "trainer_control_steps_per_s": tr,
                    "trainer_physics_steps_per_s": round(tr * n_sub, 1), "trainer_compile_s": t["compile_s"]}
@@ -305,7 +306,7 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
                     t["replay_control_steps"] / t["replay_seconds"] / tr - 1, 4)
             rows.append(row)
             print(json.dumps(row), flush=True)
-    result = {"command": command_line(), "machine": machine(), "iterations": iterations,
+    result = {"command": command_line(), "machine": machine(), "iterations": iterations, "repeats": repeats,
               "overrides": list(overrides), "rows": rows, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -325,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--task", default="nav", choices=list(TASKS))
     ap.add_argument("--batches", default="1,25,256")
     ap.add_argument("--iterations", type=int, default=200, help="scan iterations per timed chunk")
+    ap.add_argument("--repeats", type=int, default=2, help="timed chunks per rate (the best counts)")
     ap.add_argument("--baselines", default="replay,hold",
                     help="humanoid raw-env baselines: comma list of replay (the trainer's own window), hold, random")
     ap.add_argument("--physics", default="auto", help="humanoid engines side by side: comma list of auto, mujoco, mjx")
@@ -333,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_intermixed_args(argv)
     if a.suite == "throughput":
         bench_throughput(a.task, a.methods.split(","), [int(b) for b in a.batches.split(",")], a.iterations, a.out,
-                         a.overrides, tuple(a.baselines.split(",")), tuple(a.physics.split(",")))
+                         a.overrides, tuple(a.baselines.split(",")), tuple(a.physics.split(",")), a.repeats)
         return 0
     unknown = [m for m in a.methods.split(",") if m not in NAV_METHODS]
     if unknown:

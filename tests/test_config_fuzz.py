@@ -19,6 +19,7 @@ KEYS = ["seeds", "seed", "episodes", "chunk", "name", "progress", "time_limit_s"
         *(f"learner.{k}" for k in ("gamma", "lam", "alpha0", "alpha_decay", "alpha_min", "tau0", "tau_decay", "tau_min")),
         *(f"sweep.{k}" for k in ("gamma", "lam", "alpha0", "tau0")),
         "checkpoint.enabled", "checkpoint.every_episodes", "checkpoint.every_chunks", "checkpoint.keep",
+        "checkpoint.min_interval_s",
         *(f"loop.{k}" for k in ("sync_actions", "finish_action", "bootstrap_terminal", "select_before_update",
                                 "decide_fraction", "decide_passes", "microbatch")),
         "method.C", "method.eps", "method.Fn", "method.norm", "method.dn_floor", "method.interval_ranges",

@@ -135,6 +135,29 @@ def test_cadence_every_chunks():
     assert s.checkpoints.saved == [(3, "periodic"), (6, "periodic"), (9, "periodic")]
 
 
+def test_cadence_min_interval_defers_a_due_checkpoint():
+    """Every 2 chunks is due; a fake clock at 10 s per chunk and a 25 s floor: a due checkpoint
+    waits for the first boundary 25 s after the last one (chunk 3 at 30 s, then chunk 6 at 60 s)."""
+    s, t = saver(), {"now": 0.0}
+    cadence = hostloop.CheckpointCadence(s, 0, 2, 100, lambda c: c, start_episode=0, min_interval_s=25.0,
+                                         clock=lambda: t["now"])
+
+    def step(c):
+        t["now"] += 10.0
+        return c + 1
+
+    run_chunks(step, LoopState(0), lambda c: c >= 9, [cadence])
+    assert s.checkpoints.saved == [(3, "periodic"), (6, "periodic"), (9, "periodic")]
+
+
+def test_cadence_min_interval_skips_every_save_of_a_short_run():
+    s = saver()
+    cadence = hostloop.CheckpointCadence(s, 10, 0, 25, lambda c: min(3 + 2 * c, 25), start_episode=3,
+                                         min_interval_s=3600.0)
+    run_chunks(lambda c: c + 1, LoopState(0), lambda c: 3 + 2 * c >= 25, [cadence])
+    assert s.checkpoints.saved == []
+
+
 def test_drop_notice_names_the_first_new_learner_once(capsys):
     def dropped(chunk):  # learners dropped by the end of a chunk
         return set() if chunk < 2 else {4} if chunk == 2 else {1, 4, 6}

@@ -135,6 +135,8 @@ def test_the_old_triple_defaults_are_one():
     (schema.Session, dict(time_limit_s=0), "time_limit_s must be > 0 (seconds) or null, got 0.0"),
     (schema.Session, dict(cpu_devices=0), "cpu_devices must be a positive integer, auto or null, got 0"),
     (schema.CheckpointConfig, dict(keep=0), "checkpoint.keep must be a positive integer or null (keep all), got 0"),
+    (schema.CheckpointConfig, dict(min_interval_s=-1), "checkpoint.min_interval_s must be a non-negative number of "
+     "seconds, got -1"),
     (schema.EvalConfig, dict(episodes=2), "missing run=<run dir>"),
     (schema.EvalConfig, dict(run="r", video_format="avi"), "video_format must be gif or mp4, got 'avi'"),
 ])

@@ -249,9 +249,10 @@ class Run:
         """Train to the end; returns the summary. ``on_chunk(carry, chunks_done)`` is called after
         every chunk (``chunks_done`` counts from the start of the run, resumed or not).
 
-        ``checkpoint`` ({"every_episodes": N, "every_chunks": M, "keep": K}; None: no checkpoints)
-        saves the carry to ``checkpoints/`` at chunk boundaries whenever the slowest learner has
-        passed another multiple of N episodes (or every M chunks), at the end, and on Ctrl-C: the
+        ``checkpoint`` ({"every_episodes": N, "every_chunks": M, "keep": K, "min_interval_s": S};
+        None: no checkpoints) saves the carry to ``checkpoints/`` at chunk boundaries whenever the
+        slowest learner has passed another multiple of N episodes (or every M chunks) and at least S
+        seconds (default 0 here) have passed since the last such save, at the end, and on Ctrl-C: the
         first Ctrl-C finishes the running chunk, saves, writes the logs of the episodes every
         learner has completed (``stopped_by_interrupt`` in the summary; no map.png) and raises
         :class:`TrainingInterrupted`; a second one stops at once (the last checkpoint stays).
@@ -370,7 +371,8 @@ class Run:
             hooks.append(hostloop.Progress(self.loop.episodes, desc, self._progress_stats, state.carry))
         if saver is not None:
             hooks.append(hostloop.CheckpointCadence(saver, opts.every_episodes, opts.every_chunks, self.loop.episodes,
-                                                    lambda c: self._slowest(c[0]), self._slowest(state.carry[0])))
+                                                    lambda c: self._slowest(c[0]), self._slowest(state.carry[0]),
+                                                    opts.min_interval_s))
         if opts.on_chunk is not None:
             hooks.append(hostloop.OnChunk(opts.on_chunk))
         if saver is not None:
@@ -445,3 +447,7 @@ class TrainOptions:
     @property
     def every_chunks(self) -> int:
         return int((self.checkpoint or {}).get("every_chunks") or 0)
+
+    @property
+    def min_interval_s(self) -> float:
+        return float((self.checkpoint or {}).get("min_interval_s") or 0.0)

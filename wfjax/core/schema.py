@@ -377,6 +377,12 @@ def _every(key: str, v) -> int:
     return int(v or 0)
 
 
+def _min_interval(key: str, v) -> float:
+    _check(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0,
+           f"{key} must be a non-negative number of seconds, got {v!r}")
+    return float(v)
+
+
 def _keep(key: str, v):
     _check(v is None or (isinstance(v, int) and not isinstance(v, bool) and v >= 1),
            f"{key} must be a positive integer or null (keep all), got {v!r}")
@@ -392,6 +398,7 @@ class CheckpointConfig(Section):
     every_episodes: int = opt(250, _every)  # when the slowest learner passes another multiple of N (0/None: off)
     every_chunks: int = opt(None, _every)  # or every M chunks (0/None: off)
     keep: int | None = opt(3, _keep)  # the last K checkpoints (None: all)
+    min_interval_s: float = opt(30.0, _min_interval)  # a due periodic one waits until this long after the last
 
     @classmethod
     def from_mapping(cls, block: Mapping | None):
@@ -403,7 +410,7 @@ class CheckpointConfig(Section):
     def settings(self) -> dict | None:
         """What :meth:`wfjax.cli.run.Run.train` takes (None: no checkpoints)."""
         return {"every_episodes": self.every_episodes, "every_chunks": self.every_chunks,
-                "keep": self.keep} if self.enabled else None
+                "keep": self.keep, "min_interval_s": self.min_interval_s} if self.enabled else None
 
 
 # -- evaluation (scripts/evaluate.py) ----------------------------------------------------------------

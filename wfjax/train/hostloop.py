@@ -88,25 +88,31 @@ class Saver:
 
 
 class CheckpointCadence(Hook):
-    """Periodic checkpoints ("periodic") while the slowest learner has not finished: whenever
-    ``slowest(carry)`` (episodes) has passed another multiple of ``every_episodes``, else (with
-    ``every_episodes`` 0) every ``every_chunks`` chunks; 0 and 0: none."""
+    """Periodic checkpoints ("periodic") while the slowest learner has not finished: one is due
+    whenever ``slowest(carry)`` (episodes) has passed another multiple of ``every_episodes``, else
+    (with ``every_episodes`` 0) every ``every_chunks`` chunks; 0 and 0: none. A due checkpoint waits
+    for the first chunk boundary at least ``min_interval_s`` seconds (``clock``) after the last
+    periodic one or the hook's creation, so that short runs do not spend their time saving."""
 
     def __init__(self, saver: Saver, every_episodes: int, every_chunks: int, episodes: int,
-                 slowest: Callable[[Any], int], start_episode: int):
+                 slowest: Callable[[Any], int], start_episode: int, min_interval_s: float = 0.0,
+                 clock: Callable[[], float] = time.monotonic):
         self.saver, self.every_eps, self.every_chunks = saver, every_episodes, every_chunks
         self.episodes, self.slowest = episodes, slowest
         self.next_ep = (start_episode // every_episodes + 1) * every_episodes if every_episodes else None
+        self.min_interval, self.clock, self.last, self.due = min_interval_s, clock, clock(), False
 
     def after_chunk(self, state: LoopState) -> None:
         lo = self.slowest(state.carry)
         if lo >= self.episodes:
             return
         if self.every_eps and lo >= self.next_ep:
-            self.saver.save(state.carry, state.chunks, "periodic")
-            self.next_ep = (lo // self.every_eps + 1) * self.every_eps
+            self.due, self.next_ep = True, (lo // self.every_eps + 1) * self.every_eps
         elif self.every_chunks and state.chunks % self.every_chunks == 0:
+            self.due = True
+        if self.due and self.clock() - self.last >= self.min_interval:
             self.saver.save(state.carry, state.chunks, "periodic")
+            self.due, self.last = False, self.clock()
 
 
 class Progress(Hook):
