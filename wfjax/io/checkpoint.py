@@ -263,29 +263,48 @@ class Checkpoints:
     """
 
     def __init__(self, run_dir: Path | str, keep: int | None = 3, create: bool = True):
-        from . import preload as _preload
-
-        _preload.wait("orbax")
-        ocp = _import_orbax()
-        self.ocp = ocp
         self.run_dir = Path(run_dir)
         self.path = (self.run_dir / "checkpoints").absolute()
         if not create and not self.path.is_dir():
             raise CheckpointError(f"no checkpoints in {self.run_dir} ({self.path} does not exist)")
         if keep is not None and int(keep) < 1:
             raise CheckpointError(f"checkpoint.keep must be >= 1 (or null: keep all), got {keep}")
-        logging.getLogger("absl").setLevel(logging.ERROR)  # orbax warnings are reported by us, in one line
-        _quiet_orbax_unraisable()
+        if create:
+            try:
+                self.path.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise CheckpointError(f"cannot open checkpoints in {self.path}: {_first_line(e)}") from None
+        self.keep = keep
+        self._manager = None
         self._saved: set[int] = set()  # steps this object wrote
         self._unreadable: set[int] = set()  # steps a restore found unreadable
-        options = ocp.CheckpointManagerOptions(max_to_keep=None if keep is None else int(keep), create=create,
-                                               enable_async_checkpointing=False)
-        try:
-            self.manager = ocp.CheckpointManager(
-                self.path, options=options,
-                item_handlers={"state": ocp.StandardCheckpointHandler(), "meta": ocp.JsonCheckpointHandler()})
-        except Exception as e:  # noqa: BLE001 - any orbax failure becomes one line
-            raise CheckpointError(f"cannot open checkpoints in {self.path}: {_first_line(e)}") from None
+
+    @property
+    def manager(self):
+        """The orbax ``CheckpointManager``, opened at first use: a new run's first save comes after
+        some chunks have trained, while orbax's import (:func:`preload`) finishes in the background."""
+        if self._manager is None:
+            from . import preload as _preload
+
+            _preload.wait("orbax")
+            ocp = _import_orbax()
+            logging.getLogger("absl").setLevel(logging.ERROR)  # orbax warnings are reported by us, in one line
+            _quiet_orbax_unraisable()
+            options = ocp.CheckpointManagerOptions(max_to_keep=None if self.keep is None else int(self.keep),
+                                                   create=False, enable_async_checkpointing=False)
+            try:
+                self._manager = ocp.CheckpointManager(
+                    self.path, options=options,
+                    item_handlers={"state": ocp.StandardCheckpointHandler(), "meta": ocp.JsonCheckpointHandler()})
+            except Exception as e:  # noqa: BLE001 - any orbax failure becomes one line
+                raise CheckpointError(f"cannot open checkpoints in {self.path}: {_first_line(e)}") from None
+        return self._manager
+
+    @property
+    def ocp(self):
+        """The ``orbax.checkpoint`` module (imported with the manager)."""
+        self.manager  # noqa: B018 - opens it
+        return _import_orbax()
 
     # -- listing ----------------------------------------------------------------------------------
     def _step_dir(self, step: int) -> Path:
@@ -432,7 +451,8 @@ class Checkpoints:
         raise CheckpointError(f"no readable checkpoint in {self.path} (newest: {errors[0]})")
 
     def close(self) -> None:
-        self.manager.close()
+        if self._manager is not None:
+            self._manager.close()
 
 
 def config_from_resolved(resolved: dict) -> dict:
