@@ -22,8 +22,10 @@ bench)  # [TASKS] [BATCHES] [gpu]: rows stream to $OUT/bench.log, so a cut-off c
     B --task "$t" --methods dcob,wfdcob --batches "${3:-40,160,640}" --physics mujoco --iterations 200 --out "$OUT/${t}_cpu16.json"
   done
   # physics=mujoco under JAX's GPU backend: the callback path, physics on the host
-  [ "${4:-}" = gpu ] && ( unset JAX_PLATFORMS; python3 scripts/train.py task=jump physics=mujoco seeds=4 episodes=10 progress=false \
-      out=/tmp/r name=g checkpoint.enabled=false 2>&1 | grep -v warp | tail -3 | tee "$OUT/gpu_backend_mujoco.txt" )
+  if [ "${4:-}" = gpu ]; then
+    ( unset JAX_PLATFORMS; python3 scripts/train.py task=jump physics=mujoco seeds=4 episodes=10 progress=false \
+        out=/tmp/r name=g checkpoint.enabled=false 2>&1 | grep -v warp | tail -3 | tee "$OUT/gpu_backend_mujoco.txt" )
+  fi
   ;;
 fig5)
   task=$2; S=$3; methods=$4; n=$(echo $methods | wc -w); threads=$(( $(nproc) / n ))

@@ -275,7 +275,7 @@ class Checkpoints:
             except OSError as e:
                 raise CheckpointError(f"cannot open checkpoints in {self.path}: {_first_line(e)}") from None
         self.keep = keep
-        self._manager = None
+        self._manager = self._ocp = None
         self._saved: set[int] = set()  # steps this object wrote
         self._unreadable: set[int] = set()  # steps a restore found unreadable
 
@@ -287,7 +287,7 @@ class Checkpoints:
             from . import preload as _preload
 
             _preload.wait("orbax")
-            ocp = _import_orbax()
+            self._ocp = ocp = _import_orbax()
             logging.getLogger("absl").setLevel(logging.ERROR)  # orbax warnings are reported by us, in one line
             _quiet_orbax_unraisable()
             options = ocp.CheckpointManagerOptions(max_to_keep=None if self.keep is None else int(self.keep),
@@ -302,9 +302,9 @@ class Checkpoints:
 
     @property
     def ocp(self):
-        """The ``orbax.checkpoint`` module (imported with the manager)."""
-        self.manager  # noqa: B018 - opens it
-        return _import_orbax()
+        """The ``orbax.checkpoint`` module (imported when the manager opens)."""
+        _ = self.manager  # opening it imports orbax
+        return self._ocp
 
     # -- listing ----------------------------------------------------------------------------------
     def _step_dir(self, step: int) -> Path:
