@@ -1,6 +1,10 @@
-"""Two rejected ways to make the per-step schedule's decisions cheaper on the CPU, measured against
-the trainer's own ``Trainer._decide_some`` (the numbers behind issue 12's "decision cost" notes in
+"""Ways to move the per-step schedule's deciding learners on the CPU, measured against the trainer's
+own ``Trainer._decide_some`` (the numbers behind issue 12's "decision cost" notes in
 results/README.md).
+
+* ``gather``: the trainer's passes with the slots moved by one gather / scatter per leaf (the
+  default before the unrolled row copies of ``wfjax.train.trainer.slot_moves``, and still the way
+  above ``UNROLLED_SLOTS`` slots).
 
 * ``sequential``: the waiting learners decide one at a time in one ``while_loop``, each reading its
   row of the batch with ``dynamic_slice`` and writing it back with ``dynamic_update_slice`` (no
@@ -32,6 +36,7 @@ import jax.numpy as jnp
 from benchmarks.bench import command_line, trainer_rate
 from wfjax.cli.run import machine
 from wfjax.io.runfiles import atomic_write
+from wfjax.train import trainer as trainer_module
 from wfjax.train.trainer import Carry, Passes, Trainer, episode_flags
 
 DEFAULT = Trainer._decide_some
@@ -88,7 +93,10 @@ def switch(self: Trainer, batch, rec) -> Carry:
     return Carry(out.batch, out.records)
 
 
-VARIANTS = {"default": DEFAULT, "sequential": sequential, "switch": switch}
+# variant: (the decision phase, trainer.UNROLLED_SLOTS while it runs)
+UNROLLED = trainer_module.UNROLLED_SLOTS
+VARIANTS = {"default": (DEFAULT, UNROLLED), "gather": (DEFAULT, 0), "sequential": (sequential, UNROLLED),
+            "switch": (switch, UNROLLED)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -108,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
         for r in range(a.rounds):
             for m in a.methods.split(","):
                 for v in a.variants.split(","):
-                    Trainer._decide_some = VARIANTS[v]
+                    Trainer._decide_some, trainer_module.UNROLLED_SLOTS = VARIANTS[v]
                     t = trainer_rate([f"task={a.task}", f"method={m}", "physics=mujoco"], a.batch, a.iterations,
                                      a.repeats)
                     row = {"round": r, "method": m, "variant": v, "control_steps_per_s": t["control_steps_per_s"],
@@ -116,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
                     rows.append(row)
                     print(json.dumps(row), flush=True)
     finally:
-        Trainer._decide_some = DEFAULT
+        Trainer._decide_some, trainer_module.UNROLLED_SLOTS = DEFAULT, UNROLLED
     if a.out is not None:
         a.out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(a.out, json.dumps({"command": command_line(), "machine": machine(), "task": a.task,

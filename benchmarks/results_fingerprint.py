@@ -24,6 +24,9 @@ CASES = {
     "jump_wfdcob": ["task=jump", "method=wfdcob", "seeds=3", "episodes=4", "chunk=100"],
     "jump_dcob": ["task=jump", "method=dcob", "seeds=3", "episodes=30", "chunk=200"],
     "jump_wf50": ["task=jump", "method=wf", "method.wires=50", "seeds=3", "episodes=20", "chunk=200"],
+    # the per-step schedule with several decision slots per pass (G = ceil(0.125 B) = 5 and 3)
+    "nav_wfdcob_async40": ["task=nav", "method=wfdcob", "seeds=40", "episodes=30", "loop.sync_actions=false"],
+    "jump_dcob_b20": ["task=jump", "method=dcob", "seeds=20", "episodes=8", "chunk=200"],
     "nav_sbu": ["task=nav", "method=wfdcob", "seeds=4", "episodes=40", "loop.select_before_update=true",
                 "loop.sync_actions=false"],
 }

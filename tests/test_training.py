@@ -25,6 +25,7 @@ from wfjax.core import ngnet
 from wfjax.cli.train import compose
 from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
 from wfjax.cli.run import NonFiniteError, Run
+from wfjax.train.trainer import UNROLLED_ROW_BYTES, UNROLLED_SLOTS, slot_moves
 from _shared import shared_once  # noqa: E402
 
 
@@ -322,3 +323,21 @@ def test_select_before_update_uses_the_gradient_of_the_choice():
     U2 = np_project(U1 + alpha * (e * np.asarray(tr1.U, np.float64) + e_p * s * g_U), aset)
     np.testing.assert_allclose(np.asarray(L2.params.theta), th2, rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(np.asarray(L2.params.U), U2, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("G", [1, 3, UNROLLED_SLOTS, UNROLLED_SLOTS + 1])
+@pytest.mark.parametrize("row", [(3, 2), (UNROLLED_ROW_BYTES // 4 // 64 + 1, 64)])
+def test_slot_moves_take_and_put_the_rows_of_the_slots(G, row):
+    """Both ways of moving decision slots (unrolled row copies for large rows up to UNROLLED_SLOTS
+    slots, else one gather / scatter) take rows ``idx`` in slot order and put them back there,
+    nothing else moved."""
+    rng = np.random.default_rng(G)
+    B = G + 7
+    a = rng.normal(size=(B, *row)).astype(np.float32)
+    idx = rng.permutation(B)[:G].astype(np.int32)
+    v = rng.normal(size=(G, *row)).astype(np.float32)
+    take, put = jax.jit(lambda a, i: slot_moves(i, G)[0](a)), jax.jit(lambda a, i, v: slot_moves(i, G)[1](a, v))
+    np.testing.assert_array_equal(np.asarray(take(a, idx)), a[idx])
+    expect = a.copy()
+    expect[idx] = v
+    np.testing.assert_array_equal(np.asarray(put(a, idx, v)), expect)

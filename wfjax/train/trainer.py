@@ -223,6 +223,36 @@ def from_stored(flat: dict) -> LearnerState:
     return LearnerState(**{p: PARTS[p](**v) for p, v in parts.items()}, **top)
 
 
+# rows of at least this many bytes (θ and the trace of the humanoid learners) move by unrolled row
+# copies when there are at most UNROLLED_SLOTS slots; everything else by one gather / scatter
+UNROLLED_SLOTS = 16
+UNROLLED_ROW_BYTES = 1 << 16
+
+
+def slot_moves(idx, G: int):
+    """``take(a)`` = rows ``idx`` (G distinct indices) of ``a`` and ``put(a, v)`` = ``a`` with those
+    rows replaced by ``v``. For large rows and up to :data:`UNROLLED_SLOTS` slots these are G
+    ``dynamic_slice`` / ``dynamic_update_slice`` row copies, which XLA's CPU backend runs faster than
+    one gather / scatter of the same rows (``benchmarks/slot_moves.py``); small rows keep the gather
+    (fewer ops to compile). The values moved are the same either way."""
+    def unrolled(a):
+        return G <= UNROLLED_SLOTS and a.dtype.itemsize * math.prod(a.shape[1:]) >= UNROLLED_ROW_BYTES
+
+    def take(a):
+        if not unrolled(a):
+            return a[idx]
+        return jnp.concatenate([jax.lax.dynamic_slice_in_dim(a, idx[k], 1) for k in range(G)])
+
+    def put(a, v):
+        if not unrolled(a):
+            return a.at[idx].set(v)
+        for k in range(G):
+            a = jax.lax.dynamic_update_slice_in_dim(a, v[k:k + 1], idx[k], 0)
+        return a
+
+    return take, put
+
+
 def episode_flags(env_state) -> EpisodeFlags:
     """The episode flags of a (batch of) task state(s)."""
     return EpisodeFlags(terminal=env_state.terminal, outcome=env_state.outcome, invalid=env_state.invalid)
@@ -442,8 +472,7 @@ class Trainer:
         def one_pass(c: Passes) -> Passes:
             batch, waiting = c.batch, c.waiting
             idx = jnp.argsort(~waiting, stable=True)[:G] if G > 1 else jnp.argmax(waiting)[None]
-            take = lambda a: a[idx] if G > 1 else jax.lax.dynamic_slice_in_dim(a, idx[0], 1)
-            put = lambda a, v: a.at[idx].set(v) if G > 1 else jax.lax.dynamic_update_slice_in_dim(a, v, idx[0], 0)
+            take, put = slot_moves(idx, G)
             brain = jax.tree.map(take, batch.replace(env=None))
             flags = jax.tree.map(take, episode_flags(batch.env))
             d, rec = self._decide_rows(brain, flags, c.records, idx)
