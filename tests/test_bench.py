@@ -68,3 +68,19 @@ def test_command_line_names_a_module_run_with_m(monkeypatch):
     assert command_line() == "python -m benchmarks.carry_memory --out 'a b.json'"
     main.__spec__ = None  # run as a script (python scripts/bench.py ...)
     assert command_line() == "python /x/benchmarks/carry_memory.py --out 'a b.json'"
+
+
+def test_slot_moves_variants_compute_the_same_decisions():
+    """benchmarks.slot_moves times the same computation three ways: the state after the passes
+    must not depend on how the slots were moved."""
+    from benchmarks.slot_moves import chunk
+
+    B, G = 6, 2
+    theta = jax.random.normal(jax.random.PRNGKey(1), (B, 5, 4))
+    phi = jax.random.uniform(jax.random.PRNGKey(2), (B, 4))
+    out = {v: chunk(v, B, G)(theta + 0, theta * 0.1, phi) for v in ("gather", "unrolled", "loop")}
+    for v in ("unrolled", "loop"):
+        for a, b in zip(out["gather"], out[v]):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, err_msg=v)
+    assert np.all(np.isfinite(np.asarray(out["gather"][0])))
+    assert not np.allclose(np.asarray(out["gather"][0]), np.asarray(theta))  # the passes did update θ
