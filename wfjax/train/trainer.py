@@ -224,7 +224,8 @@ def from_stored(flat: dict) -> LearnerState:
 
 
 # rows of at least this many bytes (θ and the trace of the humanoid learners) move by unrolled row
-# copies when there are at most UNROLLED_SLOTS slots; everything else by one gather / scatter
+# copies when there are at most UNROLLED_SLOTS slots; other rows by one gather / scatter (one slot:
+# always a row copy)
 UNROLLED_SLOTS = 16
 UNROLLED_ROW_BYTES = 1 << 16
 
@@ -234,9 +235,10 @@ def slot_moves(idx, G: int):
     rows replaced by ``v``. For large rows and up to :data:`UNROLLED_SLOTS` slots these are G
     ``dynamic_slice`` / ``dynamic_update_slice`` row copies, which XLA's CPU backend runs faster than
     one gather / scatter of the same rows (``benchmarks/slot_moves.py``); small rows keep the gather
-    (fewer ops to compile). The values moved are the same either way."""
+    (fewer ops to compile), except for one slot. The values moved are the same either way."""
     def unrolled(a):
-        return G <= UNROLLED_SLOTS and a.dtype.itemsize * math.prod(a.shape[1:]) >= UNROLLED_ROW_BYTES
+        big = a.dtype.itemsize * math.prod(a.shape[1:]) >= UNROLLED_ROW_BYTES
+        return G == 1 or (G <= UNROLLED_SLOTS and big)
 
     def take(a):
         if not unrolled(a):
