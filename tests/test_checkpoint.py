@@ -26,7 +26,7 @@ from _shared import shared_once  # noqa: E402
 
 
 ARGS = ["seeds=3", "episodes=30", "chunk=50", "progress=false"]
-CKPT = {"every_episodes": 10, "every_chunks": 0, "keep": 3}
+CKPT = {"every_episodes": 10, "every_chunks": 0, "keep": 3, "min_interval_s": 0}
 TABLES = ("returns.csv", "lengths.csv", "outcomes.csv")
 
 

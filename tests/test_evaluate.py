@@ -27,7 +27,8 @@ EPISODES, MAX_STEPS = "episodes=2", "max_steps=2000"  # one roll-out program for
 
 def _train(tmp):
     cfg = compose(["method=dcob", "seeds=2", "episodes=20", "chunk=100", "progress=false", f"out={tmp}", "name=r"])
-    Run(cfg, tmp / "r").train(progress=False, checkpoint={"every_episodes": 10, "every_chunks": 0, "keep": 3})
+    Run(cfg, tmp / "r").train(progress=False,
+                              checkpoint={"every_episodes": 10, "every_chunks": 0, "keep": 3, "min_interval_s": 0})
 
 
 @pytest.fixture(scope="module")

@@ -42,7 +42,7 @@ def test_returns_do_not_depend_on_the_thread_count(tmp_path, bf):
 
 
 def test_resume_with_the_c_state_is_bit_identical(tmp_path, bf):
-    ckpt = {"every_episodes": 2, "every_chunks": 0, "keep": 5}
+    ckpt = {"every_episodes": 2, "every_chunks": 0, "keep": 5, "min_interval_s": 0}
     a = Run(compose(_args(bf, tmp_path, "a")), tmp_path / "a")
     a.train(progress=False, checkpoint=ckpt)
     b = Run(compose(_args(bf, tmp_path, "b")), tmp_path / "b")

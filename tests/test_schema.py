@@ -184,3 +184,18 @@ def test_every_method_has_a_yaml_a_section_and_an_action_set():
     from wfjax.core.action_sets import ACTION_SETS
 
     assert set(ACTION_SETS) == set(schema.METHODS) == set(choices("method"))
+
+
+def test_run_train_checkpoint_mapping_takes_the_schema_defaults():
+    """Run.train's ``checkpoint`` mapping has no defaults of its own: missing keys are the schema's
+    (the CLI's), unknown keys are refused, ``enabled: false`` means none."""
+    from wfjax.cli.run import checkpoint_config
+
+    c = checkpoint_config({"every_episodes": 7})
+    assert c == schema.CheckpointConfig(every_episodes=7)
+    assert (c.keep, c.min_interval_s) == (3, 30.0) == (schema.CheckpointConfig().keep,
+                                                       schema.CheckpointConfig().min_interval_s)
+    assert checkpoint_config(schema.CheckpointConfig(keep=None)).keep is None
+    assert checkpoint_config({"enabled": False}) is None and checkpoint_config(None) is None
+    with pytest.raises(ConfigError, match="unknown checkpoint setting 'every'; choose from"):
+        checkpoint_config({"every": 5})

@@ -15,13 +15,14 @@ import time
 from concurrent import futures
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Mapping
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..core.learner import SWEEPABLE, Hyper
+from ..core.schema import CheckpointConfig
 from ..io import plotting, runfiles, sweep
 from ..io.checkpoint import TrainingInterrupted
 from ..io.rundir import RunLock
@@ -244,15 +245,17 @@ class Run:
                 "episodes_max": int(ep.max()), "episodes_target": self.loop.episodes, "learners": self.n,
                 "reason": reason, "config_hash": config_hash(self.resolved), "config": self.resolved}
 
-    def train(self, progress: bool = True, carry=None, on_chunk=None, checkpoint: dict | None = None,
+    def train(self, progress: bool = True, carry=None, on_chunk=None,
+              checkpoint: CheckpointConfig | Mapping | None = None,
               resume: bool = False, time_limit: float | None = None, on_nonfinite: str = "stop") -> dict:
         """Train to the end; returns the summary. ``on_chunk(carry, chunks_done)`` is called after
         every chunk (``chunks_done`` counts from the start of the run, resumed or not).
 
-        ``checkpoint`` ({"every_episodes": N, "every_chunks": M, "keep": K, "min_interval_s": S};
-        None: no checkpoints) saves the carry to ``checkpoints/`` at chunk boundaries whenever the
-        slowest learner has passed another multiple of N episodes (or every M chunks) and at least S
-        seconds (default 0 here) have passed since the last such save, at the end, and on Ctrl-C: the
+        ``checkpoint`` (a :class:`wfjax.core.schema.CheckpointConfig` or a mapping of its keys,
+        e.g. {"every_episodes": N, "every_chunks": M, "keep": K, "min_interval_s": S}, missing keys
+        taking the schema defaults; None: no checkpoints) saves the carry to ``checkpoints/`` at
+        chunk boundaries whenever the slowest learner has passed another multiple of N episodes (or
+        every M chunks) and at least S seconds have passed since the last such save, at the end, and on Ctrl-C: the
         first Ctrl-C finishes the running chunk, saves, writes the logs of the episodes every
         learner has completed (``stopped_by_interrupt`` in the summary; no map.png) and raises
         :class:`TrainingInterrupted`; a second one stops at once (the last checkpoint stays).
@@ -269,7 +272,7 @@ class Run:
         into it gets a one-line :class:`wfjax.io.rundir.RunFolderError`."""
         if on_nonfinite not in ("stop", "drop"):
             raise ValueError(f"on_nonfinite must be stop or drop, got {on_nonfinite!r}")
-        opts = TrainOptions(progress, on_chunk, checkpoint, resume, time_limit, on_nonfinite)
+        opts = TrainOptions(progress, on_chunk, checkpoint_config(checkpoint), resume, time_limit, on_nonfinite)
         self.lock.acquire()
         try:
             return self._train(opts, carry)
@@ -427,27 +430,38 @@ class Run:
 
 @dataclass(frozen=True)
 class TrainOptions:
-    """The run-time settings of :meth:`Run.train` (see there)."""
+    """The run-time settings of :meth:`Run.train` (see there); ``checkpoint`` None: no checkpoints
+    (on resume the run's existing ones are kept as the schema's ``keep`` says, none added
+    periodically)."""
 
     progress: bool
     on_chunk: Callable | None
-    checkpoint: dict | None
+    checkpoint: CheckpointConfig | None
     resume: bool
     time_limit: float | None
     on_nonfinite: str
 
     @property
     def keep(self) -> int | None:
-        return (self.checkpoint or {}).get("keep", 3)
+        return (self.checkpoint or CheckpointConfig()).keep
 
     @property
     def every_episodes(self) -> int:
-        return int((self.checkpoint or {}).get("every_episodes") or 0)
+        return self.checkpoint.every_episodes if self.checkpoint else 0
 
     @property
     def every_chunks(self) -> int:
-        return int((self.checkpoint or {}).get("every_chunks") or 0)
+        return self.checkpoint.every_chunks if self.checkpoint else 0
 
     @property
     def min_interval_s(self) -> float:
-        return float((self.checkpoint or {}).get("min_interval_s") or 0.0)
+        return self.checkpoint.min_interval_s if self.checkpoint else 0.0
+
+
+def checkpoint_config(checkpoint: CheckpointConfig | Mapping | None) -> CheckpointConfig | None:
+    """``Run.train``'s ``checkpoint``: a section of the schema, or a mapping of some of its keys (the
+    others take the schema defaults; unknown keys or bad values raise ConfigError); None or
+    ``enabled: false``: no checkpoints."""
+    if isinstance(checkpoint, Mapping):
+        checkpoint = CheckpointConfig.from_mapping(checkpoint)
+    return checkpoint if checkpoint is not None and checkpoint.enabled else None

@@ -90,9 +90,10 @@ RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices"
                "physics_threads")
 
 
-def checkpoint_settings(cfg: dict) -> dict | None:
+def checkpoint_settings(cfg: dict) -> CheckpointConfig | None:
     """The ``checkpoint:`` block as :meth:`wfjax.cli.run.Run.train` takes it (None: off)."""
-    return CheckpointConfig.from_mapping(cfg.get("checkpoint")).settings()
+    c = CheckpointConfig.from_mapping(cfg.get("checkpoint"))
+    return c if c.enabled else None
 
 
 def _override_key(arg: str) -> str:

@@ -407,11 +407,6 @@ class CheckpointConfig(Section):
             raise ConfigError(f"unknown checkpoint setting {unknown[0]!r}; choose from {', '.join(cls.keys())}")
         return super().from_mapping(block)
 
-    def settings(self) -> dict | None:
-        """What :meth:`wfjax.cli.run.Run.train` takes (None: no checkpoints)."""
-        return {"every_episodes": self.every_episodes, "every_chunks": self.every_chunks,
-                "keep": self.keep, "min_interval_s": self.min_interval_s} if self.enabled else None
-
 
 # -- evaluation (scripts/evaluate.py) ----------------------------------------------------------------
 def _at_least(lo: int, null_ok: bool = False):
