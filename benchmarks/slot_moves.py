@@ -8,8 +8,8 @@ move the slots:
 
 * ``gather``: one gather / scatter per array (``a[idx]``, ``a.at[idx].set``; the trainer before
   ``wfjax.train.trainer.slot_moves``);
-* ``unrolled``: G ``dynamic_slice`` row copies concatenated, G ``dynamic_update_slice`` back (the
-  trainer's way up to ``UNROLLED_SLOTS`` slots);
+* ``unrolled``: the trainer's ``slot_moves`` (for rows this large and up to ``UNROLLED_SLOTS`` slots:
+  G ``dynamic_slice`` row copies concatenated, G ``dynamic_update_slice`` back);
 * ``loop``: the same row copies in two ``fori_loop`` s;
 * ``in_cache``: the same decisions on G learners that are not part of a batch (no moves; their
   2 × G × 1.08 MB stay in the cache): the floor for the arithmetic;
@@ -33,6 +33,7 @@ import jax.numpy as jnp
 from benchmarks.bench import command_line
 from wfjax.cli.run import machine
 from wfjax.io.runfiles import atomic_write
+from wfjax.train.trainer import slot_moves
 
 PASSES = 200
 
@@ -46,21 +47,15 @@ def decision(theta, trace, phi):
     return theta, 0.81 * (trace + g), theta @ phi
 
 
-def gather(a, idx, G):
+def gather(idx, G):
     return (lambda x: x[idx]), (lambda x, v: x.at[idx].set(v))
 
 
-def unrolled(a, idx, G):
-    take = lambda x: jnp.concatenate([jax.lax.dynamic_slice_in_dim(x, idx[k], 1) for k in range(G)])  # noqa: E731
-
-    def put(x, v):
-        for k in range(G):
-            x = jax.lax.dynamic_update_slice_in_dim(x, v[k:k + 1], idx[k], 0)
-        return x
-    return take, put
+def unrolled(idx, G):
+    return slot_moves(idx, G)  # the trainer's own (θ's rows are large: row copies up to UNROLLED_SLOTS)
 
 
-def loop(a, idx, G):
+def loop(idx, G):
     def take(x):
         buf = jnp.zeros((G,) + x.shape[1:], x.dtype)
         return jax.lax.fori_loop(0, G, lambda k, b: b.at[k].set(x[idx[k]]), buf)
@@ -80,7 +75,7 @@ def chunk(variant: str, B: int, G: int):
         if variant == "in_cache":
             t, e, q = jax.vmap(decision)(theta, trace, phi[:G])
             return t, e, q.sum()
-        take, put = MOVES.get(variant, gather)(theta, idx, G)
+        take, put = MOVES.get(variant, gather)(idx, G)
         if variant == "read_only":
             return theta, trace, take(theta).sum() + take(trace).sum()
         t, e, q = jax.vmap(decision)(take(theta), take(trace), phi[idx])

@@ -189,8 +189,7 @@ def test_every_method_has_a_yaml_a_section_and_an_action_set():
 def test_run_train_checkpoint_mapping_takes_the_schema_defaults():
     """Run.train's ``checkpoint`` mapping has no defaults of its own: missing keys are the schema's
     (the CLI's), unknown keys are refused, ``enabled: false`` means none."""
-    from wfjax.cli.run import checkpoint_config
-
+    checkpoint_config = schema.checkpoint_config
     c = checkpoint_config({"every_episodes": 7})
     assert c == schema.CheckpointConfig(every_episodes=7)
     assert (c.keep, c.min_interval_s) == (3, 30.0) == (schema.CheckpointConfig().keep,

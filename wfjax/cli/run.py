@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..core.learner import SWEEPABLE, Hyper
-from ..core.schema import CheckpointConfig
+from ..core.schema import CheckpointConfig, checkpoint_config
 from ..io import plotting, runfiles, sweep
 from ..io.checkpoint import TrainingInterrupted
 from ..io.rundir import RunLock
@@ -456,12 +456,3 @@ class TrainOptions:
     @property
     def min_interval_s(self) -> float:
         return self.checkpoint.min_interval_s if self.checkpoint else 0.0
-
-
-def checkpoint_config(checkpoint: CheckpointConfig | Mapping | None) -> CheckpointConfig | None:
-    """``Run.train``'s ``checkpoint``: a section of the schema, or a mapping of some of its keys (the
-    others take the schema defaults; unknown keys or bad values raise ConfigError); None or
-    ``enabled: false``: no checkpoints."""
-    if isinstance(checkpoint, Mapping):
-        checkpoint = CheckpointConfig.from_mapping(checkpoint)
-    return checkpoint if checkpoint is not None and checkpoint.enabled else None

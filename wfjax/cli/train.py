@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from . import config as config_mod
-from ..core.schema import CheckpointConfig, Session
+from ..core.schema import Session, checkpoint_config
 
 
 def parse_overrides(argv: list[str]) -> list[str]:
@@ -88,12 +88,6 @@ def run_dir_for(cfg: dict) -> Path:
 # the only overrides that may change on resume (run-time settings, not part of the run's config.yaml)
 RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices", "on_nonfinite", "overwrite",
                "physics_threads")
-
-
-def checkpoint_settings(cfg: dict) -> CheckpointConfig | None:
-    """The ``checkpoint:`` block as :meth:`wfjax.cli.run.Run.train` takes it (None: off)."""
-    c = CheckpointConfig.from_mapping(cfg.get("checkpoint"))
-    return c if c.enabled else None
 
 
 def _override_key(arg: str) -> str:
@@ -215,7 +209,7 @@ def configure(argv: list[str]):
         cfg = compose(argv)
         run_dir = run_dir_for(cfg)
         opts = Session.from_mapping(cfg)
-        ckpt = checkpoint_settings(cfg)
+        ckpt = checkpoint_config(cfg.get("checkpoint"))
         run = Run(cfg, run_dir)
         run.check_memory()
     except config_mod.ConfigError:
@@ -236,7 +230,7 @@ def start(argv: list[str], resume: str | None):
         raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
     run, cfg = resume_run(argv, resume)
     opts = Session.from_mapping(cfg)
-    ckpt = checkpoint_settings(cfg)
+    ckpt = checkpoint_config(cfg.get("checkpoint"))
     run.check_memory()
     run.lock.acquire()
     return run, opts, ckpt

@@ -408,6 +408,15 @@ class CheckpointConfig(Section):
         return super().from_mapping(block)
 
 
+def checkpoint_config(checkpoint: CheckpointConfig | Mapping | None) -> CheckpointConfig | None:
+    """The checkpoint settings of a run (``Run.train``'s ``checkpoint``, the CLI's ``checkpoint:``
+    block): a section, or a mapping of some of its keys (the others take the defaults above; unknown
+    keys or bad values raise ConfigError); None or ``enabled: false``: no checkpoints."""
+    if isinstance(checkpoint, Mapping):
+        checkpoint = CheckpointConfig.from_mapping(checkpoint)
+    return checkpoint if checkpoint is not None and checkpoint.enabled else None
+
+
 # -- evaluation (scripts/evaluate.py) ----------------------------------------------------------------
 def _at_least(lo: int, null_ok: bool = False):
     def conv(key: str, v):
