@@ -33,6 +33,7 @@ import jax.numpy as jnp
 from benchmarks.bench import command_line
 from wfjax.cli.run import machine
 from wfjax.io.runfiles import atomic_write
+from wfjax.train import trainer as trainer_module
 from wfjax.train.trainer import slot_moves
 
 PASSES = 200
@@ -101,8 +102,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variants", default="gather,unrolled,loop,in_cache,read_only")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--unrolled-slots", type=int, default=None,
+                    help="the trainer's UNROLLED_SLOTS for this run (default: as committed)")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args(argv)
+    if a.unrolled_slots is not None:
+        trainer_module.UNROLLED_SLOTS = a.unrolled_slots
     A, F = (int(v) for v in a.shape.split(","))
     k1, k2 = jax.random.split(jax.random.PRNGKey(0))
     theta0 = jax.random.normal(k1, (a.batch, A, F), jnp.float32)
@@ -124,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.out is not None:
         a.out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(a.out, json.dumps({"command": command_line(), "machine": machine(), "batch": a.batch,
-                                        "slots": a.slots, "shape": [A, F], "passes": PASSES, "rows": rows,
+                                        "slots": a.slots, "unrolled_slots": trainer_module.UNROLLED_SLOTS, "shape": [A, F], "passes": PASSES, "rows": rows,
                                         "date": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1))
     return 0
 
