@@ -301,6 +301,72 @@ def test_corrupt_final_step_is_replaced_on_resume(runs, tmp_path):
     assert (ckpts.path / f"unreadable-{last}-0").is_dir()
 
 
+def test_unretrieved_read_failures_of_orbax_are_not_logged(caplog):
+    """When several reads of a corrupt checkpoint fail, asyncio logs the ones nobody retrieved
+    ("Task exception was never retrieved", a traceback and TensorStore's multi-line spec; seen in CI
+    at cea010c). The checkpoint module drops exactly those records; other task failures still log."""
+    import asyncio
+    import gc
+    import logging
+
+    async def fail(msg):
+        raise Exception(msg)
+
+    def orphan(msg):
+        loop = asyncio.new_event_loop()
+        task = loop.create_task(fail(msg))
+        loop.run_until_complete(asyncio.sleep(0))
+        assert task.done()
+        loop.close()
+        del task
+        gc.collect()
+
+    spec = "Encountered error while reading array index. See full TensorStore details: <bound method x.spec of TensorStore({\n 'base': {}})>."
+    log = logging.getLogger("asyncio")
+    saved = list(log.filters)
+    try:
+        log.filters[:] = [f for f in saved if not isinstance(f, ck._OrbaxPendingReads)]
+        def logged(msg):
+            caplog.clear()
+            orphan(msg)
+            return "\n".join(r.getMessage() for r in caplog.records if r.name == "asyncio")
+
+        assert "TensorStore({" in logged(spec)  # the report the filter exists for
+        ck._quiet_orbax_asyncio()
+        ck._quiet_orbax_asyncio()
+        assert sum(isinstance(f, ck._OrbaxPendingReads) for f in log.filters) == 1
+        assert logged(spec) == ""
+        assert "some other failure" in logged("some other failure")
+        caplog.clear()
+        log.error("Task was destroyed but it is pending!\ntask: <Task pending coro=<_read() running at "
+                  "/x/site-packages/orbax/checkpoint/_src/serialization/serialization.py:320>>")
+        log.error("Task was destroyed but it is pending!\ntask: <Task pending coro=<mine() running at /x/y.py:1>>")
+        assert [r.getMessage()[-14:] for r in caplog.records if r.name == "asyncio"] == ["at /x/y.py:1>>"]
+    finally:
+        log.filters[:] = saved
+
+
+def test_closed_loop_callbacks_of_orbax_reads_are_not_reported(monkeypatch):
+    """A TensorStore read finishing after orbax closed the restore's event loop raises "Event loop is
+    closed" in a foreign thread (an unraisable exception without an object); the checkpoint module's
+    hook drops it and passes any other unraisable exception on."""
+    seen = []
+    monkeypatch.setattr(sys, "unraisablehook", seen.append)
+    ck._quiet_orbax_unraisable()
+    ck._quiet_orbax_unraisable()
+    U = type("U", (), {})
+
+    def unraisable(obj, exc):
+        u = U()
+        u.object, u.exc_value, u.exc_type = obj, exc, type(exc)
+        sys.unraisablehook(u)
+        return u
+
+    unraisable(None, RuntimeError("Event loop is closed"))
+    other = [unraisable(None, RuntimeError("something else")), unraisable(len, RuntimeError("Event loop is closed"))]
+    assert seen == other
+
+
 def test_save_keeps_a_readable_step_it_did_not_write(tmp_path):
     tree = {"w": np.arange(5, dtype=np.float32)}
     ck.Checkpoints(tmp_path, keep=None).save(1, tree, {"n": 1})

@@ -55,18 +55,22 @@ class TrainingInterrupted(Exception):
         self.step = step
 
 
+_TENSORSTORE_SPEC = re.compile(r"\s*(?:See full TensorStore details|<bound method |\[tensorstore_spec=)")
+
+
 def _first_line(e: BaseException) -> str:
     """``Type: first line`` of an exception, without TensorStore's appended spec (a pybind11 repr)."""
     text = str(e).strip().splitlines()
-    first = re.split(r"\s*(?:See full TensorStore details|<bound method |\[tensorstore_spec=)", text[0] if text else "")[0]
+    first = _TENSORSTORE_SPEC.split(text[0] if text else "")[0]
     first = first.rstrip(" .:")
     return f"{type(e).__name__}: {first}".rstrip(": ")
 
 
 def _quiet_orbax_unraisable() -> None:
     """Drop the "Exception ignored in <coroutine ...>" reports (a multi-line TensorStore spec) of
-    orbax's pending reads when one read of a corrupt checkpoint has already failed; the failure
-    itself is reported in one line. Other unraisable exceptions go to the previous hook."""
+    orbax's pending reads when one read of a corrupt checkpoint has already failed, and the "Event
+    loop is closed" of their callbacks; the failure itself is reported in one line. Other
+    unraisable exceptions go to the previous hook."""
     previous = sys.unraisablehook
     if getattr(previous, "_wfjax", False):
         return
@@ -75,10 +79,29 @@ def _quiet_orbax_unraisable() -> None:
         if type(u.object).__name__ == "coroutine" and "orbax" in getattr(getattr(u.object, "cr_code", None),
                                                                          "co_filename", ""):
             return
+        if u.object is None and isinstance(u.exc_value, RuntimeError) and str(u.exc_value) == "Event loop is closed":
+            return  # a TensorStore read finishing after orbax closed the restore's event loop
         previous(u)
 
     hook._wfjax = True
     sys.unraisablehook = hook
+
+
+class _OrbaxPendingReads(logging.Filter):
+    """Drops asyncio's reports about orbax's other reads of a corrupt checkpoint once one read has
+    failed and orbax closed its event loop: "Task exception was never retrieved" (a traceback and a
+    multi-line TensorStore spec) and "Task was destroyed but it is pending!". The failure itself is
+    reported in one line by :meth:`Checkpoints.restore`. Other asyncio records pass."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        exc = record.exc_info[1] if record.exc_info else None
+        return not ("/orbax/" in record.getMessage() or (exc is not None and _TENSORSTORE_SPEC.search(str(exc))))
+
+
+def _quiet_orbax_asyncio() -> None:
+    log = logging.getLogger("asyncio")
+    if not any(isinstance(f, _OrbaxPendingReads) for f in log.filters):
+        log.addFilter(_OrbaxPendingReads())
 
 
 def clean_tmp(run_dir) -> list[Path]:
@@ -290,6 +313,7 @@ class Checkpoints:
             self._ocp = ocp = _import_orbax()
             logging.getLogger("absl").setLevel(logging.ERROR)  # orbax warnings are reported by us, in one line
             _quiet_orbax_unraisable()
+            _quiet_orbax_asyncio()
             options = ocp.CheckpointManagerOptions(max_to_keep=None if self.keep is None else int(self.keep),
                                                    create=False, enable_async_checkpointing=False)
             try:
