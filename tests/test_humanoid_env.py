@@ -469,6 +469,36 @@ def test_ffi_handler_and_callback_are_bit_identical():
     np.testing.assert_array_equal(out[True][2], [False, False, True])
 
 
+def test_ffi_step_names_its_model_by_content_not_by_address():
+    """The FFI handler's model attribute is a hash of the model's MJB bytes: two envs whose models
+    were loaded apart lower to the same program (so JAX's persistent compilation cache serves it to
+    the next process; with the address it missed every time) and step alike; a changed model gets
+    another key."""
+    import copy
+
+    from wfjax.envs import mj_ffi
+
+    if not mj_ffi.available():
+        pytest.skip("no C++ compiler: the FFI handler cannot be built here")
+    a, b = Humanoid(task="jump", physics="mujoco"), Humanoid(task="jump", physics="mujoco")
+    assert a.engine.ffi and b.engine.ffi and a.engine.model._address != b.engine.model._address
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    u = jnp.stack([jnp.asarray(_jump_script(0.1 * i)) for i in range(2)])
+
+    def lowered_and_stepped(env):
+        s = jax.vmap(env.reset)(keys)
+        step = jax.jit(jax.vmap(env.step))
+        return step.lower(s, u).as_text(), np.asarray(step(s, u)[0].phys.words)
+
+    (text_a, words_a), (text_b, words_b) = lowered_and_stepped(a), lowered_and_stepped(b)
+    assert f"model = {mj_ffi.model_key(a.engine.model)}" in text_a
+    assert text_a == text_b
+    np.testing.assert_array_equal(words_a, words_b)
+    other = copy.deepcopy(a.engine.model)
+    other.opt.timestep *= 2
+    assert mj_ffi.model_key(other) != mj_ffi.model_key(a.engine.model) == mj_ffi.model_key(b.engine.model)
+
+
 def test_free_joint_linear_velocity_is_the_torso_com_world_velocity():
     """The crawl reward's vx (ref. §3.1: L0 COM, world frame) is qvel[0] of the free joint: MuJoCo gives
     the world velocity of the body frame origin, and L0's origin is its COM. Hand-derived check with a

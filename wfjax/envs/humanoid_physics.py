@@ -250,7 +250,7 @@ class MujocoPhysics:
         shape = jax.ShapeDtypeStruct((sum(sizes),), u32)
         if self.ffi:
             out = jax.ffi.ffi_call(mj_ffi.TARGET, shape, vmap_method="broadcast_all")(
-                packed, model=np.int64(self.model._address), nsub=np.int64(self.n_sub),
+                packed, model=np.int64(mj_ffi.model_key(self.model)), nsub=np.int64(self.n_sub),
                 nthread=np.int64(self.threads))
         else:
             out = jax.pure_callback(self._host_advance, shape, packed, vmap_method="broadcast_all")

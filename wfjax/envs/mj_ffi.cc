@@ -7,11 +7,16 @@
 // sensor found a contact), torso heights (nsub), torso velocities x, y (nsub x 2), final qpos, final
 // qvel and an ok flag (1: no MuJoCo warning, no error, finite). The mjBatch of each calling thread
 // and batch size is scratch space (the state comes with every call), made on first use.
+//
+// The model comes as a key (attribute "model": a hash of its MJB bytes, registered by
+// WfjaxMjRegister), not as its address, so that the compiled program is the same in every process
+// and JAX's persistent compilation cache can serve it to the next run.
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include <mujoco/mjbatch.h>
@@ -22,6 +27,18 @@
 namespace ffi = xla::ffi;
 
 namespace {
+
+std::mutex registry_mutex;
+std::map<int64_t, const mjModel*>& registry() {
+  static auto* models = new std::map<int64_t, const mjModel*>();  // never destroyed: handlers may outlive exit
+  return *models;
+}
+
+const mjModel* registered(int64_t key) {
+  std::lock_guard<std::mutex> lock(registry_mutex);
+  auto it = registry().find(key);
+  return it == registry().end() ? nullptr : it->second;
+}
 
 struct Scratch {
   mjBatch* batch = nullptr;
@@ -50,9 +67,10 @@ Scratch* scratch_for(const mjModel* m, int nsim, int nthread, int nsub) {
   return s.get();
 }
 
-ffi::Error Advance(int64_t model_address, int64_t nsub, int64_t nthread, ffi::Buffer<ffi::U32> in,
+ffi::Error Advance(int64_t model_key, int64_t nsub, int64_t nthread, ffi::Buffer<ffi::U32> in,
                    ffi::ResultBuffer<ffi::U32> out) {
-  const mjModel* m = reinterpret_cast<const mjModel*>(model_address);
+  const mjModel* m = registered(model_key);
+  if (!m) return ffi::Error(ffi::ErrorCode::kFailedPrecondition, "wfjax_mj_advance: model key not registered");
   const int nq = m->nq, nv = m->nv, nu = m->nu, ns = m->nsensordata;
   const int nstate = mj_stateSize(m, mjSTATE_INTEGRATION);
   const int64_t win = 2 * nstate + nu;
@@ -106,6 +124,14 @@ ffi::Error Advance(int64_t model_address, int64_t nsub, int64_t nthread, ffi::Bu
 }
 
 }  // namespace
+
+// Registers the model of ``key`` (the caller keeps it alive); returns 0, or 1 where the key already
+// names another model.
+extern "C" int WfjaxMjRegister(int64_t key, const mjModel* m) {
+  std::lock_guard<std::mutex> lock(registry_mutex);
+  auto [it, fresh] = registry().emplace(key, m);
+  return fresh || it->second == m ? 0 : 1;
+}
 
 XLA_FFI_DEFINE_HANDLER_SYMBOL(WfjaxMjAdvance, Advance,
                               ffi::Ffi::Bind()

@@ -7,6 +7,10 @@ per source / JAX / MuJoCo version with the system's C++ compiler against the XLA
 jaxlib ships (``jax.ffi.include_dir()``) and the ``libmujoco`` of the installed wheel, into
 ``$WFJAX_CACHE`` (default ``~/.cache/wfjax``); the build takes about 10 s. Without a compiler the
 engine falls back to the callback (one warning line). ``WFJAX_MJ_FFI=0`` forces the callback.
+
+The handler names its model by a key, a hash of the model's MJB bytes (:func:`model_key`), rather
+than by its address: the compiled training step is then the same program in every process, and
+JAX's persistent compilation cache serves it to the next run with the same model and shapes.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 TARGET = "wfjax_mj_advance"
 SOURCE = Path(__file__).with_name("mj_ffi.cc")
@@ -61,10 +67,10 @@ def _build(out: Path) -> None:
 
 
 @functools.cache
-def available() -> bool:
-    """Whether the handler is built and registered with XLA (False: use the callback)."""
+def _library() -> ctypes.CDLL | None:
+    """The handler's library, built if needed and registered with XLA (None: use the callback)."""
     if os.environ.get("WFJAX_MJ_FFI", "1") == "0":
-        return False
+        return None
     try:
         import jax
         import mujoco
@@ -74,8 +80,38 @@ def available() -> bool:
         if not path.exists():
             _build(path)
         lib = ctypes.CDLL(str(path))
+        lib.WfjaxMjRegister.argtypes = [ctypes.c_int64, ctypes.c_void_p]
+        lib.WfjaxMjRegister.restype = ctypes.c_int
         jax.ffi.register_ffi_target(TARGET, jax.ffi.pycapsule(lib.WfjaxMjAdvance), platform="cpu")
-        return True
+        return lib
     except Exception as e:  # noqa: BLE001 — any failure means: use the callback
         print(f"wfjax: C MuJoCo FFI handler unavailable ({e}); using jax.pure_callback", file=sys.stderr)
-        return False
+        return None
+
+
+def available() -> bool:
+    """Whether the handler is built and registered with XLA (False: use the callback)."""
+    return _library() is not None
+
+
+# key -> the model registered under it; kept alive here because the handler holds its address
+_REGISTERED: dict[int, object] = {}
+
+
+def model_key(model) -> int:
+    """The handler's ``model`` attribute for ``model``: 63 bits of the SHA-256 of its MJB bytes, the
+    same in every process for the same model. Registers the model on first use; an equal model
+    (same bytes) loaded later shares the first one's registration."""
+    import mujoco
+
+    lib = _library()
+    if lib is None:
+        raise RuntimeError("the C MuJoCo FFI handler is not available")
+    mjb = np.empty(mujoco.mj_sizeModel(model), np.uint8)
+    mujoco.mj_saveModel(model, None, mjb)
+    key = int.from_bytes(hashlib.sha256(mjb.tobytes()).digest()[:8], "little") >> 1
+    if key not in _REGISTERED:
+        if lib.WfjaxMjRegister(key, model._address) != 0:
+            raise RuntimeError(f"model key {key} is registered for another model")
+        _REGISTERED[key] = model
+    return key
