@@ -24,6 +24,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +97,7 @@ def available() -> bool:
 
 # key -> the model registered under it; kept alive here because the handler holds its address
 _REGISTERED: dict[int, object] = {}
+_REGISTERING = threading.Lock()  # traces run in more than one thread (the map roll-out compiles in the background)
 
 
 def model_key(model) -> int:
@@ -110,8 +112,9 @@ def model_key(model) -> int:
     mjb = np.empty(mujoco.mj_sizeModel(model), np.uint8)
     mujoco.mj_saveModel(model, None, mjb)
     key = int.from_bytes(hashlib.sha256(mjb.tobytes()).digest()[:8], "little") >> 1
-    if key not in _REGISTERED:
-        if lib.WfjaxMjRegister(key, model._address) != 0:
-            raise RuntimeError(f"model key {key} is registered for another model")
-        _REGISTERED[key] = model
+    with _REGISTERING:
+        if key not in _REGISTERED:
+            if lib.WfjaxMjRegister(key, model._address) != 0:
+                raise RuntimeError(f"model key {key} is registered for another model")
+            _REGISTERED[key] = model
     return key
