@@ -72,7 +72,8 @@ def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
 
 def cd_matrix(env) -> np.ndarray:
     """Ĉ_d such that C_d(x) = Ĉ_d x (C_d is linear for every task)."""
-    return np.asarray(jax.jacobian(env.cd)(np.zeros(env.obs_dim, np.float32)), np.float32)
+    # one compiled function rather than a dozen eager ops, each a compile (or cache read) at start-up
+    return np.asarray(jax.jit(jax.jacobian(env.cd))(np.zeros(env.obs_dim, np.float32)), np.float32)
 
 
 def make_basis(task: dict, bf_override: str | None, root: Path | None = None) -> tuple[ngnet.NGnet, dict]:

@@ -11,6 +11,8 @@ computed with a log-sum-exp; each unit keeps its √det Σ⁻¹ factor (the (2π
 
 from __future__ import annotations
 
+import functools
+
 from pathlib import Path
 from typing import NamedTuple
 
@@ -66,7 +68,8 @@ def from_precisions(mu, prec, dtype=jnp.float32) -> NGnet:
         raise ValueError(f"NGnet unit {problem[0]}: {problem[1]}")
     prec = 0.5 * (prec + np.swapaxes(prec, 1, 2))
     sign, logdet = np.linalg.slogdet(prec)
-    return NGnet(jnp.asarray(mu, dtype), jnp.asarray(prec, dtype), jnp.asarray(0.5 * logdet, dtype))
+    # cast by numpy, then moved: jnp.asarray would run an XLA op (a compile at start-up) for each
+    return NGnet(*(jax.device_put(np.asarray(a, dtype)) for a in (mu, prec, 0.5 * logdet)))
 
 
 def from_covariances(mu, sigma, dtype=jnp.float32) -> NGnet:
@@ -126,6 +129,17 @@ def nearest_distances(
 # Basis-function sets
 
 
+@functools.partial(jax.jit, static_argnums=(1, 2))
+def _grid_draws(key: jax.Array, n: int, std_noise: float):
+    """The random draws of :func:`grid_set` in one compiled function (as eager ops each would be a
+    compile at start-up): centre noise N(0, 1) (n, 2), std factors U(1-std_noise, 1+std_noise)
+    (n, 2) and orientations U(0, π) (n,)."""
+    k_c, k_s, k_r = jax.random.split(key, 3)
+    return (jax.random.normal(k_c, (n, 2)),
+            jax.random.uniform(k_s, (n, 2), minval=1 - std_noise, maxval=1 + std_noise),
+            jax.random.uniform(k_r, (n,), maxval=np.pi))
+
+
 def grid_set(
     key: jax.Array,
     per_axis: int = 8,
@@ -142,13 +156,13 @@ def grid_set(
     The defaults mimic the reference 64-unit file (centres over about [-1.15, 1.15]², per-axis
     std 0.08-0.17, full covariances).
     """
-    k_c, k_s, k_r = jax.random.split(key, 3)
     n = per_axis * per_axis
     g = np.linspace(low, high, per_axis)
     grid = np.stack(np.meshgrid(g, g, indexing="xy"), -1).reshape(n, 2)
-    mu = grid + centre_noise * np.asarray(jax.random.normal(k_c, (n, 2)), np.float64)
-    stds = std * np.asarray(jax.random.uniform(k_s, (n, 2), minval=1 - std_noise, maxval=1 + std_noise))
-    ang = np.asarray(jax.random.uniform(k_r, (n,), maxval=np.pi), np.float64)
+    noise, u_std, ang = _grid_draws(key, n, std_noise)
+    mu = grid + centre_noise * np.asarray(noise, np.float64)
+    stds = std * np.asarray(u_std)  # float32, as the sets of every run so far were made
+    ang = np.asarray(ang, np.float64)
     rot = np.stack([np.cos(ang), -np.sin(ang), np.sin(ang), np.cos(ang)], -1).reshape(n, 2, 2)
     sigma = rot @ (stds[:, :, None] ** 2 * np.eye(2)) @ np.swapaxes(rot, 1, 2)
     return from_covariances(mu, sigma)

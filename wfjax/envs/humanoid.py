@@ -150,13 +150,14 @@ class Humanoid:
         m = self.mj_model
         self._qpos_adr = np.array([m.jnt_qposadr[m.joint(f"J{j}").id] for j in hm.LEFT_JOINTS], np.int32)
         self._dof_adr = np.array([m.jnt_dofadr[m.joint(f"J{j}").id] for j in hm.LEFT_JOINTS], np.int32)
-        self._coupling = jnp.asarray(hm.coupling_matrix())
-        self._cp = jnp.asarray(hm.cp_selection_matrix())
+        # device_put, not jnp.asarray: no XLA op (each a compile at start-up) for a host array
+        self._coupling = jax.device_put(hm.coupling_matrix())
+        self._cp = jax.device_put(hm.cp_selection_matrix())
         self._lpf_a = hm.lpf_coeff(self.dt)
         self._lpf_unit = hm.lpf_warm_unit(self.dt)
         limb = np.zeros(hm.N_LINKS, bool)
         limb[list(hm.JUMP_LIMB_LINKS)] = True
-        self._limb_mask = jnp.asarray(limb)
+        self._limb_mask = jax.device_put(limb)
         # materialised by jit so that its arrays are committed like step outputs: a state from
         # reset() and one from step() then hit the same compiled step (one compilation).
         self._state0 = jax.jit(self._initial_state)()

@@ -219,8 +219,8 @@ class MujocoPhysics:
         d0 = hm.standing_data(m)
         row = np.empty(self.nstate, np.float64)
         mujoco.mj_getState(m, d0, row, STATE_SPEC)
-        self._phys0 = MjPhys(words=jnp.asarray(row.view(np.uint32)), qpos=jnp.asarray(d0.qpos, jnp.float32),
-                             qvel=jnp.asarray(d0.qvel, jnp.float32))
+        self._phys0 = jax.device_put(MjPhys(words=row.view(np.uint32), qpos=d0.qpos.astype(np.float32),
+                                            qvel=d0.qvel.astype(np.float32)))  # no XLA op (a compile) each
         self._batches: dict[tuple[int, int], object] = {}
         self._lock = threading.Lock()
 
