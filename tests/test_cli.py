@@ -135,6 +135,27 @@ def test_defaults_and_precedence():
     assert resolved(["loop.sync_actions=false"])["loop"]["sync_actions"] is False
 
 
+@pytest.mark.parametrize("task, most", [("nav", 6), ("jump", 4)])  # 4 and 2 now: room for a JAX release
+def test_configuring_a_run_runs_few_xla_computations(tmp_path, task, most):
+    """Start-up: configuring a run (compose, env, basis set, action set, memory check) lowers at most
+    ``most`` XLA computations in a fresh interpreter — each eager jnp op would be one more compile or
+    cache read (25 and 22 of them before bdf99a5; results/README, "Start-up time")."""
+    code = textwrap.dedent(f"""
+        import collections, jax
+        from jax import monitoring
+        seen = collections.Counter()
+        monitoring.register_event_duration_secs_listener(lambda name, secs, **kw: seen.update([name]))
+        import wfjax.cli.train as cli
+        cli.configure(["task={task}", "progress=false", "out={tmp_path}", "name=r"])
+        print("LOWERED", seen["/jax/core/compile/jaxpr_to_mlir_module_duration"])
+        """)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, JAX_PLATFORMS="cpu"))
+    lines = [line for line in p.stdout.splitlines() if line.startswith("LOWERED")]
+    assert p.returncode == 0 and lines, p.stderr[-2000:]
+    assert 0 < int(lines[0].split()[1]) <= most, lines[0]
+
+
 def test_run_dir_naming():
     cfg = compose(["out=/tmp/somewhere", "name=abc"])
     assert run_dir_for(cfg) == Path("/tmp/somewhere/abc")
