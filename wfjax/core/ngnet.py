@@ -12,7 +12,6 @@ computed with a log-sum-exp; each unit keeps its √det Σ⁻¹ factor (the (2π
 from __future__ import annotations
 
 import functools
-
 from pathlib import Path
 from typing import NamedTuple
 
