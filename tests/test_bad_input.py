@@ -70,18 +70,19 @@ def test_existing_run_folder_is_refused_unless_overwrite(tmp_path, capsys):
     before = (tmp_path / "r" / "returns.csv").read_text()
     (tmp_path / "r" / "evaluation.json").write_text("{}")  # an evaluation of the first run
     capsys.readouterr()
-    assert train(tmp_path, "name=r", "method=dcob", "seeds=3") == 2
+    assert train(tmp_path, "name=r", "seed=7") == 2
     err = one_line(capsys.readouterr().err)
     assert "already exists" in err and f"resume={tmp_path / 'r'}" in err and "overwrite=true" in err, err
     assert (tmp_path / "r" / "returns.csv").read_text() == before
-    assert train(tmp_path, "name=r", "method=dcob", "seeds=3", "overwrite=true") == 0
+    assert train(tmp_path, "name=r", "seed=7", "overwrite=true") == 0  # same program: served by the cache
     assert "cleared" in capsys.readouterr().err
     assert not (tmp_path / "r" / "evaluation.json").exists()  # nothing of the first run is left
     cfg = yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())
-    assert cfg["method"]["name"] == "dcob" and cfg["seeds"] == 3
+    assert cfg["seed"] == 7
+    assert (tmp_path / "r" / "returns.csv").read_text() != before  # another master seed, other returns
     run = Run.from_dir(tmp_path / "r")
     for step in run.checkpoints(create=False).steps():  # every checkpoint is the new run's
-        assert run.restore(step)[1]["config"]["method"]["name"] == "dcob"
+        assert run.restore(step)[1]["config"]["seed"] == 7
 
 
 def test_empty_existing_folder_is_used(tmp_path):
