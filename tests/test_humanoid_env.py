@@ -547,3 +547,39 @@ def test_contact_options_reach_every_contact_and_large_friction_needs_the_ellipt
     assert sink(friction=100.0, cone="elliptic") < 1e-4
     with pytest.raises(ValueError, match="cone must be"):
         hm.load_mj_model(hm.PhysicsConfig(cone="round"))
+
+
+def test_ffi_library_is_loaded_and_registered_once_under_concurrent_first_use(monkeypatch):
+    """Tracing threads (the map roll-out compiles in the background) may be the first to need the
+    handler: eight threads starting together load the library and register its target once."""
+    import threading
+    import time
+
+    from wfjax.envs import mj_ffi
+
+    if not mj_ffi.available():
+        pytest.skip("no C++ compiler: the FFI handler cannot be built here")
+    registered = []
+
+    def slow_register(*args, **kwargs):  # widens the window in which an unguarded cache lets a second caller in
+        time.sleep(0.05)
+        registered.append(args[0])
+
+    monkeypatch.setattr(jax.ffi, "register_ffi_target", slow_register)
+    mj_ffi._load_library.cache_clear()
+    start = threading.Barrier(8)
+    libs = []
+
+    def first_use():
+        start.wait()
+        libs.append(mj_ffi._library())
+
+    threads = [threading.Thread(target=first_use) for _ in range(8)]
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert registered == [mj_ffi.TARGET] and len(libs) == 8 and len({id(x) for x in libs}) == 1
+    finally:
+        mj_ffi._load_library.cache_clear()  # the next use registers the real target again (XLA keeps the first)

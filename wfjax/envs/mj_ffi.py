@@ -67,9 +67,18 @@ def _build(out: Path) -> None:
         os.replace(so, out)
 
 
-@functools.cache
+_LOADING = threading.Lock()  # the first use may come from several tracing threads at once
+
+
 def _library() -> ctypes.CDLL | None:
-    """The handler's library, built if needed and registered with XLA (None: use the callback)."""
+    """The handler's library, built if needed and registered with XLA once per process (None: use
+    the callback)."""
+    with _LOADING:
+        return _load_library()
+
+
+@functools.cache
+def _load_library() -> ctypes.CDLL | None:
     if os.environ.get("WFJAX_MJ_FFI", "1") == "0":
         return None
     try:
