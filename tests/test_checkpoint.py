@@ -237,9 +237,16 @@ def test_sigkill_during_save_keeps_latest_readable(tmp_path):
         if line and int(line) >= 3:
             break
     deadline = time.time() + 30
-    while time.time() < deadline and not list(root.glob("*.orbax-checkpoint-tmp*")):
+    while time.time() < deadline:  # stop the saver inside a save (its tmp folder exists), seen while it is stopped
+        if list(root.glob("*.orbax-checkpoint-tmp*")):
+            p.send_signal(signal.SIGSTOP)
+            while Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "T":
+                time.sleep(0.0001)  # until it has really stopped
+            if list(root.glob("*.orbax-checkpoint-tmp*")):
+                break
+            p.send_signal(signal.SIGCONT)  # that save finished in between: try the next one
         time.sleep(0.0005)
-    p.send_signal(signal.SIGKILL)  # while a save is in progress (its tmp folder exists)
+    p.send_signal(signal.SIGKILL)
     p.wait()
     assert list(root.glob("*.orbax-checkpoint-tmp*")), "the kill did not land inside a save"
     ckpts = ck.Checkpoints(tmp_path, keep=None, create=False)
