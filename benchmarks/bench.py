@@ -179,13 +179,15 @@ def replay_rate(env, env_state, window, microbatch: int, repeats: int = 2) -> di
 
 def replay_c_rate(env, env_state, window, repeats: int = 2) -> dict:
     """Seconds of raw C MuJoCo (``mujoco.batch``, no JAX) replaying a recorded window on the C
-    backend's own model and threads: per control step the whole batch does the engine's ``n_sub``
-    substeps with the same records as the callback, learners that stood still get their state back,
-    new episodes restart from the standing row. The physics floor of ``physics=mujoco``."""
+    backend's model, as one Batch on every core of the process: per control step the whole batch
+    does the engine's ``n_sub`` substeps with the same records as the callback, learners that stood
+    still get their state back, new episodes restart from the standing row. The physics floor of
+    ``physics=mujoco`` on this machine, whatever the trainer's ``cpu_devices`` / ``physics_threads``."""
     import numpy as np
     from mujoco import batch as mjbatch
 
     from wfjax.envs import humanoid_model as hm
+    from wfjax.envs.humanoid_physics import usable_cores
 
     eng = env.engine
     q, moved, reset = (np.asarray(a) for a in window)
@@ -193,7 +195,8 @@ def replay_c_rate(env, env_state, window, repeats: int = 2) -> dict:
     fresh = eng.row(eng.initial())
     coupling = hm.coupling_matrix().astype(np.float64)
     B, T = moved.shape
-    b = mjbatch.Batch(eng.model, nsim=B, nthread=eng.threads)
+    threads = usable_cores()
+    b = mjbatch.Batch(eng.model, nsim=B, nthread=threads)
     ctrl = b.bind("ctrl")
     best = float("inf")
     for _ in range(repeats):
@@ -206,7 +209,7 @@ def replay_c_rate(env, env_state, window, repeats: int = 2) -> dict:
             b.state[~moved[:, t]] = keep
             b.state[reset[:, t]] = fresh
         best = min(best, time.perf_counter() - t0)
-    return {"seconds": round(best, 4), "control_steps": int(moved.sum())}
+    return {"seconds": round(best, 4), "control_steps": int(moved.sum()), "threads": threads}
 
 
 def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int = 2,
@@ -256,7 +259,8 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
             rep = replay_rate(run.env, env0, window, run.trainer.loop.microbatch, repeats)
             if run.env.capabilities.physics_engine and run.env.physics == "mujoco":
                 c_rep = replay_c_rate(run.env, env0, window, repeats)
-                out |= {"replay_c_seconds": c_rep["seconds"],
+                out |= {"replay_c_seconds": c_rep["seconds"], "raw_c_threads": c_rep["threads"],
+                        "trainer_devices": int(run.mesh.devices.size), "trainer_physics_threads": run.env.engine.threads,
                         "overhead_vs_raw_c": round((dt / steps) / (c_rep["seconds"] / c_rep["control_steps"]) - 1, 4)}
             # per control step: the recording (same code, compiled apart) may round differently
             out |= {"window_seconds": round(dt, 4), "window_control_steps": steps, "replay_seconds": rep["seconds"],
@@ -300,6 +304,7 @@ def bench_throughput(task: str, methods: list[str], batches: list[int], iteratio
                         f"overhead_vs_{motion}": round(rate / tr - 1, 4)}
             row |= {k: t[k] for k in ("overhead_vs_replay", "window_seconds", "window_control_steps",
                                       "replay_seconds", "replay_control_steps", "replay_c_seconds",
+                                      "raw_c_threads", "trainer_devices", "trainer_physics_threads",
                                       "overhead_vs_raw_c") if k in t}
             if "replay_seconds" in t:  # the trainer's steady chunk rate against the replay (adjacent windows)
                 row["overhead_vs_replay_chunk_rate"] = round(

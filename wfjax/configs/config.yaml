@@ -38,7 +38,7 @@ sweep:             # lists expand into a grid x seeds trained as one batch, e.g.
   tau_min: null
 
 physics: auto      # humanoid physics engine: auto (C MuJoCo when JAX's backend is the CPU, else MJX), mujoco, mjx
-physics_threads: null  # C MuJoCo worker threads (null: all cores); results do not depend on it
+physics_threads: null  # C MuJoCo worker threads per CPU device (null: the cores / cpu_devices); results do not depend on it
 devices: null      # shard the learner axis over this many local devices (null: all); see README
 cpu_devices: null  # split the CPU into this many XLA devices, or auto (= the core count); scripts/train.py and
                    # wfjax-train only; results equal up to float32 rounding, deterministic for a given count

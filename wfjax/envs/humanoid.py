@@ -90,7 +90,8 @@ class Humanoid:
         collide_all: every non-jointed link pair collides (ODE, ref. §1.6) instead of the MJCF's
         pair list (crawl fidelity study, results/humanoid_fidelity).
       physics: "auto" (C MuJoCo on the CPU backend, MJX otherwise), "mujoco" or "mjx".
-      physics_threads: C MuJoCo worker threads (0: one per usable core); results do not depend on it.
+      physics_threads: C MuJoCo worker threads (0: the usable cores shared among JAX's CPU devices,
+        :func:`~wfjax.envs.humanoid_physics.default_threads`); results do not depend on it.
     The object is hashable by identity and holds the engine; close over it (do not pass it to jit).
     """
 

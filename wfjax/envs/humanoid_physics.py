@@ -63,10 +63,11 @@ def resolve_physics(name: str) -> str:
 
 def make_physics(name: str, cfg: hm.PhysicsConfig, threads: int = 0):
     """The engine ``name`` (``auto``/``mujoco``/``mjx``) for the humanoid with options ``cfg``;
-    ``threads`` (C MuJoCo only): worker threads of the batch, 0 = one per usable CPU core."""
+    ``threads`` (C MuJoCo only): worker threads of the batch, 0 = :func:`default_threads`."""
     name = resolve_physics(name)
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
-        raise ValueError(f"physics_threads must be an integer >= 1 (0: all cores), got {threads!r}")
+        raise ValueError(f"physics_threads must be an integer >= 1 (0: the cores shared among the CPU devices), "
+                         f"got {threads!r}")
     if name == "mujoco":
         return MujocoPhysics(hm.load_mj_model(cfg, floor_sensors=True), cfg.n_sub, threads)
     return MjxPhysics(hm.load_mj_model(cfg), cfg.n_sub)
@@ -316,6 +317,13 @@ class MujocoPhysics:
                       qvel=jnp.asarray(row[o_v:o_v + self.nv], jnp.float32))
 
 
-def default_threads() -> int:
-    """Worker threads of ``physics_threads=0``: the cores this process may use."""
+def usable_cores() -> int:
+    """The cores this process may use."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def default_threads() -> int:
+    """Worker threads of ``physics_threads=0``: the usable cores shared out among JAX's CPU devices.
+    With ``cpu_devices=N`` every device steps its own block of learners in its own Batch, all at
+    once, so N Batches of ``cores // N`` threads fill the machine without oversubscribing it."""
+    return max(1, usable_cores() // len(jax.devices("cpu")))
