@@ -224,6 +224,11 @@ KILLER = textwrap.dedent("""
 """)
 
 
+def _proc_state(pid: int) -> str:
+    """The state letter of a process in /proc (R, S, T stopped, Z zombie, ...)."""
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+
+
 def test_sigkill_during_save_keeps_latest_readable(tmp_path):
     """A process SIGKILLed while orbax writes a step leaves only a tmp folder: every listed step
     restores, the newest complete one is the latest, and saving goes on from there."""
@@ -240,8 +245,10 @@ def test_sigkill_during_save_keeps_latest_readable(tmp_path):
     while time.time() < deadline:  # stop the saver inside a save (its tmp folder exists), seen while it is stopped
         if list(root.glob("*.orbax-checkpoint-tmp*")):
             p.send_signal(signal.SIGSTOP)
-            while Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "T":
-                time.sleep(0.0001)  # until it has really stopped
+            while _proc_state(p.pid) != "T":  # until it has really stopped (a zombie would be "Z")
+                assert p.poll() is None, f"the saver ended instead of stopping (exit code {p.returncode})"
+                assert time.time() < deadline, "the saver did not stop within the deadline"
+                time.sleep(0.0001)
             if list(root.glob("*.orbax-checkpoint-tmp*")):
                 break
             p.send_signal(signal.SIGCONT)  # that save finished in between: try the next one
