@@ -323,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m benchmarks.bench nav|throughput ...`` (see the module docstring). ``cpu_devices=N``
     among the overrides reaches XLA first (importing this module does not start JAX's backends)."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    configure_from_argv(argv)
+    configure_from_argv(argv, default=None)  # one CPU device unless cpu_devices= is given
     ap = argparse.ArgumentParser(prog="python -m benchmarks.bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("suite", choices=["nav", "throughput"])

@@ -5,7 +5,7 @@
 # (About 1 h 45 min in all.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-common="seeds=4 episodes=100000 learner.tau0=0.05 time_limit_s=1500 progress=false checkpoint.enabled=false"
+common="seeds=4 episodes=100000 learner.tau0=0.05 time_limit_s=1500 progress=false checkpoint.enabled=false cpu_devices=1"
 T() { python scripts/train.py task=$task name=$name out=results/$task $common "$@" > "results/$task/$name.log" 2>&1; }
 for task in jump crawl; do
   mkdir -p results/$task

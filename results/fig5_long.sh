@@ -16,7 +16,7 @@ out=results/$task; mkdir -p "$out"
 args() { case $1 in dcob) echo method=dcob;; wfdcob) echo method=wfdcob;; wf50) echo method=wf method.wires=50;;
          wf100) echo method=wf method.wires=100;; esac; }
 one() {
-  local m=$1 common="time_limit_s=$S physics_threads=$threads progress=false checkpoint.keep=1"
+  local m=$1 common="time_limit_s=$S physics_threads=$threads progress=false checkpoint.keep=1 cpu_devices=1"
   if [ -f "$out/$m/config.yaml" ]; then
     python scripts/train.py resume="$out/$m" $common >> "$out/$m.log" 2>&1
   else

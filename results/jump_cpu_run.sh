@@ -3,7 +3,7 @@
 # two runs at a time (results/jump_cpu/<method>/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-common="task=jump seeds=10 episodes=100000 time_limit_s=420 out=results/jump_cpu progress=false checkpoint.enabled=false"
+common="task=jump seeds=10 episodes=100000 time_limit_s=420 out=results/jump_cpu progress=false checkpoint.enabled=false cpu_devices=1"
 python scripts/train.py method=dcob name=dcob $common &
 python scripts/train.py method=wfdcob name=wfdcob $common &
 wait

@@ -4,7 +4,7 @@
 # side on the 2-core CPU -> results/jump_long/<method>/, fig.png and table.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-common="task=jump seeds=4 episodes=100000 learner.tau0=0.05 time_limit_s=3000 out=results/jump_long progress=false checkpoint.enabled=false"
+common="task=jump seeds=4 episodes=100000 learner.tau0=0.05 time_limit_s=3000 out=results/jump_long progress=false checkpoint.enabled=false cpu_devices=1"
 mkdir -p results/jump_long
 python scripts/train.py method=dcob name=dcob $common > results/jump_long/dcob.log 2>&1 &
 python scripts/train.py method=wf method.wires=50 name=wf50 $common > results/jump_long/wf50.log 2>&1 &

@@ -288,6 +288,24 @@ def test_resume_compares_overrides_with_the_runs_own_config(runs, capsys, tmp_pa
     assert train_main([f"resume={d}", "time_limit_s=1000", "on_nonfinite=drop", "progress=false"]) == 0
 
 
+def test_the_cpu_device_count_is_recorded_not_compared(runs, tmp_path):
+    """config.yaml records the CPU devices the run trained on (this process: one); a run recorded
+    with another count (or with null, as before the auto default) rebuilds and restores unchanged,
+    since the count says how the run was trained, not what it is."""
+    tmp, a, _ = runs
+    assert a.resolved["cpu_devices"] == len(jax.devices("cpu")) == 1
+    assert "cpu_devices: 1\n" in (tmp / "a" / "config.yaml").read_text()
+    ref = a.restore()[0]
+    for recorded in ("3", "null"):
+        shutil.copytree(tmp / "a", tmp_path / recorded)
+        path = tmp_path / recorded / "config.yaml"
+        path.write_text(path.read_text().replace("cpu_devices: 1\n", f"cpu_devices: {recorded}\n"))
+        carry = Run.from_dir(tmp_path / recorded).restore()[0]
+        assert all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(carry), jax.tree.leaves(ref)))
+    assert ck.config_hash({**a.resolved, "cpu_devices": 3}) == ck.config_hash(a.resolved)
+    assert ck.config_hash({**a.resolved, "seeds": 4}) != ck.config_hash(a.resolved)
+
+
 def test_corrupt_final_step_is_replaced_on_resume(runs, tmp_path):
     """A final checkpoint with truncated data files: resume retrains from the step before, and the
     save replaces the unreadable step (moved aside) instead of skipping its existing folder; the

@@ -113,14 +113,46 @@ def test_heavy_modules_imported_where_needed():
     assert p.returncode == 0, p.stderr[-2000:]
 
 
-@pytest.mark.parametrize("value,count", [("3", "3"), ("auto", None)])
-def test_cpu_devices_flag(value, count):
-    from wfjax.train.devices import core_count
+FLAG = "--xla_force_host_platform_device_count"
 
-    p = python(f"import os; from wfjax.train.devices import configure_from_argv; configure_from_argv(['cpu_devices={value}']); "
-               "print(os.environ['XLA_FLAGS'])", XLA_FLAGS="--xla_force_host_platform_device_count=7")
-    assert p.returncode == 0, p.stderr
-    assert p.stdout.split() == [f"--xla_force_host_platform_device_count={count or core_count()}"]
+
+@pytest.mark.parametrize("argv, env_count, default, expected", [
+    (["cpu_devices=3"], 7, "auto", 3),  # an explicit count wins over XLA_FLAGS
+    (["cpu_devices=auto"], 7, "auto", "cores"),
+    ([], None, "auto", "cores"),  # the training default
+    ([], 7, "auto", 7),  # ... keeps a count already in XLA_FLAGS
+    ([], None, None, None),  # no default (benchmarks, evaluation): XLA's own single device
+    (["cpu_devices=null"], None, "auto", None),
+    (["cpu_devices=null"], 7, "auto", 7),
+])
+def test_cpu_devices_flag(monkeypatch, argv, env_count, default, expected):
+    from wfjax.train.devices import configure_from_argv, core_count
+
+    monkeypatch.setenv("XLA_FLAGS", f"--xla_cpu_foo=1 {FLAG}={env_count}" if env_count else "--xla_cpu_foo=1")
+    count = configure_from_argv(argv, default=default)
+    want = core_count() if expected == "cores" else expected
+    assert count == want
+    flags = os.environ["XLA_FLAGS"].split()
+    assert flags[0] == "--xla_cpu_foo=1" and flags[1:] == ([f"{FLAG}={want}"] if want else [])
+
+
+@pytest.mark.parametrize("recorded, given, expected", [
+    ("cpu_devices: 3", [], 3),  # the count the run was trained with (its padded batch)
+    ("cpu_devices: null", [], None),  # runs of one device (before the auto default)
+    ("cpu_devices: auto", [], "cores"),
+    ("seeds: 3", [], None),  # no record
+    ("cpu_devices: 3", ["cpu_devices=2"], 2),  # an explicit count still wins
+])
+@pytest.mark.parametrize("key, default", [("resume", "auto"), ("run", None)])
+def test_cpu_devices_of_a_resumed_or_evaluated_run(tmp_path, monkeypatch, recorded, given, expected, key, default):
+    from wfjax.train.devices import configure_from_argv, core_count
+
+    monkeypatch.delenv("XLA_FLAGS", raising=False)
+    (tmp_path / "config.yaml").write_text(f"method:\n  name: dcob\n{recorded}\n")
+    count = configure_from_argv([f"{key}={tmp_path}", *given], default=default, run_key=key)
+    assert count == (core_count() if expected == "cores" else expected)
+    monkeypatch.delenv("XLA_FLAGS", raising=False)
+    assert configure_from_argv([f"{key}={tmp_path / 'absent'}"], default=default, run_key=key) is None
 
 
 def test_compile_cache_default_and_override(tmp_path):

@@ -80,7 +80,7 @@ def test_learner_mesh_padding_arithmetic(two_device_runs):
     _, res, _ = two_device_runs
     assert res["devices"] == 2
     for n, d, pad, padded, mesh_size, axes, err in res["mesh"]:
-        dd = 2 if d is None else d
+        dd = min(2, n) if d is None else d  # by default at most one device per learner
         expected = -(-n // dd) * dd
         if pad or expected == n:
             assert err is None, (n, d, pad, err)
@@ -94,7 +94,7 @@ def test_learner_mesh_padding_arithmetic(two_device_runs):
 def test_learner_mesh_on_this_process():
     visible = len(jax.devices())
     mesh, padded = sharding.learner_mesh(5)
-    assert mesh.devices.size == visible and padded == -(-5 // visible) * visible
+    assert mesh.devices.size == min(visible, 5) and padded == -(-5 // min(visible, 5)) * min(visible, 5)
     mesh, padded = sharding.learner_mesh(5, 1, pad=False)
     assert padded == 5 and mesh.devices.size == 1
     with pytest.raises(sharding.ShardingError, match=rf"devices={visible + 1}.*only {visible}.*"
@@ -135,3 +135,21 @@ def test_sharding_errors_are_one_line(tmp_path, args, words):
     for w in words:
         assert w in lines[0], (w, lines[0])
     assert not out.exists()
+
+
+def test_a_sharded_run_evaluates_in_a_fresh_process(tmp_path):
+    """The run's config.yaml records its CPU device count, and evaluation splits the CPU the same way:
+    the checkpoint holds the batch padded to it (3 learners on 2 devices: 4), which one device
+    could not restore."""
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["JAX_PLATFORMS"] = "cpu"
+    p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), "seeds=3", "episodes=10", "chunk=50",
+                        "cpu_devices=2", f"out={tmp_path}", "name=r", "progress=false"],
+                       capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "cpu_devices: 2\n" in (tmp_path / "r" / "config.yaml").read_text()
+    p = subprocess.run([sys.executable, str(REPO / "scripts" / "evaluate.py"), f"run={tmp_path / 'r'}", "episodes=1"],
+                       capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    ev = json.loads((tmp_path / "r" / "evaluation.json").read_text())
+    assert ev["learners"] == 3 and len(ev["policies"]["greedy"]["per_learner"]) == 3

@@ -10,7 +10,7 @@ PY=${1:-python}
 export PYTHONPATH=${PYTHONPATH:-.}
 OUT=runs/nav_wfdcob_gap
 BF=${REF_BF:-../shared/data/maze2d_ngnet64.dat}   # the reference's maze basis set (ngnet222g.dat)
-common="learner.tau0=0.1 learner.tau_decay=0.005 episodes=200 seeds=25 out=$OUT progress=false checkpoint.enabled=false"
+common="learner.tau0=0.1 learner.tau_decay=0.005 episodes=200 seeds=25 out=$OUT progress=false checkpoint.enabled=false cpu_devices=1"
 LOOP="loop.finish_action=true loop.bootstrap_terminal=true loop.select_before_update=true"
 # every setting of the reference's maze2d/ql_wfdcob1.agent that wfjax has as an option
 REF="method.grad_clip=100 method.interval_unit_from=target method.norm=max method.project_norm=l2 method.dn_floor=std bf=$BF $LOOP"

@@ -3,7 +3,8 @@ in ``pyproject.toml``); ``scripts/*.py`` are thin wrappers around them (``script
 ``benchmarks.bench`` of the checkout instead: the benchmarks are not installed).
 
 Nothing heavy is imported here: each command first applies the process-level settings that must
-precede JAX (``cpu_devices=``; for training and evaluation, the persistent compilation cache of
+precede JAX (the CPU device count of :func:`wfjax.train.devices.configure_from_argv`; for training
+and evaluation, the persistent compilation cache of
 :func:`wfjax.train.devices.configure_compile_cache`), then imports what it needs.
 """
 
@@ -53,7 +54,7 @@ def train(argv: list[str] | None = None) -> int:
         return 0
     from ..train.devices import configure_compile_cache, configure_from_argv
 
-    configure_from_argv(argv)  # cpu_devices=N must reach XLA before JAX starts
+    configure_from_argv(argv)  # the CPU device count must reach XLA before JAX starts
     configure_compile_cache()
     from .train import train_main
 
@@ -65,8 +66,9 @@ def evaluate(argv: list[str] | None = None) -> int:
     argv = _argv(argv)
     if _help(argv, EVALUATE_DOC):
         return 0
-    from ..train.devices import configure_compile_cache
+    from ..train.devices import configure_compile_cache, configure_from_argv
 
+    configure_from_argv(argv, default=None, run_key="run")  # the run's device count (its padded batch)
     configure_compile_cache()
     from .evaluate import main
 

@@ -87,7 +87,9 @@ class Run:
     def __init__(self, cfg: dict, run_dir: Path):
         self.config = c = config_mod.build(cfg)
         self.env, self.aset, self.lcfg, self.loop = c.env, c.aset, c.learner, c.loop
-        self.resolved = c.resolved  # written to config.yaml; its hash tags the checkpoints
+        # written to config.yaml (with the CPU device count this process trains on, which resume and
+        # evaluation reuse: the checkpoints hold the batch padded to it); its hash tags the checkpoints
+        self.resolved = {**c.resolved, "cpu_devices": sharding.cpu_device_count()}
         self.trainer = Trainer(self.env, self.aset, self.lcfg, self.loop)
         self.dir = Path(run_dir)
         self.chunk = c.run.chunk

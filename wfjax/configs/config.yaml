@@ -40,8 +40,9 @@ sweep:             # lists expand into a grid x seeds trained as one batch, e.g.
 physics: auto      # humanoid physics engine: auto (C MuJoCo when JAX's backend is the CPU, else MJX), mujoco, mjx
 physics_threads: null  # C MuJoCo worker threads per CPU device (null: the cores / cpu_devices); results do not depend on it
 devices: null      # shard the learner axis over this many local devices (null: all); see README
-cpu_devices: null  # split the CPU into this many XLA devices, or auto (= the core count); scripts/train.py and
-                   # wfjax-train only; results equal up to float32 rounding, deterministic for a given count
+cpu_devices: auto  # split the CPU into this many XLA devices (auto: the core count; null: XLA's own, one device);
+                   # scripts/train.py and wfjax-train, which record the count in config.yaml (resume and
+                   # evaluation reuse it); results equal up to float32 rounding, bitwise for a given count
 pad: true          # pad the batch to a multiple of the device count (false: reject uneven batches)
 
 checkpoint:        # orbax checkpoints of the whole carry in <run dir>/checkpoints (at chunk boundaries)

@@ -364,7 +364,7 @@ class Session(Section):
     resume: str | None = opt(None)  # a run folder to continue from its latest checkpoint
     overwrite: bool = opt(False, as_bool)  # clear an existing run folder first
     on_nonfinite: str = opt("stop")  # a non-finite update: stop the run, or drop that learner
-    cpu_devices: int | str | None = opt(None, _cpu_devices)  # XLA CPU devices (auto: the core count; wfjax.train.devices)
+    cpu_devices: int | str | None = opt("auto", _cpu_devices)  # XLA CPU devices (auto: the core count; wfjax.train.devices)
 
     def check(self) -> None:
         _check(self.on_nonfinite in NONFINITE, f"on_nonfinite must be stop or drop, got {self.on_nonfinite!r}")

@@ -325,5 +325,7 @@ def usable_cores() -> int:
 def default_threads() -> int:
     """Worker threads of ``physics_threads=0``: the usable cores shared out among JAX's CPU devices.
     With ``cpu_devices=N`` every device steps its own block of learners in its own Batch, all at
-    once, so N Batches of ``cores // N`` threads fill the machine without oversubscribing it."""
-    return max(1, usable_cores() // len(jax.devices("cpu")))
+    once, so N Batches of ``cores // N`` threads fill the machine without oversubscribing it. Under
+    another backend (physics on the host) the CPU devices run nothing, so one Batch gets every core."""
+    cpu = jax.devices("cpu") if jax.default_backend() == "cpu" else [None]
+    return max(1, usable_cores() // len(cpu))

@@ -117,12 +117,20 @@ def clean_tmp(run_dir) -> list[Path]:
     return gone
 
 
+# what config.yaml records of how a run was trained, not what it is: never compared, never hashed
+RECORDED_ONLY = ("cpu_devices",)
+
+
 def normalize(tree: Any) -> Any:
     """A config as it reads back from YAML (tuples become lists, numpy scalars plain numbers), its
-    basis file named as :func:`package_name` names it."""
+    basis file named as :func:`package_name` names it, without the :data:`RECORDED_ONLY` keys: the
+    form every config comparison and :func:`config_hash` use."""
     tree = yaml.safe_load(yaml.safe_dump(json.loads(json.dumps(tree, default=float)), sort_keys=True))
-    if isinstance(tree, dict) and isinstance(tree.get("bf"), dict):
-        tree["bf"] = package_name(tree["bf"])
+    if isinstance(tree, dict):
+        for k in RECORDED_ONLY:
+            tree.pop(k, None)
+        if isinstance(tree.get("bf"), dict):
+            tree["bf"] = package_name(tree["bf"])
     return tree
 
 

@@ -1,17 +1,23 @@
 """Process-level device setup that must happen before JAX starts (no JAX import here).
 
-``cpu_devices=N`` on the command line splits the host CPU into N XLA devices (the learner axis is
-then sharded over them, e.g. both cores of a 2-core machine). Results are the same as with one
-device up to float32 rounding (the per-device batch shape changes how XLA vectorises reductions),
-which learning dynamics can amplify over hundreds of episodes; the default (1 device) is bitwise
-reproducible. ``cpu_devices=auto`` takes the number of cores this process may run on (results are
-then deterministic for a given core count, but differ between machines with different counts).
+``cpu_devices=N`` on the command line splits the host CPU into N XLA devices, and the learner axis
+is sharded over them, so every core trains its own block of learners. The training command's
+default is ``auto``, the number of cores this process may run on. Results are the same for any
+device count up to float32 rounding: the per-device batch shape changes how XLA vectorises
+reductions, and learning dynamics can amplify that over hundreds of episodes. So a run is bitwise
+reproducible for a given device count, which its ``config.yaml`` records (``cpu_devices: N``).
+``cpu_devices=1`` is the one-device run on any machine. A resumed or evaluated run gets the count
+it was trained with, since its checkpoints hold the batch padded to a multiple of it.
 """
 
 from __future__ import annotations
 
 import os
 import re
+from pathlib import Path
+
+DEFAULT = "auto"  # the training command's cpu_devices (the schema's and config.yaml's default too)
+_FLAG = "--xla_force_host_platform_device_count"
 
 
 def core_count() -> int:
@@ -22,23 +28,55 @@ def core_count() -> int:
         return os.cpu_count() or 1
 
 
-def configure_from_argv(argv: list[str]) -> None:
-    """Apply ``cpu_devices=N`` (or ``auto``: :func:`core_count`) from the overrides to XLA_FLAGS
-    (before JAX is imported)."""
-    for arg in argv:
-        if arg.startswith("cpu_devices="):
-            value = arg.split("=", 1)[1]
-            if value in ("null", "None", ""):
-                return
-            if value == "auto":
-                value = str(core_count())
-            if not value.isdigit() or int(value) < 1:
-                import sys
+def _given(argv: list[str], key: str) -> str | None:
+    """The value of the last ``key=value`` among the overrides (None when absent)."""
+    values = [a.split("=", 1)[1] for a in argv if a.startswith(key + "=")]
+    return values[-1] if values else None
 
-                print(f"error: cpu_devices must be a positive integer or auto, got {value!r}", file=sys.stderr)
-                raise SystemExit(2)
-            flags = re.sub(r"--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
-            os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={value}".strip()
+
+def recorded_cpu_devices(run_dir: str) -> str | None:
+    """``cpu_devices`` of a run folder's ``config.yaml`` (None when absent, null or unreadable: the
+    commands then report the folder's problem themselves)."""
+    import yaml
+
+    try:
+        value = yaml.safe_load((Path(run_dir) / "config.yaml").read_text()).get("cpu_devices")
+    except (OSError, AttributeError, yaml.YAMLError):
+        return None
+    return None if value is None else str(value)
+
+
+def _flag_count() -> int | None:
+    m = re.search(_FLAG + r"=(\d+)", os.environ.get("XLA_FLAGS", ""))
+    return int(m.group(1)) if m else None
+
+
+def configure_from_argv(argv: list[str], default: str | None = DEFAULT, run_key: str = "resume") -> int | None:
+    """Set XLA's CPU device count before JAX is imported and return it (None: XLA's own, one device).
+
+    The count comes from ``cpu_devices=N|auto|null`` among the overrides, else from the
+    ``config.yaml`` of the run folder named by ``run_key=`` (the count the run was trained with),
+    else from ``default``; ``auto`` is :func:`core_count`. A count already in ``XLA_FLAGS`` is kept
+    when it comes from ``default`` only. Anything else is a one-line error (exit 2)."""
+    value = _given(argv, "cpu_devices")
+    if value is None and _given(argv, run_key) is not None:
+        value = recorded_cpu_devices(_given(argv, run_key)) or "null"
+    if value is None:
+        if default is None or _flag_count() is not None:
+            return _flag_count()
+        value = default
+    if value in ("null", "None", ""):
+        return _flag_count()
+    if value == "auto":
+        value = str(core_count())
+    if not value.isdigit() or int(value) < 1:
+        import sys
+
+        print(f"error: cpu_devices must be a positive integer or auto, got {value!r}", file=sys.stderr)
+        raise SystemExit(2)
+    flags = re.sub(_FLAG + r"=\d+", "", os.environ.get("XLA_FLAGS", ""))
+    os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={value}".strip()
+    return int(value)
 
 
 def configure_compile_cache() -> None:

@@ -17,9 +17,10 @@ class ShardingError(ValueError):
 
 
 def learner_mesh(n_learners: int, devices: int | None = None, pad: bool = True) -> tuple[Mesh, int]:
-    """A mesh over ``devices`` devices (default: all) and the padded batch size (a multiple of it)."""
+    """A mesh over ``devices`` devices (default: all, at most one per learner) and the padded batch
+    size (a multiple of the device count)."""
     avail = jax.devices()
-    d = len(avail) if devices is None else int(devices)
+    d = min(len(avail), n_learners) if devices is None else int(devices)
     if d > len(avail):
         raise ShardingError(f"devices={d} but only {len(avail)} {avail[0].platform} devices are visible "
                             f"(on the CPU, set XLA_FLAGS=--xla_force_host_platform_device_count={d})")
@@ -28,6 +29,11 @@ def learner_mesh(n_learners: int, devices: int | None = None, pad: bool = True) 
         raise ShardingError(f"{n_learners} learners do not divide evenly over {d} devices; "
                             f"use a multiple of {d} or pad=true")
     return Mesh(np.asarray(avail[:d]), ("learners",), axis_types=(jax.sharding.AxisType.Auto,)), padded
+
+
+def cpu_device_count() -> int:
+    """XLA's CPU devices in this process (``cpu_devices=N`` of the training command, before JAX started)."""
+    return len(jax.devices("cpu"))
 
 
 def spec(mesh: Mesh) -> NamedSharding:

@@ -3,13 +3,30 @@ method:
   norm: l2
   dn_floor: eig
   abbreviate: true
+  hold_first: false
   intervals:
   - 0.3
+  abbreviate_distance: joints
   grad_clip: .inf
   trace_max: 1.0
 task:
   name: nav
-  env: {}
+  env:
+    start:
+    - -0.8
+    - 0.1
+    goal:
+    - 0.75
+    - 0.0
+    goal_radius: 0.15
+    max_power: 0.03
+    wind1: 0.01
+    wind2: 0.08
+    step_cost: -25.0
+    exit_penalty: -0.5
+    goal_reward: 1.0
+    max_time: 100.0
+    walls: true
 bf:
   kind: grid
   seed: 0
@@ -30,7 +47,9 @@ learner:
 sweep: {}
 devices: null
 pad: true
-cpu_devices: null
+cpu_devices: 2
+physics: null
+physics_threads: null
 loop:
   sync_actions: true
   finish_action: false

@@ -10,7 +10,22 @@ method:
   trace_max: .inf
 task:
   name: nav
-  env: {}
+  env:
+    start:
+    - -0.8
+    - 0.1
+    goal:
+    - 0.75
+    - 0.0
+    goal_radius: 0.15
+    max_power: 0.03
+    wind1: 0.01
+    wind2: 0.08
+    step_cost: -25.0
+    exit_penalty: -0.5
+    goal_reward: 1.0
+    max_time: 100.0
+    walls: true
 bf:
   kind: grid
   seed: 0
@@ -31,7 +46,9 @@ learner:
 sweep: {}
 devices: null
 pad: true
-cpu_devices: null
+cpu_devices: 2
+physics: null
+physics_threads: null
 loop:
   sync_actions: true
   finish_action: false

@@ -3,6 +3,7 @@ method:
   norm: l2
   dn_floor: eig
   abbreviate: true
+  hold_first: false
   interval_ranges:
   - - 0.1
     - 0.5
@@ -10,11 +11,27 @@ method:
   C: 0.001
   eps: 0.0001
   interval_unit_from: centre
+  project_norm: null
   grad_clip: 1.0
   trace_max: .inf
 task:
   name: nav
-  env: {}
+  env:
+    start:
+    - -0.8
+    - 0.1
+    goal:
+    - 0.75
+    - 0.0
+    goal_radius: 0.15
+    max_power: 0.03
+    wind1: 0.01
+    wind2: 0.08
+    step_cost: -25.0
+    exit_penalty: -0.5
+    goal_reward: 1.0
+    max_time: 100.0
+    walls: true
 bf:
   kind: grid
   seed: 0
@@ -35,7 +52,9 @@ learner:
 sweep: {}
 devices: null
 pad: true
-cpu_devices: null
+cpu_devices: 2
+physics: null
+physics_threads: null
 loop:
   sync_actions: true
   finish_action: false
