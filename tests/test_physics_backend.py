@@ -103,7 +103,7 @@ import jax
 import numpy as np
 from wfjax.cli.train import compose
 from wfjax.cli.run import Run
-from wfjax.envs.humanoid_physics import usable_cores
+from wfjax.envs.humanoid_physics import default_threads, usable_cores
 
 out, bf = Path(sys.argv[1]), sys.argv[2]
 assert len(jax.devices()) == 2
@@ -115,12 +115,15 @@ for name, extra in (("sharded", []), ("single", ["devices=1"])):
     assert (run.mesh.devices.size, run.n_padded) == ((2, 4) if name == "sharded" else (1, 3))
     assert run.env.engine.threads == max(1, usable_cores() // 2)  # the devices' Batches share the cores
     np.save(out / f"{name}.npy", np.asarray(run.carry[1].returns)[:3])
+jax.default_backend = lambda: "gpu"  # physics on the host of another backend: the CPU devices run nothing
+assert default_threads() == usable_cores()
 """
 
 
 def test_each_cpu_device_steps_its_own_block(tmp_path, bf):
     """Two CPU devices: each device's callback steps its block of learners in its own Batch, on half
-    the cores by default; the per-learner returns equal the one-device run's."""
+    the cores by default (all of them when another backend trains); the per-learner returns equal the
+    one-device run's."""
     import os
     import subprocess
     import sys
