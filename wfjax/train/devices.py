@@ -52,12 +52,13 @@ def _flag_count() -> int | None:
 
 
 def configure_from_argv(argv: list[str], default: str | None = DEFAULT, run_key: str = "resume") -> int | None:
-    """Set XLA's CPU device count before JAX is imported and return it (None: XLA's own, one device).
+    """Set XLA's CPU device count before JAX is imported and return it (None: XLA's own single device).
 
     The count comes from ``cpu_devices=N|auto|null`` among the overrides, else from the
     ``config.yaml`` of the run folder named by ``run_key=`` (the count the run was trained with),
-    else from ``default``; ``auto`` is :func:`core_count`. A count already in ``XLA_FLAGS`` is kept
-    when it comes from ``default`` only. Anything else is a one-line error (exit 2)."""
+    else from ``default``; ``auto`` is :func:`core_count`, ``null`` leaves ``XLA_FLAGS`` as it is.
+    A count already in ``XLA_FLAGS`` wins over ``default``, not over the other two. Any other value
+    is a one-line error (exit 2)."""
     value = _given(argv, "cpu_devices")
     if value is None and _given(argv, run_key) is not None:
         value = recorded_cpu_devices(_given(argv, run_key)) or "null"
