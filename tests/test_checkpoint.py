@@ -289,11 +289,11 @@ def test_resume_compares_overrides_with_the_runs_own_config(runs, capsys, tmp_pa
 
 
 def test_the_cpu_device_count_is_recorded_not_compared(runs, tmp_path):
-    """config.yaml records the CPU devices the run trained on (this process: one); a run recorded
+    """config.yaml records the CPU devices the run trained on (here: one); a run recorded
     with another count (or with null, as before the auto default) rebuilds and restores unchanged,
     since the count says how the run was trained, not what it is."""
     tmp, a, _ = runs
-    assert a.resolved["cpu_devices"] == len(jax.devices("cpu")) == 1
+    assert a.resolved["cpu_devices"] == a.mesh.devices.size == 1
     assert "cpu_devices: 1\n" in (tmp / "a" / "config.yaml").read_text()
     ref = a.restore()[0]
     for recorded in ("3", "null"):

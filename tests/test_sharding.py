@@ -56,6 +56,7 @@ SCRIPT = textwrap.dedent("""
         run.train(progress=False)
         L, rec = run.carry
         res[name] = {"n": run.n, "n_padded": run.n_padded, "mesh_devices": int(run.mesh.devices.size),
+                     "cpu_devices": run.resolved["cpu_devices"],
                      "carry_devices": len(rec.returns.sharding.device_set),
                      "leaf_devices": sorted({len(x.sharding.device_set) for x in jax.tree.leaves(run.carry)})}
         np.savez(out / name / "carry.npz", returns=np.asarray(rec.returns), lengths=np.asarray(rec.lengths),
@@ -102,12 +103,22 @@ def test_learner_mesh_on_this_process():
         sharding.learner_mesh(5, visible + 1)
 
 
+def test_recorded_cpu_devices_are_the_meshs_and_none_off_the_cpu():
+    from types import SimpleNamespace
+
+    mesh, _ = sharding.learner_mesh(5)
+    assert sharding.cpu_devices_of(mesh) == mesh.devices.size
+    gpus = SimpleNamespace(devices=np.array([SimpleNamespace(platform="gpu")] * 2))
+    assert sharding.cpu_devices_of(gpus) is None
+
+
 def test_sharded_padded_run_equals_unsharded(two_device_runs):
     path, res, runs = two_device_runs
     sh, single = res["sharded"], res["single"]
     assert sh["n"] == 3 and sh["n_padded"] == 4 and sh["mesh_devices"] == 2
     assert sh["carry_devices"] == 2 and sh["leaf_devices"] == [2], sh  # really split over both devices
     assert single["n_padded"] == 3 and single["mesh_devices"] == 1 and single["carry_devices"] == 1
+    assert (sh["cpu_devices"], single["cpu_devices"]) == (2, 1)  # what config.yaml records: the mesh's CPU devices
     a, b = runs["sharded"], runs["single"]
     for k in ("returns", "lengths", "outcomes", "episode", "env_steps"):
         np.testing.assert_array_equal(a[k][:3], b[k], err_msg=k)

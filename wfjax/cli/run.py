@@ -87,9 +87,6 @@ class Run:
     def __init__(self, cfg: dict, run_dir: Path):
         self.config = c = config_mod.build(cfg)
         self.env, self.aset, self.lcfg, self.loop = c.env, c.aset, c.learner, c.loop
-        # written to config.yaml (with the CPU device count this process trains on, which resume and
-        # evaluation reuse: the checkpoints hold the batch padded to it); its hash tags the checkpoints
-        self.resolved = {**c.resolved, "cpu_devices": sharding.cpu_device_count()}
         self.trainer = Trainer(self.env, self.aset, self.lcfg, self.loop)
         self.dir = Path(run_dir)
         self.chunk = c.run.chunk
@@ -97,6 +94,9 @@ class Run:
         self.settings = sweep.grid(c.sweep)
         self.n = len(self.settings) * self.seeds  # real learners (setting-major: setting·seeds + seed)
         self.mesh, self.n_padded = sharding.learner_mesh(self.n, c.run.devices, c.run.pad)
+        # written to config.yaml (with the CPU devices the run trains on, which resume and evaluation
+        # reuse: the checkpoints hold the batch padded to them); its hash tags the checkpoints
+        self.resolved = {**c.resolved, "cpu_devices": sharding.cpu_devices_of(self.mesh)}
         self.lock = RunLock(self.dir)
 
     def carry_shapes(self, n: int | None = None):

@@ -31,9 +31,10 @@ def learner_mesh(n_learners: int, devices: int | None = None, pad: bool = True) 
     return Mesh(np.asarray(avail[:d]), ("learners",), axis_types=(jax.sharding.AxisType.Auto,)), padded
 
 
-def cpu_device_count() -> int:
-    """XLA's CPU devices in this process (``cpu_devices=N`` of the training command, before JAX started)."""
-    return len(jax.devices("cpu"))
+def cpu_devices_of(mesh: Mesh) -> int | None:
+    """The CPU devices ``mesh`` trains on (None when it is on another platform, whose runs leave
+    the CPU device count alone on resume and evaluation)."""
+    return int(mesh.devices.size) if mesh.devices.flat[0].platform == "cpu" else None
 
 
 def spec(mesh: Mesh) -> NamedSharding:
