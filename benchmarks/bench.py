@@ -187,7 +187,7 @@ def replay_c_rate(env, env_state, window, repeats: int = 2) -> dict:
     from mujoco import batch as mjbatch
 
     from wfjax.envs import humanoid_model as hm
-    from wfjax.envs.humanoid_physics import usable_cores
+    from wfjax.envs import usable_cores
 
     eng = env.engine
     q, moved, reset = (np.asarray(a) for a in window)

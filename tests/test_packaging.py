@@ -126,11 +126,12 @@ FLAG = "--xla_force_host_platform_device_count"
     (["cpu_devices=null"], 7, "auto", 7),
 ])
 def test_cpu_devices_flag(monkeypatch, argv, env_count, default, expected):
-    from wfjax.train.devices import configure_from_argv, core_count
+    from wfjax.envs import usable_cores
+    from wfjax.train.devices import configure_from_argv
 
     monkeypatch.setenv("XLA_FLAGS", f"--xla_cpu_foo=1 {FLAG}={env_count}" if env_count else "--xla_cpu_foo=1")
     count = configure_from_argv(argv, default=default)
-    want = core_count() if expected == "cores" else expected
+    want = usable_cores() if expected == "cores" else expected
     assert count == want
     flags = os.environ["XLA_FLAGS"].split()
     assert flags[0] == "--xla_cpu_foo=1" and flags[1:] == ([f"{FLAG}={want}"] if want else [])
@@ -145,12 +146,13 @@ def test_cpu_devices_flag(monkeypatch, argv, env_count, default, expected):
 ])
 @pytest.mark.parametrize("key, default", [("resume", "auto"), ("run", None)])
 def test_cpu_devices_of_a_resumed_or_evaluated_run(tmp_path, monkeypatch, recorded, given, expected, key, default):
-    from wfjax.train.devices import configure_from_argv, core_count
+    from wfjax.envs import usable_cores
+    from wfjax.train.devices import configure_from_argv
 
     monkeypatch.delenv("XLA_FLAGS", raising=False)
     (tmp_path / "config.yaml").write_text(f"method:\n  name: dcob\n{recorded}\n")
     count = configure_from_argv([f"{key}={tmp_path}", *given], default=default, run_key=key)
-    assert count == (core_count() if expected == "cores" else expected)
+    assert count == (usable_cores() if expected == "cores" else expected)
     monkeypatch.delenv("XLA_FLAGS", raising=False)
     assert configure_from_argv([f"{key}={tmp_path / 'absent'}"], default=default, run_key=key) is None
 

@@ -103,7 +103,8 @@ import jax
 import numpy as np
 from wfjax.cli.train import compose
 from wfjax.cli.run import Run
-from wfjax.envs.humanoid_physics import default_threads, usable_cores
+from wfjax.envs import usable_cores
+from wfjax.envs.humanoid_physics import default_threads
 
 out, bf = Path(sys.argv[1]), sys.argv[2]
 assert len(jax.devices()) == 2

@@ -114,13 +114,14 @@ class Config:
 
     @property
     def resolved(self) -> dict:
-        """The configuration as a run folder's ``config.yaml`` holds it (checkpoints store its hash)."""
+        """The configuration as a run folder's ``config.yaml`` holds it (checkpoints store its hash),
+        less the CPU devices the run trains on, which :class:`~wfjax.cli.run.Run` adds."""
         r = self.run
         return {"method": {"name": self.method.name, **self.method.as_dict()},
                 "task": {"name": self.task, "env": dict(self.task_env)}, "bf": dict(self.bf), "seeds": r.seeds,
                 "seed": r.seed, "episodes": r.episodes, "chunk": r.chunk, "learner": self.learner.schedule(),
                 "sweep": {k: list(v) for k, v in self.sweep.items()}, "devices": r.devices, "pad": r.pad,
-                "cpu_devices": self.session.cpu_devices, "physics": self.env.physics if self.env.capabilities.physics_engine else None,
+                "physics": self.env.physics if self.env.capabilities.physics_engine else None,
                 "physics_threads": r.physics_threads, "loop": self.loop.as_dict()}
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 
 # task name -> (module:class, the constructor keywords that make the class that task)
 TASKS = {"nav": ("nav:Navigation", {}), "crawl": ("humanoid:Humanoid", {"task": "crawl"}),
@@ -22,3 +23,12 @@ def build_env(task: str, physics: str = "auto", physics_threads: int = 0, **opti
     cls = env_class(task)
     engine = {"physics": physics, "physics_threads": physics_threads} if cls.capabilities.physics_engine else {}
     return cls(**TASKS[task][1], **engine, **options)
+
+
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity), at least 1: C MuJoCo's default threads and
+    the training command's ``cpu_devices=auto`` (imports nothing heavy)."""
+    try:
+        return max(len(os.sched_getaffinity(0)), 1)
+    except AttributeError:  # no sched_getaffinity (macOS)
+        return os.cpu_count() or 1

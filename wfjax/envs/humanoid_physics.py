@@ -28,7 +28,6 @@ Both engines integrate MuJoCo's ``implicitfast`` step with the PD law as positio
 
 from __future__ import annotations
 
-import os
 import threading
 from typing import NamedTuple
 
@@ -39,6 +38,7 @@ import mujoco
 import numpy as np
 
 from wfjax.envs import humanoid_model as hm
+from wfjax.envs import usable_cores
 from wfjax.envs import mj_ffi
 
 PHYSICS = ("auto", "mujoco", "mjx")
@@ -317,15 +317,10 @@ class MujocoPhysics:
                       qvel=jnp.asarray(row[o_v:o_v + self.nv], jnp.float32))
 
 
-def usable_cores() -> int:
-    """The cores this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
 def default_threads() -> int:
     """Worker threads of ``physics_threads=0``: the usable cores shared out among JAX's CPU devices.
     With ``cpu_devices=N`` every device steps its own block of learners in its own Batch, all at
     once, so N Batches of ``cores // N`` threads fill the machine without oversubscribing it. Under
     another backend (physics on the host) the CPU devices run nothing, so one Batch gets every core."""
-    cpu = jax.devices("cpu") if jax.default_backend() == "cpu" else [None]
-    return max(1, usable_cores() // len(cpu))
+    blocks = len(jax.devices("cpu")) if jax.default_backend() == "cpu" else 1
+    return max(1, usable_cores() // blocks)

@@ -16,16 +16,10 @@ import os
 import re
 from pathlib import Path
 
+from ..envs import usable_cores  # the envs package itself imports nothing heavy
+
 DEFAULT = "auto"  # the training command's cpu_devices (the schema's and config.yaml's default too)
 _FLAG = "--xla_force_host_platform_device_count"
-
-
-def core_count() -> int:
-    """Cores this process may run on (its CPU affinity), at least 1."""
-    try:
-        return max(len(os.sched_getaffinity(0)), 1)
-    except AttributeError:  # no sched_getaffinity (macOS)
-        return os.cpu_count() or 1
 
 
 def _given(argv: list[str], key: str) -> str | None:
@@ -56,7 +50,7 @@ def configure_from_argv(argv: list[str], default: str | None = DEFAULT, run_key:
 
     The count comes from ``cpu_devices=N|auto|null`` among the overrides, else from the
     ``config.yaml`` of the run folder named by ``run_key=`` (the count the run was trained with),
-    else from ``default``; ``auto`` is :func:`core_count`, ``null`` leaves ``XLA_FLAGS`` as it is.
+    else from ``default``; ``auto`` is :func:`~wfjax.envs.usable_cores`, ``null`` leaves ``XLA_FLAGS`` as it is.
     A count already in ``XLA_FLAGS`` wins over ``default``, not over the other two. Any other value
     is a one-line error (exit 2)."""
     value = _given(argv, "cpu_devices")
@@ -69,7 +63,7 @@ def configure_from_argv(argv: list[str], default: str | None = DEFAULT, run_key:
     if value in ("null", "None", ""):
         return _flag_count()
     if value == "auto":
-        value = str(core_count())
+        value = str(usable_cores())
     if not value.isdigit() or int(value) < 1:
         import sys
 
