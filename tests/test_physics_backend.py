@@ -88,6 +88,26 @@ def test_physics_auto_is_c_mujoco_on_the_cpu():
     assert env.physics == "mujoco" and c.resolved["physics"] == "mujoco" and env.cpu_microbatch == 0
 
 
+def test_a_batch_gets_at_most_one_thread_per_simulation():
+    """The threads fitted to the run's mesh (share_cores) bound each Batch, which never runs more
+    threads than it has simulations (a 1-learner block steps on one); an explicit count is kept."""
+    from wfjax.envs.humanoid_physics import make_physics
+    from wfjax.envs.humanoid_model import PhysicsConfig
+
+    from wfjax.envs import usable_cores
+
+    eng = make_physics("mujoco", PhysicsConfig(), 0)
+    eng.share_cores(1)
+    assert eng.threads == usable_cores()
+    eng.share_cores(10 * usable_cores())
+    assert eng.threads == 1
+    eng.threads = 3  # as fitted on a 3-core machine
+    assert [eng._batch(n)[0].nthread for n in (1, 2, 5)] == [1, 2, 3]
+    fixed = make_physics("mujoco", PhysicsConfig(), 2)
+    fixed.share_cores(64)
+    assert fixed.threads == 2
+
+
 def test_sweep_with_the_c_backend(tmp_path, bf):
     """A 2-setting sweep x 2 seeds as one batch: one callback steps all four learners."""
     run = Run(compose(_args(bf, tmp_path, "s", "seeds=2", "sweep.tau0=[0.1,5.0]", "checkpoint.enabled=false")),
@@ -114,8 +134,12 @@ for name, extra in (("sharded", []), ("single", ["devices=1"])):
     run = Run(compose(args + extra), out / name)
     run.train(progress=False)
     assert (run.mesh.devices.size, run.n_padded) == ((2, 4) if name == "sharded" else (1, 3))
-    assert run.env.engine.threads == max(1, usable_cores() // 2)  # the devices' Batches share the cores
+    # the Batches of the mesh's devices share the cores; one device (devices=1) gets all of them
+    assert run.env.engine.threads == max(1, usable_cores() // run.mesh.devices.size), name
     np.save(out / f"{name}.npy", np.asarray(run.carry[1].returns)[:3])
+run = Run(compose(args[:-1] + ["name=explicit", "physics_threads=5", "devices=1"]), out / "explicit")
+assert run.env.engine.threads == 5  # an explicit count is kept
+assert default_threads() == max(1, usable_cores() // 2) and default_threads(1) == usable_cores()
 jax.default_backend = lambda: "gpu"  # physics on the host of another backend: the CPU devices run nothing
 assert default_threads() == usable_cores()
 """

@@ -97,6 +97,8 @@ class Run:
         # written to config.yaml (with the CPU devices the run trains on, which resume and evaluation
         # reuse: the checkpoints hold the batch padded to them); its hash tags the checkpoints
         self.resolved = {**c.resolved, "cpu_devices": sharding.cpu_devices_of(self.mesh)}
+        if self.env.capabilities.physics_engine:  # one C MuJoCo Batch per CPU device of the mesh
+            self.env.share_cores(sharding.cpu_devices_of(self.mesh) or 1)
         self.lock = RunLock(self.dir)
 
     def carry_shapes(self, n: int | None = None):

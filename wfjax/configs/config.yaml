@@ -38,7 +38,7 @@ sweep:             # lists expand into a grid x seeds trained as one batch, e.g.
   tau_min: null
 
 physics: auto      # humanoid physics engine: auto (C MuJoCo when JAX's backend is the CPU, else MJX), mujoco, mjx
-physics_threads: null  # C MuJoCo worker threads per CPU device (null: the cores / cpu_devices); results do not depend on it
+physics_threads: null  # C MuJoCo worker threads per CPU device (null: the cores / the run's CPU devices); results do not depend on it
 devices: null      # shard the learner axis over this many local devices (null: all); see README
 cpu_devices: auto  # split the CPU into this many XLA devices (auto: the core count; null: XLA's own, one device);
                    # scripts/train.py and wfjax-train, which record the count in config.yaml (resume and

@@ -329,7 +329,7 @@ class RunConfig(Section):
     devices: int | None = opt(None, as_opt_int)  # shard the learner axis over this many devices (None: all)
     pad: bool = opt(True, as_bool)  # pad the batch to a multiple of the device count
     physics: str = opt("auto")  # humanoid physics engine: auto (C MuJoCo on the CPU backend, else MJX), mujoco, mjx
-    physics_threads: int | None = opt(None, as_opt_int)  # C MuJoCo threads per CPU device (None: cores / CPU devices)
+    physics_threads: int | None = opt(None, as_opt_int)  # C MuJoCo threads per CPU device (None: cores / the run's CPU devices)
 
     def check(self) -> None:
         _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
@@ -338,7 +338,7 @@ class RunConfig(Section):
         _check(self.devices is None or self.devices >= 1, f"devices must be >= 1 or null, got {self.devices}")
         _check(self.physics in PHYSICS, f"physics must be one of {', '.join(PHYSICS)}, got {self.physics!r}")
         _check(self.physics_threads is None or self.physics_threads >= 1,
-               f"physics_threads must be >= 1 (null: the cores shared among the CPU devices), got {self.physics_threads}")
+               f"physics_threads must be >= 1 (null: the cores shared among the run's CPU devices), got {self.physics_threads}")
 
 
 # -- run-time settings of one invocation (may change on resume) ---------------------------------------

@@ -56,7 +56,8 @@ class Capabilities:
     goal_state: bool = False  # episodes can end in a goal state (OUTCOME_SUCCESS), e.g. the maze's goal disc
     draws_map: bool = False  # x is a position on a 2-D map: greedy paths are drawn (map.png, eval-map.png)
     renders_video: bool = False  # has a MuJoCo model ``mj_model`` and ``qpos(state)``: episodes render to video
-    physics_engine: bool = False  # steps a physics engine: ``physics`` (its name, chosen by ``physics=``), ``n_sub``
+    physics_engine: bool = False  # steps a physics engine: ``physics`` (its name, chosen by ``physics=``), ``n_sub``,
+    # ``share_cores(blocks)`` (fits its host threads to the run's mesh)
 
 
 class Env(Protocol):

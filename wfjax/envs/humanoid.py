@@ -91,7 +91,8 @@ class Humanoid:
         pair list (crawl fidelity study, results/humanoid_fidelity).
       physics: "auto" (C MuJoCo on the CPU backend, MJX otherwise), "mujoco" or "mjx".
       physics_threads: C MuJoCo worker threads (0: the usable cores shared among JAX's CPU devices,
-        :func:`~wfjax.envs.humanoid_physics.default_threads`); results do not depend on it.
+        :func:`~wfjax.envs.humanoid_physics.default_threads`, which :meth:`share_cores` refits to
+        the devices a run trains on); results do not depend on it.
     The object is hashable by identity and holds the engine; close over it (do not pass it to jit).
     """
 
@@ -162,6 +163,12 @@ class Humanoid:
         # materialised by jit so that its arrays are committed like step outputs: a state from
         # reset() and one from step() then hit the same compiled step (one compilation).
         self._state0 = jax.jit(self._initial_state)()
+
+    def share_cores(self, blocks: int) -> None:
+        """Fit C MuJoCo's default threads (``physics_threads`` unset) to a run that steps ``blocks``
+        blocks of learners at once, one Batch per block
+        (:meth:`~wfjax.envs.humanoid_physics.MujocoPhysics.share_cores`); results do not depend on it."""
+        self.engine.share_cores(blocks)
 
     @property
     def cpu_microbatch(self) -> int:

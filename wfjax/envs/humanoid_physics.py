@@ -146,6 +146,9 @@ class MjxPhysics:
     name = "mjx"
     cpu_microbatch = 32  # XLA's CPU runtime deadlocks on larger vmapped MJX steps (wfjax.core.batching)
 
+    def share_cores(self, blocks: int) -> None:
+        """Nothing to fit: MJX is traced into the loop (XLA's own threads)."""
+
     def __init__(self, mj_model: mujoco.MjModel, n_sub: int):
         mjx = import_mjx()
         self.n_sub = n_sub
@@ -203,6 +206,7 @@ class MujocoPhysics:
 
     def __init__(self, mj_model: mujoco.MjModel, n_sub: int, threads: int = 0, ffi: bool | None = None):
         self.n_sub = n_sub
+        self.auto_threads = not threads  # physics_threads=0: share_cores may refit them to the run's mesh
         self.threads = int(threads) or default_threads()
         # the XLA FFI handler (no Python in the step) where it builds and JAX runs on the CPU; else
         # the pure_callback (also the path of physics=mujoco under a GPU backend: physics on the host)
@@ -224,6 +228,13 @@ class MujocoPhysics:
                                             qvel=d0.qvel.astype(np.float32)))  # no XLA op (a compile) each
         self._batches: dict[tuple[int, int], object] = {}
         self._lock = threading.Lock()
+
+    def share_cores(self, blocks: int) -> None:
+        """Fit the default threads to the run: ``blocks`` Batches that step at once, one per CPU
+        device of the run's mesh (:func:`default_threads`); an explicit count is kept. Call before
+        the first trace (the FFI call carries the count)."""
+        if self.auto_threads:
+            self.threads = default_threads(blocks)
 
     def initial(self) -> MjPhys:
         return self._phys0
@@ -269,7 +280,7 @@ class MujocoPhysics:
         key = (threading.get_ident(), nsim)
         entry = self._batches.get(key)
         if entry is None:
-            b = mjbatch.Batch(self.model, nsim=nsim, nthread=self.threads)
+            b = mjbatch.Batch(self.model, nsim=nsim, nthread=min(self.threads, nsim))  # more would only wait
             n = self.n_sub
             bufs = {"qpos": np.empty((nsim, n, self.nq)), "qvel": np.empty((nsim, n, self.nv)),
                     "sensordata": np.empty((nsim, n, hm.N_LINKS))}
@@ -317,10 +328,13 @@ class MujocoPhysics:
                       qvel=jnp.asarray(row[o_v:o_v + self.nv], jnp.float32))
 
 
-def default_threads() -> int:
-    """Worker threads of ``physics_threads=0``: the usable cores shared out among JAX's CPU devices.
-    With ``cpu_devices=N`` every device steps its own block of learners in its own Batch, all at
-    once, so N Batches of ``cores // N`` threads fill the machine without oversubscribing it. Under
-    another backend (physics on the host) the CPU devices run nothing, so one Batch gets every core."""
-    blocks = len(jax.devices("cpu")) if jax.default_backend() == "cpu" else 1
-    return max(1, usable_cores() // blocks)
+def default_threads(blocks: int | None = None) -> int:
+    """Worker threads of ``physics_threads=0``: the usable cores shared out among ``blocks`` Batches
+    that step at once. With ``cpu_devices=N`` every device of the run's mesh steps its own block of
+    learners in its own Batch, so N Batches of ``cores // N`` threads fill the machine without
+    oversubscribing it (a Batch of fewer simulations uses one thread per simulation). ``blocks``
+    defaults to JAX's CPU devices; under another backend (physics on the host) the CPU devices run
+    nothing, so one Batch gets every core."""
+    if blocks is None:
+        blocks = len(jax.devices("cpu")) if jax.default_backend() == "cpu" else 1
+    return max(1, usable_cores() // max(1, blocks))

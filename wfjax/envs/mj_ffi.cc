@@ -11,6 +11,7 @@
 // The model comes as a key (attribute "model": a hash of its MJB bytes, registered by
 // WfjaxMjRegister), not as its address, so that the compiled program is the same in every process
 // and JAX's persistent compilation cache can serve it to the next run.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -55,7 +56,7 @@ Scratch* scratch_for(const mjModel* m, int nsim, int nthread, int nsub) {
     auto fresh = std::make_unique<Scratch>();
     mjBatchConfig cfg;
     mjb_defaultConfig(&cfg);
-    cfg.nthread = nthread;
+    cfg.nthread = std::min(nthread, nsim);  // more threads than simulations would only wait
     char err[512] = "";
     fresh->batch = mjb_makeBatch(m, nsim, &cfg, err, sizeof(err));
     if (!fresh->batch) return nullptr;
