@@ -179,7 +179,8 @@ def replay_rate(env, env_state, window, microbatch: int, repeats: int = 2) -> di
 
 def replay_c_rate(env, env_state, window, repeats: int = 2) -> dict:
     """Seconds of raw C MuJoCo (``mujoco.batch``, no JAX) replaying a recorded window on the C
-    backend's model, as one Batch on every core of the process: per control step the whole batch
+    backend's model, as one Batch on every core of the process (at most one thread per simulation,
+    as the trainer's Batches): per control step the whole batch
     does the engine's ``n_sub`` substeps with the same records as the callback, learners that stood
     still get their state back, new episodes restart from the standing row. The physics floor of
     ``physics=mujoco`` on this machine, whatever the trainer's ``cpu_devices`` / ``physics_threads``."""
@@ -195,7 +196,7 @@ def replay_c_rate(env, env_state, window, repeats: int = 2) -> dict:
     fresh = eng.row(eng.initial())
     coupling = hm.coupling_matrix().astype(np.float64)
     B, T = moved.shape
-    threads = usable_cores()
+    threads = min(usable_cores(), B)
     b = mjbatch.Batch(eng.model, nsim=B, nthread=threads)
     ctrl = b.bind("ctrl")
     best = float("inf")
