@@ -91,10 +91,9 @@ def test_physics_auto_is_c_mujoco_on_the_cpu():
 def test_a_batch_gets_at_most_one_thread_per_simulation():
     """The threads fitted to the run's mesh (share_cores) bound each Batch, which never runs more
     threads than it has simulations (a 1-learner block steps on one); an explicit count is kept."""
-    from wfjax.envs.humanoid_physics import make_physics
-    from wfjax.envs.humanoid_model import PhysicsConfig
-
     from wfjax.envs import usable_cores
+    from wfjax.envs.humanoid_model import PhysicsConfig
+    from wfjax.envs.humanoid_physics import make_physics
 
     eng = make_physics("mujoco", PhysicsConfig(), 0)
     eng.share_cores(1)

@@ -146,9 +146,6 @@ class MjxPhysics:
     name = "mjx"
     cpu_microbatch = 32  # XLA's CPU runtime deadlocks on larger vmapped MJX steps (wfjax.core.batching)
 
-    def share_cores(self, blocks: int) -> None:
-        """Nothing to fit: MJX is traced into the loop (XLA's own threads)."""
-
     def __init__(self, mj_model: mujoco.MjModel, n_sub: int):
         mjx = import_mjx()
         self.n_sub = n_sub
@@ -158,6 +155,9 @@ class MjxPhysics:
         d0 = hm.standing_data(mj_model)
         # float32 leaves, time strongly typed (avoids a second compilation, stack.md)
         self._data0 = mjx.put_data(mj_model, d0).replace(time=jnp.zeros((), jnp.float32))
+
+    def share_cores(self, blocks: int) -> None:
+        """Nothing to fit: MJX is traced into the loop (XLA's own threads)."""
 
     def initial(self):
         return self._data0
