@@ -131,7 +131,9 @@ def test_interface_attributes(crawl):
     assert (env.obs_dim, env.q_dim, env.control_dt) == (21, 5, 0.005)
     assert env.max_steps == 4000 and Humanoid(task="jump", physics_dt=0.005).max_steps == 1000
     env.share_cores(1)  # both engines fit their host threads to a run's mesh (MJX: nothing to do)
-    assert env.physics == "mjx" or env.engine.threads >= 1
+    from wfjax.envs import usable_cores
+
+    assert env.physics == "mjx" or env.engine.threads == usable_cores()  # one Batch: every core
     x = jnp.arange(21.0)
     np.testing.assert_array_equal(env.cp(x), x[5:10])
     np.testing.assert_array_equal(env.cd(x), x[16:21])
