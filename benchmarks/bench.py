@@ -262,7 +262,7 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
                 c_rep = replay_c_rate(run.env, env0, window, repeats)
                 out |= {"replay_c_seconds": c_rep["seconds"], "raw_c_threads": c_rep["threads"],
                         "trainer_devices": int(run.mesh.devices.size),  # and the threads each device's Batch ran:
-                        "trainer_physics_threads": min(run.env.engine.threads, run.n_padded // run.mesh.devices.size),
+                        "trainer_physics_threads": run.env.engine.batch_threads(run.n_padded // run.mesh.devices.size),
                         "overhead_vs_raw_c": round((dt / steps) / (c_rep["seconds"] / c_rep["control_steps"]) - 1, 4)}
             # per control step: the recording (same code, compiled apart) may round differently
             out |= {"window_seconds": round(dt, 4), "window_control_steps": steps, "replay_seconds": rep["seconds"],

@@ -96,9 +96,10 @@ class Run:
         self.mesh, self.n_padded = sharding.learner_mesh(self.n, c.run.devices, c.run.pad)
         # written to config.yaml (with the CPU devices the run trains on, which resume and evaluation
         # reuse: the checkpoints hold the batch padded to them); its hash tags the checkpoints
-        self.resolved = {**c.resolved, "cpu_devices": sharding.cpu_devices_of(self.mesh)}
+        cpu_devices = sharding.cpu_devices_of(self.mesh)
+        self.resolved = {**c.resolved, "cpu_devices": cpu_devices}
         if self.env.capabilities.physics_engine:  # one C MuJoCo Batch per CPU device of the mesh
-            self.env.share_cores(sharding.cpu_devices_of(self.mesh) or 1)
+            self.env.share_cores(cpu_devices or 1)
         self.lock = RunLock(self.dir)
 
     def carry_shapes(self, n: int | None = None):

@@ -236,6 +236,11 @@ class MujocoPhysics:
         if self.auto_threads:
             self.threads = default_threads(blocks)
 
+    def batch_threads(self, nsim: int) -> int:
+        """Threads of a Batch of ``nsim`` simulations: more than one per simulation would only wait
+        (``mj_ffi.cc`` applies the same rule)."""
+        return min(self.threads, nsim)
+
     def initial(self) -> MjPhys:
         return self._phys0
 
@@ -280,7 +285,7 @@ class MujocoPhysics:
         key = (threading.get_ident(), nsim)
         entry = self._batches.get(key)
         if entry is None:
-            b = mjbatch.Batch(self.model, nsim=nsim, nthread=min(self.threads, nsim))  # more would only wait
+            b = mjbatch.Batch(self.model, nsim=nsim, nthread=self.batch_threads(nsim))
             n = self.n_sub
             bufs = {"qpos": np.empty((nsim, n, self.nq)), "qvel": np.empty((nsim, n, self.nv)),
                     "sensordata": np.empty((nsim, n, hm.N_LINKS))}
