@@ -148,10 +148,36 @@ def test_sharding_errors_are_one_line(tmp_path, args, words):
     assert not out.exists()
 
 
+def test_a_run_resumes_on_another_cpu_device_count(two_device_runs, tmp_path):
+    """cpu_devices= may change on resume: the checkpoint's batch, padded to the old count (3 learners
+    on 2 devices: 4), is re-padded to the new one (1 device: 3), and the learners go on as if
+    nothing had happened (the uninterrupted runs of the fixture, on 2 devices and on 1)."""
+    from wfjax.io.checkpoint import Checkpoints
+
+    path, _, _ = two_device_runs
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["JAX_PLATFORMS"] = "cpu"
+    train = [sys.executable, str(REPO / "scripts" / "train.py")]
+    p = subprocess.run(train + ["seeds=3", "episodes=20", "chunk=50", "cpu_devices=2", "time_limit_s=1e-9",
+                                f"out={tmp_path}", "name=r", "progress=false"],
+                       capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    run = tmp_path / "r"
+    assert json.loads((run / "summary.json").read_text())["stopped_by_time_limit"] is True
+    assert Checkpoints(run, create=False).stored_batch(1) == 4
+    p = subprocess.run(train + [f"resume={run}", "cpu_devices=1", "progress=false"],
+                       capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "from checkpoint step 1 " in p.stderr, p.stderr[-2000:]
+    ckpts = Checkpoints(run, create=False)
+    assert ckpts.stored_batch(ckpts.latest()) == 3 and "cpu_devices: 1\n" in (run / "config.yaml").read_text()
+    for name in ("returns", "lengths", "outcomes"):
+        assert (run / f"{name}.csv").read_text() == (path / "single" / f"{name}.csv").read_text(), name
+
+
 def test_a_sharded_run_evaluates_in_a_fresh_process(tmp_path):
-    """The run's config.yaml records its CPU device count, and evaluation splits the CPU the same way:
-    the checkpoint holds the batch padded to it (3 learners on 2 devices: 4), which one device
-    could not restore."""
+    """The run's config.yaml records its CPU device count, and evaluation splits the CPU the same way
+    (the checkpoint holds the batch padded to it: 3 learners on 2 devices, 4)."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env["JAX_PLATFORMS"] = "cpu"
     p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), "seeds=3", "episodes=10", "chunk=50",

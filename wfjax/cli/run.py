@@ -95,7 +95,7 @@ class Run:
         self.n = len(self.settings) * self.seeds  # real learners (setting-major: setting·seeds + seed)
         self.mesh, self.n_padded = sharding.learner_mesh(self.n, c.run.devices, c.run.pad)
         # written to config.yaml (with the CPU devices the run trains on, which resume and evaluation
-        # reuse: the checkpoints hold the batch padded to them); its hash tags the checkpoints
+        # reuse by default, so that they compute bitwise as the run did); its hash tags the checkpoints
         cpu_devices = sharding.cpu_devices_of(self.mesh)
         self.resolved = {**c.resolved, "cpu_devices": cpu_devices}
         if self.env.capabilities.physics_engine:  # one C MuJoCo Batch per CPU device of the mesh
@@ -226,11 +226,26 @@ class Run:
                   "using these defaults", file=sys.stderr)
         return run
 
-    def abstract_carry(self):
-        """ShapeDtypeStructs (with the learner sharding) of the carry ``init`` makes: the restore target."""
-        from ..io.checkpoint import with_sharding
+    def abstract_carry(self, n: int | None = None):
+        """ShapeDtypeStructs of the carry of ``n`` learners (default: this run's padded batch, with the
+        learner sharding): the restore target. A checkpoint saved on another CPU device count holds
+        the batch padded to that count; it is read onto one device and re-padded (:meth:`repad`)."""
+        from ..io.checkpoint import CheckpointError, with_sharding
 
-        return with_sharding(jax.eval_shape(self.init), sharding.spec(self.mesh))
+        if n is None or n == self.n_padded:
+            return with_sharding(jax.eval_shape(self.init), sharding.spec(self.mesh))
+        if n < self.n:
+            raise CheckpointError(f"the checkpoint's batch of {n} learners does not match the run's {self.n} learners")
+        return with_sharding(self.carry_shapes(n), jax.sharding.SingleDeviceSharding(self.mesh.devices.flat[0]))
+
+    def repad(self, carry):
+        """``carry`` with this run's padded batch and sharding: its real learners, then the padding
+        learners of :meth:`init` (which start finished), in place of another device count's padding."""
+        if jax.tree.leaves(carry)[0].shape[0] == self.n_padded:
+            return carry
+        n, fresh = self.n, self.init()
+        joined = jax.tree.map(lambda c, f: np.concatenate([np.asarray(c)[:n], np.asarray(f)[n:]]), carry, fresh)
+        return jax.device_put(joined, sharding.spec(self.mesh))
 
     def checkpoints(self, keep: int | None = 3, create: bool = True):
         from ..io.checkpoint import Checkpoints
@@ -238,9 +253,11 @@ class Run:
         return Checkpoints(self.dir, keep=keep, create=create)
 
     def restore(self, step: int | None = None, checkpoints=None):
-        """(carry, meta, step) of checkpoint ``step`` (None: the latest readable one) of this run."""
+        """(carry, meta, step) of checkpoint ``step`` (None: the latest readable one) of this run,
+        re-padded to this run's batch when it was saved on another CPU device count."""
         ckpts = checkpoints or self.checkpoints(keep=None, create=False)
-        return ckpts.restore(self.abstract_carry(), step, config=self.resolved)
+        carry, meta, step = ckpts.restore(self.abstract_carry, step, config=self.resolved)
+        return self.repad(carry), meta, step
 
     def checkpoint_meta(self, carry, chunks: int, reason: str) -> dict:
         from ..io.checkpoint import config_hash

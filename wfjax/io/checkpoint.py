@@ -428,9 +428,16 @@ class Checkpoints:
             raise CheckpointError(f"checkpoint step {step} in {self.path} is unreadable (no array metadata)")
         return leaf_table(md)
 
+    def stored_batch(self, step: int) -> int | None:
+        """The leading (learner) axis of the arrays of ``step`` (None: no arrays or scalars only)."""
+        shapes = [shape for shape, _ in self.saved_leaves(step).values() if shape]
+        return shapes[0][0] if shapes else None
+
     def restore_step(self, step: int, abstract, config: dict | None = None) -> tuple[Any, dict]:
         """Carry and metadata of ``step``; checks the config hash (when ``config``, the run's
-        resolved config, is given), the structure, shapes and dtypes before reading arrays."""
+        resolved config, is given), the structure, shapes and dtypes before reading arrays.
+        ``abstract`` is the restore target, or a function of the step's stored batch
+        (:meth:`stored_batch`) that returns it."""
         if step not in self.steps():
             have = self.steps()
             partial = self._step_dir(step).exists()
@@ -446,6 +453,8 @@ class Checkpoints:
             raise CheckpointError(
                 f"checkpoint step {step} was written with another config (checkpoint vs run: "
                 f"{diff[0]})")
+        if callable(abstract):
+            abstract = abstract(self.stored_batch(step))
         problem = compare_leaves(self.saved_leaves(step), leaf_table(to_named(abstract)))
         if problem:
             raise CheckpointError(f"checkpoint step {step} does not match the run's shapes: {problem}")

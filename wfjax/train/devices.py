@@ -7,7 +7,8 @@ device count up to float32 rounding: the per-device batch shape changes how XLA 
 reductions, and learning dynamics can amplify that over hundreds of episodes. So a run is bitwise
 reproducible for a given device count, which its ``config.yaml`` records (``cpu_devices: N``).
 ``cpu_devices=1`` is the one-device run on any machine. A resumed or evaluated run gets the count
-it was trained with, since its checkpoints hold the batch padded to a multiple of it.
+it was trained with by default; ``resume=DIR cpu_devices=N`` continues on N devices (the restore
+re-pads the checkpoint's batch, padded to a multiple of the old count, to the new one).
 """
 
 from __future__ import annotations
