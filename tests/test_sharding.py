@@ -148,45 +148,35 @@ def test_sharding_errors_are_one_line(tmp_path, args, words):
     assert not out.exists()
 
 
-def test_a_run_resumes_on_another_cpu_device_count(two_device_runs, tmp_path):
-    """cpu_devices= may change on resume: the checkpoint's batch, padded to the old count (3 learners
-    on 2 devices: 4), is re-padded to the new one (1 device: 3), and the learners go on as if
-    nothing had happened (the uninterrupted runs of the fixture, on 2 devices and on 1)."""
+def test_a_sharded_run_evaluates_and_resumes_in_fresh_processes(two_device_runs, tmp_path):
+    """The run's config.yaml records its CPU device count, and evaluation splits the CPU the same way
+    (the checkpoint holds the batch padded to it: 3 learners on 2 devices, 4). cpu_devices= may
+    change on resume: the batch is re-padded to the new count (1 device: 3), and the learners go on
+    as if nothing had happened (the uninterrupted runs of the fixture, on 2 devices and on 1)."""
     from wfjax.io.checkpoint import Checkpoints
 
     path, _, _ = two_device_runs
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env["JAX_PLATFORMS"] = "cpu"
-    train = [sys.executable, str(REPO / "scripts" / "train.py")]
-    p = subprocess.run(train + ["seeds=3", "episodes=20", "chunk=50", "cpu_devices=2", "time_limit_s=1e-9",
-                                f"out={tmp_path}", "name=r", "progress=false"],
-                       capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
-    assert p.returncode == 0, p.stderr[-3000:]
     run = tmp_path / "r"
+
+    def script(name, *args):
+        p = subprocess.run([sys.executable, str(REPO / "scripts" / name), *args],
+                           capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
+        assert p.returncode == 0, p.stderr[-3000:]
+        return p
+
+    script("train.py", "seeds=3", "episodes=20", "chunk=50", "cpu_devices=2", "time_limit_s=1e-9",
+           f"out={tmp_path}", "name=r", "progress=false")
     assert json.loads((run / "summary.json").read_text())["stopped_by_time_limit"] is True
+    assert "cpu_devices: 2\n" in (run / "config.yaml").read_text()
     assert Checkpoints(run, create=False).stored_batch(1) == 4
-    p = subprocess.run(train + [f"resume={run}", "cpu_devices=1", "progress=false"],
-                       capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
-    assert p.returncode == 0, p.stderr[-3000:]
+    script("evaluate.py", f"run={run}", "episodes=1")
+    ev = json.loads((run / "evaluation.json").read_text())
+    assert ev["learners"] == 3 and len(ev["policies"]["greedy"]["per_learner"]) == 3
+    p = script("train.py", f"resume={run}", "cpu_devices=1", "progress=false")
     assert "from checkpoint step 1 " in p.stderr, p.stderr[-2000:]
     ckpts = Checkpoints(run, create=False)
     assert ckpts.stored_batch(ckpts.latest()) == 3 and "cpu_devices: 1\n" in (run / "config.yaml").read_text()
     for name in ("returns", "lengths", "outcomes"):
         assert (run / f"{name}.csv").read_text() == (path / "single" / f"{name}.csv").read_text(), name
-
-
-def test_a_sharded_run_evaluates_in_a_fresh_process(tmp_path):
-    """The run's config.yaml records its CPU device count, and evaluation splits the CPU the same way
-    (the checkpoint holds the batch padded to it: 3 learners on 2 devices, 4)."""
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["JAX_PLATFORMS"] = "cpu"
-    p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), "seeds=3", "episodes=10", "chunk=50",
-                        "cpu_devices=2", f"out={tmp_path}", "name=r", "progress=false"],
-                       capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
-    assert p.returncode == 0, p.stderr[-3000:]
-    assert "cpu_devices: 2\n" in (tmp_path / "r" / "config.yaml").read_text()
-    p = subprocess.run([sys.executable, str(REPO / "scripts" / "evaluate.py"), f"run={tmp_path / 'r'}", "episodes=1"],
-                       capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
-    assert p.returncode == 0, p.stderr[-3000:]
-    ev = json.loads((tmp_path / "r" / "evaluation.json").read_text())
-    assert ev["learners"] == 3 and len(ev["policies"]["greedy"]["per_learner"]) == 3
