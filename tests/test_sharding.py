@@ -180,3 +180,17 @@ def test_a_sharded_run_evaluates_and_resumes_in_fresh_processes(two_device_runs,
     assert ckpts.stored_batch(ckpts.latest()) == 3 and "cpu_devices: 1\n" in (run / "config.yaml").read_text()
     for name in ("returns", "lengths", "outcomes"):
         assert (run / f"{name}.csv").read_text() == (path / "single" / f"{name}.csv").read_text(), name
+    # both steps, stored with 4 and with 3 learners, restore into this process's batch (re-padding
+    # at least one of them), with the episodes the run had logged by then
+    from wfjax.cli.run import Run
+
+    again = Run.from_dir(run)
+    final = np.loadtxt(run / "returns.csv", delimiter=",", skiprows=1)[:, 1:].T  # learners × episodes
+    assert ckpts.steps()[0] == 1 and len(ckpts.steps()) == 2
+    for step in ckpts.steps():
+        carry, meta, _ = again.restore(step)
+        returns = np.asarray(carry.records.returns)
+        assert returns.shape[0] == again.n_padded, (step, returns.shape)
+        k = meta["episodes_min"]
+        assert k >= 1
+        np.testing.assert_allclose(returns[:3, :k], final[:, :k], rtol=1e-5, atol=1e-6, err_msg=str(step))
