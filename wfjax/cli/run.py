@@ -232,11 +232,12 @@ class Run:
         the batch padded to that count; it is read onto one device and re-padded (:meth:`repad`)."""
         from ..io.checkpoint import CheckpointError, with_sharding
 
-        if n is None or n == self.n_padded:
-            return with_sharding(jax.eval_shape(self.init), sharding.spec(self.mesh))
+        n = self.n_padded if n is None else n
         if n < self.n:
             raise CheckpointError(f"the checkpoint's batch of {n} learners does not match the run's {self.n} learners")
-        return with_sharding(self.carry_shapes(n), jax.sharding.SingleDeviceSharding(self.mesh.devices.flat[0]))
+        one_device = jax.sharding.SingleDeviceSharding(self.mesh.devices.flat[0])
+        on = sharding.spec(self.mesh) if n == self.n_padded else one_device
+        return with_sharding(self.carry_shapes(n), on)
 
     def repad(self, carry):
         """``carry`` with this run's padded batch and sharding: its real learners, then the padding

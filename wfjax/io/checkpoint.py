@@ -190,6 +190,12 @@ def leaf_table(tree) -> dict[str, tuple[tuple[int, ...], str]]:
             for path, leaf in leaves}
 
 
+def leading_axis(table: dict) -> int | None:
+    """The leading axis of the first non-scalar leaf of a :func:`leaf_table` (None: none)."""
+    shapes = [shape for shape, _ in table.values() if shape]
+    return shapes[0][0] if shapes else None
+
+
 def compare_leaves(saved: dict, expected: dict) -> str | None:
     """First difference between two leaf tables (None: identical)."""
     missing = sorted(set(expected) - set(saved))
@@ -430,8 +436,7 @@ class Checkpoints:
 
     def stored_batch(self, step: int) -> int | None:
         """The leading (learner) axis of the arrays of ``step`` (None: no arrays or scalars only)."""
-        shapes = [shape for shape, _ in self.saved_leaves(step).values() if shape]
-        return shapes[0][0] if shapes else None
+        return leading_axis(self.saved_leaves(step))
 
     def restore_step(self, step: int, abstract, config: dict | None = None) -> tuple[Any, dict]:
         """Carry and metadata of ``step``; checks the config hash (when ``config``, the run's
@@ -453,9 +458,10 @@ class Checkpoints:
             raise CheckpointError(
                 f"checkpoint step {step} was written with another config (checkpoint vs run: "
                 f"{diff[0]})")
+        saved = self.saved_leaves(step)
         if callable(abstract):
-            abstract = abstract(self.stored_batch(step))
-        problem = compare_leaves(self.saved_leaves(step), leaf_table(to_named(abstract)))
+            abstract = abstract(leading_axis(saved))
+        problem = compare_leaves(saved, leaf_table(to_named(abstract)))
         if problem:
             raise CheckpointError(f"checkpoint step {step} does not match the run's shapes: {problem}")
         ocp = self.ocp
