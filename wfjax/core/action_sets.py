@@ -158,7 +158,7 @@ class DCOB(ActionSetBase):
         k, l = i // len(self.intervals), i % len(self.intervals)
         g = jnp.asarray(self.intervals, jnp.float32)[l]
         qf = jnp.asarray(self.centres_q)[k]
-        T = g * trajectory.interval_unit(qf, q_now)
+        T = trajectory.interval(g, qf, q_now)  # eq. (12)
         d = None
         if self.abbreviate_distance == "state":
             if x is None:
@@ -236,7 +236,7 @@ class WFDCOB(_WireFittingValues, ActionSetBase):
     def begin(self, params, i, q_now, phi, x=None) -> Execution:
         g, qf = params.U[i, 0], params.U[i, 1:]
         ref = jnp.asarray(self.centres_q)[jnp.asarray(self._bf)[i]] if self.interval_unit_from == "centre" else qf
-        T = g * trajectory.interval_unit(ref, q_now)
+        T = trajectory.interval(g, ref, q_now)  # eq. (12)
         return self._trajectory(q_now, qf, jnp.zeros_like(qf), T, phi)
 
 
