@@ -235,8 +235,7 @@ class Run:
         n = self.n_padded if n is None else n
         if n < self.n:
             raise CheckpointError(f"the checkpoint's batch of {n} learners does not match the run's {self.n} learners")
-        one_device = jax.sharding.SingleDeviceSharding(self.mesh.devices.flat[0])
-        on = sharding.spec(self.mesh) if n == self.n_padded else one_device
+        on = sharding.spec(self.mesh) if n == self.n_padded else jax.sharding.SingleDeviceSharding(self.mesh.devices.flat[0])
         return with_sharding(self.carry_shapes(n), on)
 
     def repad(self, carry):
