@@ -22,6 +22,7 @@ from wfjax.core import ngnet
 from wfjax.io import checkpoint as ck
 from wfjax.cli.train import compose, train_main
 from wfjax.cli.run import Run
+from wfjax.train.trainer import Carry
 from _shared import shared_once  # noqa: E402
 
 
@@ -281,11 +282,60 @@ def test_resume_compares_overrides_with_the_runs_own_config(runs, capsys, tmp_pa
     assert train_main([f"resume={d}", "method=dcob"]) == 2
     err = capsys.readouterr().err.strip()
     assert "method=dcob" in err and "wfdcob" in err and "method.C" not in err and len(err.splitlines()) == 1, err
-    assert train_main([f"resume={d}", "episodes=31"]) == 2
-    assert "episodes: 30 vs 31" in capsys.readouterr().err
+    assert train_main([f"resume={d}", "episodes=29"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "episodes=29 is fewer than the run's 30" in err and len(err.splitlines()) == 1, err
+    assert train_main([f"resume={d}", "episodes=31", "seeds=4"]) == 2  # more episodes, but another batch
+    err = capsys.readouterr().err.strip()
+    assert "seeds: 3 vs 4" in err and "episodes= may grow" in err, err
     assert train_main([f"resume={d}", "name=other"]) == 2
     assert "name=other" in capsys.readouterr().err
     assert train_main([f"resume={d}", "time_limit_s=1000", "on_nonfinite=drop", "progress=false"]) == 0
+
+
+def test_resume_extends_a_run_as_if_asked_for_more_episodes_from_the_start(runs, tmp_path):
+    """``resume=DIR episodes=N`` above the run's 30: every learner trains on to N episodes, with
+    the per-episode tables of a run asked for N from the start; config.yaml then says N, and a
+    checkpoint from before the extension restores with its own episodes, in buffers of N."""
+    tmp, a, _ = runs
+    shutil.copytree(tmp / "a", tmp_path / "x")
+    before = a.checkpoints(create=False).steps()
+    assert train_main([f"resume={tmp_path / 'x'}", "episodes=45", "progress=false"]) == 0
+    straight = Run(compose(["seeds=3", "episodes=45", "chunk=50", f"out={tmp_path}", "name=y"]), tmp_path / "y")
+    straight.train(progress=False)
+    for name in TABLES:
+        assert (tmp_path / "x" / name).read_text() == (tmp_path / "y" / name).read_text(), name
+    assert len((tmp_path / "x" / "returns.csv").read_text().splitlines()) == 46
+    x = Run.from_dir(tmp_path / "x")
+    assert x.loop.episodes == 45 and "episodes: 45\n" in (tmp_path / "x" / "config.yaml").read_text()
+    old = [s for s in x.checkpoints(create=False).steps() if s in before]
+    assert old, "the extension's final save should keep older steps (keep=3)"
+    carry, meta, _ = x.restore(old[-1])
+    ref = a.restore(old[-1])[0]
+    assert meta["episodes_target"] == 30 and carry[1].returns.shape == (3, 45)
+    got, want = np.asarray(carry[1].returns), np.asarray(ref[1].returns)
+    assert np.array_equal(got[:, :30], want) and not got[:, 30:].any()
+    for u, v in zip(jax.tree.leaves(carry[0]), jax.tree.leaves(ref[0])):
+        assert np.array_equal(np.asarray(u), np.asarray(v))
+
+
+def test_extending_finishes_the_padding_learners_again(tmp_path):
+    """A stored batch padded for another device count (here 3 learners + 1 padding learner, which
+    stopped at the old 30 episodes) gets buffers of the new 45 and its padding learner finished at
+    45, so that it does not train; the real learners keep their state."""
+    short = make_run(tmp_path, "s")
+    L, rec = short.init()
+    four = jax.tree.map(lambda a: np.concatenate([np.asarray(a), np.asarray(a)[:1]]), (L, rec))
+    four[0].ep.n[3] = 30  # as init() leaves a padding learner
+    long = Run(compose(["seeds=3", "episodes=45", "chunk=50", f"out={tmp_path}", "name=l"]), tmp_path / "l")
+    out = long.extend(Carry(*four))
+    L4, rec4 = out
+    assert rec4.returns.shape == rec4.lengths.shape == rec4.outcomes.shape == (4, 45)
+    assert rec4.outcomes.dtype == rec.outcomes.dtype
+    assert np.asarray(L4.ep.n).tolist() == [0, 0, 0, 45]
+    for u, v in zip(jax.tree.leaves(L4.agent), jax.tree.leaves(four[0].agent)):
+        assert np.array_equal(np.asarray(u), v)
+    assert jax.tree.leaves(long.repad(out))[0].shape[0] == 3
 
 
 def test_the_cpu_device_count_is_recorded_not_compared(runs, tmp_path):

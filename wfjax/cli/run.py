@@ -8,6 +8,7 @@ training on the maze:
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import platform
 import sys
@@ -102,13 +103,16 @@ class Run:
             self.env.share_cores(cpu_devices or 1)
         self.lock = RunLock(self.dir)
 
-    def carry_shapes(self, n: int | None = None):
-        """ShapeDtypeStructs of the carry of ``n`` learners (default: the padded batch), traced
-        without allocating anything (``jax.eval_shape`` of the vmapped ``init_learner``)."""
+    def carry_shapes(self, n: int | None = None, episodes: int | None = None):
+        """ShapeDtypeStructs of the carry of ``n`` learners (default: the padded batch) with episode
+        buffers of ``episodes`` (default: the run's), traced without allocating anything
+        (``jax.eval_shape`` of the vmapped ``init_learner``)."""
         n = self.n_padded if n is None else int(n)
+        trainer = self.trainer if episodes is None else \
+            Trainer(self.env, self.aset, self.lcfg, dataclasses.replace(self.loop, episodes=int(episodes)))
         hyp = Hyper(**{k: jax.ShapeDtypeStruct((n,), jnp.float32) for k in SWEEPABLE})
         keys = jax.ShapeDtypeStruct((n, 2), jnp.uint32)
-        return jax.eval_shape(jax.vmap(self.trainer.init_learner), keys, hyp, jax.ShapeDtypeStruct((n,), jnp.bool_))
+        return jax.eval_shape(jax.vmap(trainer.init_learner), keys, hyp, jax.ShapeDtypeStruct((n,), jnp.bool_))
 
     def carry_bytes(self, n: int | None = None) -> int:
         """Bytes of the training carry of ``n`` learners (default: the padded batch)."""
@@ -226,17 +230,35 @@ class Run:
                   "using these defaults", file=sys.stderr)
         return run
 
-    def abstract_carry(self, n: int | None = None):
+    def abstract_carry(self, n: int | None = None, episodes: int | None = None):
         """ShapeDtypeStructs of the carry of ``n`` learners (default: this run's padded batch, with the
-        learner sharding): the restore target. A checkpoint saved on another CPU device count holds
-        the batch padded to that count; it is read onto one device and re-padded (:meth:`repad`)."""
+        learner sharding) and ``episodes`` (default: the run's): the restore target. A checkpoint saved
+        on another CPU device count holds the batch padded to that count; it is read onto one device and
+        re-padded (:meth:`repad`); one saved before the run was extended holds fewer episodes
+        (:meth:`extend`)."""
         from ..io.checkpoint import CheckpointError, with_sharding
 
         n = self.n_padded if n is None else n
         if n < self.n:
             raise CheckpointError(f"the checkpoint's batch of {n} learners does not match the run's {self.n} learners")
         on = sharding.spec(self.mesh) if n == self.n_padded else jax.sharding.SingleDeviceSharding(self.mesh.devices.flat[0])
-        return with_sharding(self.carry_shapes(n), on)
+        return with_sharding(self.carry_shapes(n, episodes), on)
+
+    def extend(self, carry):
+        """``carry`` of this run before it was extended (``resume=DIR episodes=N``: episode buffers
+        shorter than the run's E) with buffers of E episodes, zero beyond the old ones, and its
+        padding learners finished again (episode E); its real learners go on where they stopped, as
+        in a run trained for E episodes from the start. A carry of E episodes is returned as it is."""
+        L, rec = carry
+        E, old = self.loop.episodes, rec.returns.shape[1]
+        if old == E:
+            return carry
+        grow = lambda a: np.pad(sharding.to_host(a), ((0, 0), (0, E - old)))  # noqa: E731
+        n = sharding.to_host(L.ep.n)
+        n = np.where(np.arange(n.shape[0]) >= self.n, E, n).astype(n.dtype)
+        out = type(carry)(L.replace(ep=L.ep.replace(n=n)), jax.tree.map(grow, rec))
+        on = sharding.spec(self.mesh) if n.shape[0] == self.n_padded else self.mesh.devices.flat[0]
+        return jax.device_put(out, on)
 
     def repad(self, carry):
         """``carry`` with this run's padded batch and sharding: its real learners, then the padding
@@ -257,7 +279,7 @@ class Run:
         re-padded to this run's batch when it was saved on another CPU device count."""
         ckpts = checkpoints or self.checkpoints(keep=None, create=False)
         carry, meta, step = ckpts.restore(self.abstract_carry, step, config=self.resolved)
-        return self.repad(carry), meta, step
+        return self.repad(self.extend(carry)), meta, step
 
     def checkpoint_meta(self, carry, chunks: int, reason: str) -> dict:
         from ..io.checkpoint import config_hash

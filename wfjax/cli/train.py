@@ -137,8 +137,10 @@ def resume_run(argv: list[str], resume_dir: str):
     """(Run, cfg) continuing ``resume_dir``: the config comes from its ``config.yaml``; ``cfg`` holds
     the run-time settings (defaults + the given overrides, :data:`RESUME_FREE`). Any other override
     is applied to the run's own config, which must then resolve to itself (else a one-line
-    ConfigError naming the first difference); the method and task are compared by name."""
-    from ..io.checkpoint import config_diff, config_from_resolved, normalize
+    ConfigError naming the first difference); the method and task are compared by name. The one
+    exception: ``episodes=N`` above the run's extends it (its learners train on to N episodes,
+    as if N had been asked from the start; config.yaml then says N)."""
+    from ..io.checkpoint import config_changes, config_from_resolved, normalize, shorter_episodes
     from .run import Run
 
     run = Run.from_dir(resume_dir)
@@ -161,12 +163,22 @@ def resume_run(argv: list[str], resume_dir: str):
                                              f"(the {key} cannot change on resume)")
             continue
         _set(merged, key, _MISSING if a.startswith("~") else _get(given, key))
-    diff = config_diff(normalize(run.resolved), normalize(config_mod.build(merged).resolved))
+    changes = config_changes(normalize(run.resolved), normalize(config_mod.build(merged).resolved))
+    more = shorter_episodes(changes)  # the run's episodes, when episodes= asks for more
+    diff = [f"{k}: {a!r} vs {b!r}" for k, a, b in changes if not (more and k == "episodes")]
     diff.sort(key=lambda d: not any(d.startswith(k + ":") or d.startswith(k + ".") for k in keys))
+    if diff and diff[0].startswith("episodes:"):
+        raise config_mod.ConfigError(
+            f"resume={resume_dir}: episodes={given['episodes']} is fewer than the run's {run.loop.episodes}; "
+            "resume can extend a run (more episodes per learner), not shorten it")
     if diff:
         raise config_mod.ConfigError(
             f"resume={resume_dir}: the override differs from the run's config.yaml ({diff[0]}, run vs given); "
-            "only progress=, checkpoint.*, time_limit_s=, on_nonfinite= and cpu_devices= may change on resume")
+            "only progress=, checkpoint.*, time_limit_s=, on_nonfinite= and cpu_devices= may change on resume, "
+            "and episodes= may grow")
+    if more:
+        run = Run(merged, Path(resume_dir))
+        print(f"extending {resume_dir} from {more} to {run.loop.episodes} episodes per learner", file=sys.stderr)
     return run, cfg
 
 

@@ -171,6 +171,15 @@ def config_diff(a: dict, b: dict, added_ok: bool = False) -> list[str]:
     return [f"{k}: {va!r} vs {vb!r}" for k, va, vb in config_changes(a, b) if not (added_ok and va is MISSING)]
 
 
+def shorter_episodes(changes: list[tuple[str, Any, Any]]) -> int | None:
+    """The checkpoint's ``episodes`` when, among the :func:`config_changes` (checkpoint, run), the
+    run only has more of them: a checkpoint saved before the run was extended (``resume=DIR
+    episodes=N``), which restores with its own episode buffers; else None."""
+    ep = [(a, b) for k, a, b in changes if k == "episodes"]
+    return ep[0][0] if ep and isinstance(ep[0][0], int) and isinstance(ep[0][1], int) and ep[0][0] < ep[0][1] \
+        else None
+
+
 def added_keys(old: dict, new: dict) -> list[str]:
     """``key = value`` of the options ``new`` has and ``old`` lacks."""
     return [f"{k}={vb!r}" for k, va, vb in config_changes(old, new) if va is MISSING]
@@ -441,8 +450,9 @@ class Checkpoints:
     def restore_step(self, step: int, abstract, config: dict | None = None) -> tuple[Any, dict]:
         """Carry and metadata of ``step``; checks the config hash (when ``config``, the run's
         resolved config, is given), the structure, shapes and dtypes before reading arrays.
-        ``abstract`` is the restore target, or a function of the step's stored batch
-        (:meth:`stored_batch`) that returns it."""
+        ``abstract`` is the restore target, or a function ``(batch, episodes)`` that returns it for
+        the step's stored batch (:meth:`stored_batch`) and, for a checkpoint of the run before it
+        was extended (:func:`shorter_episodes`), that checkpoint's episodes (else None)."""
         if step not in self.steps():
             have = self.steps()
             partial = self._step_dir(step).exists()
@@ -452,15 +462,18 @@ class Checkpoints:
         meta = self.read_meta(step)
         if meta.get("format") != FORMAT:
             raise CheckpointError(f"checkpoint step {step} has format {meta.get('format')!r}, expected {FORMAT}")
-        diff = config_diff(normalize(meta.get("config") or {}), normalize(config), added_ok=True) \
+        changes = config_changes(normalize(meta.get("config") or {}), normalize(config)) \
             if config is not None and meta.get("config_hash") != config_hash(config) else []
+        changes = [c for c in changes if c[1] is not MISSING]  # options added since: their defaults
+        episodes = shorter_episodes(changes)
+        diff = [f"{k}: {a!r} vs {b!r}" for k, a, b in changes if not (episodes and k == "episodes")]
         if diff:
             raise CheckpointError(
                 f"checkpoint step {step} was written with another config (checkpoint vs run: "
                 f"{diff[0]})")
         saved = self.saved_leaves(step)
         if callable(abstract):
-            abstract = abstract(leading_axis(saved))
+            abstract = abstract(leading_axis(saved), episodes)
         problem = compare_leaves(saved, leaf_table(to_named(abstract)))
         if problem:
             raise CheckpointError(f"checkpoint step {step} does not match the run's shapes: {problem}")
