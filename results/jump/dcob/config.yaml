@@ -29,10 +29,10 @@ task:
     max_time: null
 bf:
   kind: file
-  path: /work/main/wfjax/data/humanoid_bubble300.dat
+  path: humanoid_bubble300.dat
 seeds: 10
 seed: 0
-episodes: 5000
+episodes: 12000
 chunk: 2000
 learner:
   gamma: 0.9
@@ -46,7 +46,6 @@ learner:
 sweep: {}
 devices: null
 pad: true
-cpu_devices: null
 physics: mujoco
 physics_threads: 1
 loop:
@@ -57,3 +56,4 @@ loop:
   decide_fraction: 0.125
   decide_passes: 0
   microbatch: 0
+cpu_devices: 1
