@@ -140,7 +140,7 @@ def resume_run(argv: list[str], resume_dir: str):
     ConfigError naming the first difference); the method and task are compared by name. The one
     exception: ``episodes=N`` above the run's extends it (its learners train on to N episodes,
     as if N had been asked from the start; config.yaml then says N)."""
-    from ..io.checkpoint import config_changes, config_from_resolved, normalize, shorter_episodes
+    from ..io.checkpoint import config_from_resolved, extension_diff, normalize
     from .run import Run
 
     run = Run.from_dir(resume_dir)
@@ -163,9 +163,7 @@ def resume_run(argv: list[str], resume_dir: str):
                                              f"(the {key} cannot change on resume)")
             continue
         _set(merged, key, _MISSING if a.startswith("~") else _get(given, key))
-    changes = config_changes(normalize(run.resolved), normalize(config_mod.build(merged).resolved))
-    more = shorter_episodes(changes)  # the run's episodes, when episodes= asks for more
-    diff = [f"{k}: {a!r} vs {b!r}" for k, a, b in changes if not (more and k == "episodes")]
+    more, diff = extension_diff(normalize(run.resolved), normalize(config_mod.build(merged).resolved))
     diff.sort(key=lambda d: not any(d.startswith(k + ":") or d.startswith(k + ".") for k in keys))
     if diff and diff[0].startswith("episodes:"):
         raise config_mod.ConfigError(

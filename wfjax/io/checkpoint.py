@@ -171,13 +171,14 @@ def config_diff(a: dict, b: dict, added_ok: bool = False) -> list[str]:
     return [f"{k}: {va!r} vs {vb!r}" for k, va, vb in config_changes(a, b) if not (added_ok and va is MISSING)]
 
 
-def shorter_episodes(changes: list[tuple[str, Any, Any]]) -> int | None:
-    """The checkpoint's ``episodes`` when, among the :func:`config_changes` (checkpoint, run), the
-    run only has more of them: a checkpoint saved before the run was extended (``resume=DIR
-    episodes=N``), which restores with its own episode buffers; else None."""
-    ep = [(a, b) for k, a, b in changes if k == "episodes"]
-    return ep[0][0] if ep and isinstance(ep[0][0], int) and isinstance(ep[0][1], int) and ep[0][0] < ep[0][1] \
-        else None
+def extension_diff(a: dict, b: dict, added_ok: bool = False) -> tuple[int | None, list[str]]:
+    """(a's ``episodes`` when b only has more of them, else None; the :func:`config_diff` of a and b
+    without that change). ``a`` is a checkpoint's or run folder's config and ``b`` the one it is
+    restored or resumed with: a run extended with ``resume=DIR episodes=N`` differs only so."""
+    changes = [c for c in config_changes(a, b) if not (added_ok and c[1] is MISSING)]
+    ep = [(va, vb) for k, va, vb in changes if k == "episodes"]
+    more = ep[0][0] if ep and all(isinstance(v, int) for v in ep[0]) and ep[0][0] < ep[0][1] else None
+    return more, [f"{k}: {va!r} vs {vb!r}" for k, va, vb in changes if not (more and k == "episodes")]
 
 
 def added_keys(old: dict, new: dict) -> list[str]:
@@ -452,7 +453,7 @@ class Checkpoints:
         resolved config, is given), the structure, shapes and dtypes before reading arrays.
         ``abstract`` is the restore target, or a function ``(batch, episodes)`` that returns it for
         the step's stored batch (:meth:`stored_batch`) and, for a checkpoint of the run before it
-        was extended (:func:`shorter_episodes`), that checkpoint's episodes (else None)."""
+        was extended (:func:`extension_diff`), that checkpoint's episodes (else None)."""
         if step not in self.steps():
             have = self.steps()
             partial = self._step_dir(step).exists()
@@ -462,11 +463,8 @@ class Checkpoints:
         meta = self.read_meta(step)
         if meta.get("format") != FORMAT:
             raise CheckpointError(f"checkpoint step {step} has format {meta.get('format')!r}, expected {FORMAT}")
-        changes = config_changes(normalize(meta.get("config") or {}), normalize(config)) \
-            if config is not None and meta.get("config_hash") != config_hash(config) else []
-        changes = [c for c in changes if c[1] is not MISSING]  # options added since: their defaults
-        episodes = shorter_episodes(changes)
-        diff = [f"{k}: {a!r} vs {b!r}" for k, a, b in changes if not (episodes and k == "episodes")]
+        episodes, diff = extension_diff(normalize(meta.get("config") or {}), normalize(config), added_ok=True) \
+            if config is not None and meta.get("config_hash") != config_hash(config) else (None, [])
         if diff:
             raise CheckpointError(
                 f"checkpoint step {step} was written with another config (checkpoint vs run: "
