@@ -95,6 +95,17 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
     (["bf=/nonexistent/bf.dat"], ["/nonexistent/bf.dat", "not found"]),
     (["checkpoint.keep=0"], ["checkpoint.keep", "positive"]),
     (["=3"], ["key=value"]),
+    # what int32 counters and float32 values cannot hold, and the domain of eqs. 2-3
+    (["episodes=2147483648"], ["episodes", "at most 2147483647", "int32"]),
+    (["learner.alpha0=1e39"], ["learner.alpha0", "finite float32", "1e+39"]),
+    (["sweep.tau0=[0.1,1e-39]"], ["sweep.tau0", "learner.tau0", "finite float32", "1e-39"]),
+    (["task.env.step_cost=.inf"], ["task.env.step_cost", "finite float32", "inf"]),
+    (["task.env.max_time=1e30"], ["max_time", "control steps", "1e+30"]),
+    (["task.env.goal_radius=0"], ["goal_radius", "> 0"]),
+    (["task=crawl", "task.env.iterations=3000000000"], ["task.env.iterations", "int32", "3000000000"]),
+    (["task=jump", "task.env.max_time=0.001"], ["max_time", "control steps", "0.001"]),
+    (["method=wf", "method.C=-1"], ["method.C", ">= 0", "eq. 3"]),
+    (["method=wf", "method.eps=0"], ["method.eps", "> 0", "eq. 2"]),
 ])
 def test_more_config_errors_in_process(tmp_path, capsys, args, words):
     assert train_main(args + [f"out={tmp_path / 'runs'}", "name=x", "progress=false"]) == 2

@@ -1,6 +1,8 @@
 """Fuzz test of the ``key=value`` config layer (issue 14): random overrides, valid keys with values
 of the wrong type or range and unknown keys, give either a valid configuration or a one-line
-:class:`~wfjax.cli.config.ConfigError`, never another exception. Nothing is compiled or written."""
+:class:`~wfjax.cli.config.ConfigError`, never another exception, and never a numpy RuntimeWarning (a
+value that overflows its float32 or int32 on the way into the loop is refused). Nothing is compiled
+or written."""
 
 from __future__ import annotations
 
@@ -24,13 +26,14 @@ KEYS = ["seeds", "seed", "episodes", "chunk", "name", "progress", "time_limit_s"
                                 "decide_fraction", "decide_passes", "microbatch")),
         "method.C", "method.eps", "method.Fn", "method.norm", "method.dn_floor", "method.interval_ranges",
         "method.interval_unit_from", "method.abbreviate", "method.grad_clip", "method.trace_max",
-        "task.env.step_cost"]
+        "task.env.step_cost", "task.env.max_time", "task.env.goal_radius", "task.env.start"]
 
 SCALARS = st.one_of(
     st.integers(-10**12, 10**12).map(str),
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.sampled_from(["true", "false", "null", "", "nan", "inf", "-inf", ".inf", "1e6", "-0", "0", "1", "2",
-                     "dcob", "wf", "wfdcob", "l2", "max", "eig", "auto", "stop", "drop", "[]", "{}", "[[0.1]]",
+                     "2147483648", "1e39", "1e-39", "dcob", "wf", "wfdcob", "l2", "max", "eig", "auto", "stop",
+                     "drop", "[]", "{}", "[[0.1]]",
                      "[[0.1,0.5]]", "[0.1,-1]", "'x'", "\"\"", "/nonexistent.dat", "../x", "a/b"]),
     st.text(string.ascii_letters + string.digits + "_-.,[]{}:'\" /\\$%@!?#", max_size=12),
 )
@@ -56,6 +59,7 @@ def _config_or_one_line_error(overrides):
 FUZZ = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @settings(max_examples=40, **FUZZ)  # ~0.2 s per example (hydra composes the config each time)
 @given(st.lists(OVERRIDE, min_size=1, max_size=3))
 def test_overrides_give_a_config_or_a_one_line_config_error(overrides):
@@ -63,6 +67,7 @@ def test_overrides_give_a_config_or_a_one_line_config_error(overrides):
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @settings(max_examples=400, **FUZZ)
 @given(st.lists(OVERRIDE, min_size=1, max_size=3))
 def test_many_overrides_give_a_config_or_a_one_line_config_error(overrides):

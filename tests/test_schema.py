@@ -8,8 +8,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 import yaml
+from hypothesis import given
+from hypothesis import strategies as st
 
 from wfjax.core import schema
 from wfjax.cli.config import CONFIG_DIR, ConfigError, choices
@@ -120,6 +123,9 @@ def test_the_old_triple_defaults_are_one():
     assert "tau0" not in (TASKS["nav"].get("learner") or {})
 
 
+F32 = "a finite float32 number (0, or 1.2e-38 to 3.4e+38 in magnitude)"
+
+
 @pytest.mark.parametrize("cls, kw, words", [
     (schema.LoopConfig, dict(episodes=1, decide_fraction=0), "loop.decide_fraction must be in (0, 1], got 0.0"),
     (schema.LoopConfig, dict(episodes=1, microbatch="some"), "loop.microbatch must be an integer, got 'some'"),
@@ -132,6 +138,16 @@ def test_the_old_triple_defaults_are_one():
     (schema.WFDCOBConfig, dict(interval_ranges=[[0.5, 0.1]]),
      "method.interval_ranges: each range needs 0 < start <= end, got (0.5, 0.1)"),
     (schema.WFConfig, dict(wires=0), "method.wires must be >= 1, got 0"),
+    # values the loop holds as float32: one that float32 would make inf or flush to 0 is refused
+    (schema.LearnerConfig, dict(alpha0=1e300), f"learner.alpha0 must be {F32}, got 1e+300"),
+    (schema.LearnerConfig, dict(tau0=".inf"), f"learner.tau0 must be {F32}, got inf"),
+    (schema.LearnerConfig, dict(alpha_decay=1e-300), f"learner.alpha_decay must be {F32}, got 1e-300"),
+    (schema.LearnerConfig, dict(grad_clip=1e39), f"method.grad_clip must be {F32} or inf (off), got 1e+39"),
+    (schema.DCOBConfig, dict(intervals=[0.3, 1e40]), f"method.intervals must be {F32}, got 1e+40"),
+    (schema.WFDCOBConfig, dict(interval_ranges=[[1e-40, 0.5]]), f"method.interval_ranges must be {F32}, got 1e-40"),
+    # eqs. 2-3: d_i + ε > 0 for every wire
+    (schema.WFConfig, dict(C=-0.5), "method.C must be >= 0 (the smoothing factor of eq. 3), got -0.5"),
+    (schema.WFDCOBConfig, dict(eps=0), "method.eps must be > 0 (the ε of eq. 2), got 0.0"),
     (schema.Session, dict(time_limit_s=0), "time_limit_s must be > 0 (seconds) or null, got 0.0"),
     (schema.Session, dict(cpu_devices=0), "cpu_devices must be a positive integer, auto or null, got 0"),
     (schema.CheckpointConfig, dict(keep=0), "checkpoint.keep must be a positive integer or null (keep all), got 0"),
@@ -150,9 +166,27 @@ def test_sections_are_frozen_and_convert():
     loop = schema.LoopConfig(episodes=3)
     with pytest.raises(dataclasses.FrozenInstanceError):
         loop.episodes = 4
-    assert schema.LearnerConfig(tau0=".inf").tau0 == math.inf
+    assert schema.LearnerConfig(grad_clip=".inf").grad_clip == math.inf
     assert schema.WFDCOBConfig(interval_ranges=[[0.1, 0.2]]).interval_ranges == ((0.1, 0.2),)
     assert schema.CheckpointConfig(every_chunks=None).every_chunks == 0
+
+
+@given(st.floats(allow_nan=True, allow_infinity=True))
+def test_float32_values_are_those_float32_holds_unchanged_in_kind(x):
+    """Against numpy's float32: an accepted value casts without overflow to a finite float32 that is
+    0 only for 0 and never subnormal; a refused one would overflow, underflow or is nan / inf."""
+    f32 = np.finfo(np.float32)
+    big, tiny = float(f32.max), float(f32.tiny)
+    assert (schema.F32_MAX, schema.F32_TINY) == (big, tiny)
+    try:
+        got = schema.as_f32("k", x)
+    except ConfigError as e:
+        assert str(e).startswith(f"k must be {F32}")
+        assert not math.isfinite(x) or abs(x) > big or 0 < abs(x) < tiny
+        return
+    with np.errstate(over="raise", under="raise"):
+        y = np.float32(got)
+    assert got == x and np.isfinite(y) and (x == 0 or abs(y) >= tiny)
 
 
 def test_layers_take_the_first_value_that_is_not_null():

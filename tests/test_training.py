@@ -31,6 +31,8 @@ from _shared import shared_once  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = ["seeds=2", "episodes=20", "chunk=50"]  # the reference run of most checks
+# a step size near float32's largest (a valid value): θ overflows at once, and the next update is non-finite
+DIVERGE = "learner.alpha0=3e38"
 OPTIONS = ("bootstrap_terminal", "finish_action", "select_before_update")
 
 
@@ -66,7 +68,7 @@ RUNS = {
     "s8-async-2x2": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false",
                       "loop.decide_fraction=0.25", "loop.decide_passes=2"], count_contention),
     "s8-async-mb": (["seeds=8", "episodes=20", "chunk=200", "loop.sync_actions=false", "loop.microbatch=3"], None),
-    "nan": (SMALL + ["task.env.step_cost=nan"], None),
+    "nan": (SMALL + [DIVERGE], None),
     **{f"opt-{o}": (SMALL + [f"loop.{o}=true"], None) for o in OPTIONS},
 }
 
@@ -222,7 +224,7 @@ def test_nonfinite_update_raises_naming_learner_and_episode(trained):
     assert msg is not None, "Run.train did not raise NonFiniteError"
     m = re.search(r"learner (\d+)\b.*non-finite.*episode (\d+)", msg)
     assert m, msg
-    assert m.group(1) == "0" and m.group(2) == "1", msg  # every update is NaN: learner 0, first episode
+    assert m.group(1) == "0" and m.group(2) == "1", msg  # learner 0 diverges in its first episode
     assert str(r.dir) in msg
     assert (r.dir / "returns.csv").exists() and (r.dir / "summary.json").exists()
     assert r.summary["learners"] == 2
@@ -232,7 +234,7 @@ def test_nonfinite_update_raises_naming_learner_and_episode(trained):
 def test_nonfinite_update_cli_exit_code(tmp_path, xla_cache):
     env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(xla_cache),
                JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
-    p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), *SMALL, "task.env.step_cost=nan",
+    p = subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), *SMALL, DIVERGE,
                         "progress=false", f"out={tmp_path}", "name=nanrun"], capture_output=True, text=True, env=env,
                        cwd=REPO, timeout=300)
     assert p.returncode == 3, (p.returncode, p.stderr[-6000:])

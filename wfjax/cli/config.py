@@ -19,7 +19,7 @@ from ..core import ngnet
 from ..core.action_sets import ACTION_SETS
 from ..core.batching import auto_cap
 from ..core.schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool,
-                           as_float, as_int, as_list, as_str, method_config)
+                           as_f32, as_float, as_int32, as_list, as_str, method_config)
 from ..envs import TASKS, build_env
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"  # wfjax/configs, package data (also in a wheel)
@@ -45,15 +45,16 @@ ENV_OPTIONS = {"nav": NAV_ENV, "crawl": HUMANOID_ENV, "jump": HUMANOID_ENV}  # t
 
 
 def _as_point(key: str, v) -> tuple[float, float]:
-    return tuple(as_float(key, x) for x in as_list(key, v, 2))
+    return tuple(as_f32(key, x) for x in as_list(key, v, 2))
 
 
 def _env_options(opts: dict, types: dict) -> dict:
-    """task.env of a task, each value checked for its type (one-line errors naming the key)."""
+    """task.env of a task, each value checked for its type (numbers: finite float32 or int32; one-line
+    errors naming the key)."""
     unknown = sorted(set(opts) - set(types))
     if unknown:
         raise ConfigError(f"unknown task.env key {unknown[0]!r}; valid keys: {', '.join(types)}")
-    conv = {float: as_float, int: as_int, bool: as_bool, str: as_str, "point": _as_point}
+    conv = {float: as_f32, int: as_int32, bool: as_bool, str: as_str, "point": _as_point}
     return {k: None if v is None else conv[types[k]](f"task.env.{k}", v) for k, v in opts.items()}
 
 
@@ -67,7 +68,7 @@ def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
     try:
         return build_env(name, physics, physics_threads, **kwargs)
     except (TypeError, ValueError) as e:
-        raise ConfigError(f"task.env: {e}") from None
+        raise ConfigError("task.env: " + " ".join(str(e).split())) from None  # one line, whatever raised it
 
 
 def cd_matrix(env) -> np.ndarray:

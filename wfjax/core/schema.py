@@ -34,10 +34,37 @@ def as_float(key: str, v) -> float:
         raise ConfigError(f"{key} must be a number, got {v!r}") from None
 
 
+F32_MAX = 3.4028234663852886e38  # the largest float32
+F32_TINY = 1.1754943508222875e-38  # the smallest normal float32
+INT32_MAX = 2**31 - 1  # the loop's counters and indices are int32
+
+
+def as_f32(key: str, v, inf_ok: bool = False) -> float:
+    """A number the compiled loop holds as a float32: finite, of magnitude at most :data:`F32_MAX` and,
+    unless 0, at least :data:`F32_TINY`, or +inf where ``inf_ok`` ("off"). A value that float32 would
+    turn into inf or flush towards 0, and nan, are a one-line ConfigError naming ``key``."""
+    x = as_float(key, v)
+    if x == 0 or F32_TINY <= abs(x) <= F32_MAX or (inf_ok and x == math.inf):
+        return x
+    raise ConfigError(f"{key} must be a finite float32 number (0, or 1.2e-38 to 3.4e+38 in magnitude)"
+                      f"{' or inf (off)' if inf_ok else ''}, got {x!r}")
+
+
+def as_f32_or_inf(key: str, v) -> float:
+    return as_f32(key, v, inf_ok=True)
+
+
 def as_int(key: str, v) -> int:
     if isinstance(v, bool) or not isinstance(v, int):
         raise ConfigError(f"{key} must be an integer, got {v!r}")
     return int(v)
+
+
+def as_int32(key: str, v) -> int:
+    """An integer the compiled loop or MuJoCo holds as an int32."""
+    n = as_int(key, v)
+    _check(abs(n) <= INT32_MAX, f"{key} must be an int32 (at most {INT32_MAX} in magnitude), got {n}")
+    return n
 
 
 def as_bool(key: str, v) -> bool:
@@ -60,11 +87,11 @@ def as_list(key: str, v, length: int | None = None) -> list:
 
 
 def as_floats(key: str, v) -> tuple[float, ...]:
-    return tuple(as_float(key, x) for x in as_list(key, v))
+    return tuple(as_f32(key, x) for x in as_list(key, v))
 
 
 def as_ranges(key: str, v) -> tuple[tuple[float, float], ...]:
-    return tuple(tuple(as_float(key, x) for x in as_list(key, r, 2)) for r in as_list(key, v))
+    return tuple(tuple(as_f32(key, x) for x in as_list(key, r, 2)) for r in as_list(key, v))
 
 
 def as_opt_int(key: str, v) -> int | None:
@@ -141,16 +168,16 @@ class LearnerConfig(Section):
     the maze's values of §V; ``grad_clip`` and ``trace_max`` come from the method section."""
 
     section: ClassVar[str] = "learner"
-    gamma: float = opt(0.9, as_float)
-    lam: float = opt(0.9, as_float)
-    alpha0: float = opt(0.7, as_float)
-    alpha_decay: float = opt(0.002, as_float)
-    alpha_min: float = opt(0.0, as_float)
-    tau0: float = opt(0.03, as_float)
-    tau_decay: float = opt(0.001, as_float)
-    tau_min: float = opt(1e-30, as_float)
-    grad_clip: float = opt(math.inf, as_float, "method.grad_clip")  # C_maxgrad of eq. (17); inf = off
-    trace_max: float = opt(math.inf, as_float, "method.trace_max")  # replacing-trace clip (DCOB: 1.0); inf = accumulating
+    gamma: float = opt(0.9, as_f32)
+    lam: float = opt(0.9, as_f32)
+    alpha0: float = opt(0.7, as_f32)
+    alpha_decay: float = opt(0.002, as_f32)
+    alpha_min: float = opt(0.0, as_f32)
+    tau0: float = opt(0.03, as_f32)
+    tau_decay: float = opt(0.001, as_f32)
+    tau_min: float = opt(1e-30, as_f32)
+    grad_clip: float = opt(math.inf, as_f32_or_inf, "method.grad_clip")  # C_maxgrad of eq. (17); inf = off
+    trace_max: float = opt(math.inf, as_f32_or_inf, "method.trace_max")  # replacing-trace clip (DCOB: 1.0); inf = accumulating
 
     SWEEPABLE: ClassVar[tuple[str, ...]] = ("gamma", "lam", "alpha0", "alpha_decay", "alpha_min", "tau0",
                                              "tau_decay", "tau_min")
@@ -234,8 +261,8 @@ class DCOBConfig(TrajectoryConfig):
     name: ClassVar[str] = "dcob"
     intervals: tuple[float, ...] = opt((0.3,), as_floats)  # interval factors g_ℓ
     abbreviate_distance: str = opt("joints")  # ||C_p(μ_k) − C_p(x)|| (paper) or ||μ_k − x|| ("state", reference crawl)
-    grad_clip: float = opt(math.inf, as_float)  # C_maxgrad of eq. 17 (off for the linear DCOB)
-    trace_max: float = opt(1.0, as_float)  # replacing trace
+    grad_clip: float = opt(math.inf, as_f32_or_inf)  # C_maxgrad of eq. 17 (off for the linear DCOB)
+    trace_max: float = opt(1.0, as_f32_or_inf)  # replacing trace (inf: accumulating)
 
     def check(self) -> None:
         super().check()
@@ -251,13 +278,13 @@ class WFDCOBConfig(TrajectoryConfig):
 
     name: ClassVar[str] = "wfdcob"
     interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges)  # I_R
-    Fn: float = opt(1.0, as_float)  # eq. 13
-    C: float = opt(1e-3, as_float)  # smoothing factor of eq. 3
-    eps: float = opt(1e-4, as_float)  # ε of eq. 2
+    Fn: float = opt(1.0, as_f32)  # eq. 13
+    C: float = opt(1e-3, as_f32)  # smoothing factor of eq. 3
+    eps: float = opt(1e-4, as_f32)  # ε of eq. 2
     interval_unit_from: str = opt("centre")  # centre: T_f = g·δC_p(x, μ_k) (paper); target: g·|q_trg − C_p x|_∞
     project_norm: str | None = opt(None)  # norm of the eq. 13 ball (None: norm); the reference always uses l2
-    grad_clip: float = opt(1.0, as_float)  # C_maxgrad of eq. 17
-    trace_max: float = opt(math.inf, as_float)  # accumulating traces
+    grad_clip: float = opt(1.0, as_f32_or_inf)  # C_maxgrad of eq. 17
+    trace_max: float = opt(math.inf, as_f32_or_inf)  # accumulating traces
 
     def check(self) -> None:
         super().check()
@@ -269,6 +296,7 @@ class WFDCOBConfig(TrajectoryConfig):
         _check(self.project_norm in (None, *NORMS),
                f"method.project_norm must be l2, max or null (= method.norm), got {self.project_norm!r}")
         _check(self.Fn > 0, f"method.Fn must be > 0, got {self.Fn}")
+        _wire_fitting_checks(self)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -278,18 +306,26 @@ class WFConfig(Section):
     section: ClassVar[str] = "method"
     name: ClassVar[str] = "wf"
     wires: int = opt(20, as_int)
-    u_range: float = opt(0.03, as_float)  # half-width of the control box U_i is drawn from
-    T_wf: float = opt(0.1, as_float)
-    C: float = opt(1e-3, as_float)
-    eps: float = opt(1e-4, as_float)
+    u_range: float = opt(0.03, as_f32)  # half-width of the control box U_i is drawn from
+    T_wf: float = opt(0.1, as_f32)
+    C: float = opt(1e-3, as_f32)
+    eps: float = opt(1e-4, as_f32)
     normalized: bool = opt(True, as_bool)  # wire controls in box-normalised units [-1, 1]
-    grad_clip: float = opt(1.0, as_float)
-    trace_max: float = opt(math.inf, as_float)
+    grad_clip: float = opt(1.0, as_f32_or_inf)
+    trace_max: float = opt(math.inf, as_f32_or_inf)
 
     def check(self) -> None:
         _check(self.wires >= 1, f"method.wires must be >= 1, got {self.wires}")
+        _check(self.wires <= INT32_MAX, f"method.wires must be at most {INT32_MAX} (int32 wire indices), got {self.wires}")
         _check(self.u_range > 0, f"method.u_range must be > 0, got {self.u_range}")
         _check(self.T_wf > 0, f"method.T_wf must be > 0, got {self.T_wf}")
+        _wire_fitting_checks(self)
+
+
+def _wire_fitting_checks(m) -> None:
+    """Eqs. 2-3: d_i = ||u - u_i||² + C (max q - q_i) >= 0 needs C >= 0, and (d_i + ε)^-1 needs ε > 0."""
+    _check(m.C >= 0, f"method.C must be >= 0 (the smoothing factor of eq. 3), got {m.C}")
+    _check(m.eps > 0, f"method.eps must be > 0 (the ε of eq. 2), got {m.eps}")
 
 
 METHODS: dict[str, type[Section]] = {c.name: c for c in (DCOBConfig, WFDCOBConfig, WFConfig)}
@@ -334,6 +370,8 @@ class RunConfig(Section):
     def check(self) -> None:
         _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
         _check(self.episodes >= 1, f"episodes must be >= 1, got {self.episodes}")
+        _check(self.episodes <= INT32_MAX, f"episodes must be at most {INT32_MAX} (int32 episode counters), "
+                                           f"got {self.episodes}")
         _check(self.chunk >= 1, f"chunk must be >= 1, got {self.chunk}")
         _check(self.devices is None or self.devices >= 1, f"devices must be >= 1 or null, got {self.devices}")
         _check(self.physics in PHYSICS, f"physics must be one of {', '.join(PHYSICS)}, got {self.physics!r}")

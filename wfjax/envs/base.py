@@ -41,6 +41,17 @@ OUTCOME_DIVERGED = 5  # (logs only) the learner's update became non-finite in th
 OUTCOME_NAMES = ("running", "timeout", "success", "failure", "invalid", "diverged")
 
 
+MAX_STEPS = 2**31 - 1  # the step counters are int32
+
+
+def episode_steps(max_time: float, control_dt: float) -> int:
+    """The control steps of an episode of ``max_time`` seconds (a ValueError unless 1 to :data:`MAX_STEPS`)."""
+    steps = round(max_time / control_dt) if max_time > 0 else 0
+    if not 1 <= steps <= MAX_STEPS:
+        raise ValueError(f"max_time must be 1 to {MAX_STEPS} control steps of {control_dt} s, got {max_time} s")
+    return int(steps)
+
+
 class EpisodeFlags(NamedTuple):
     """What the learner reads from a task state at a decision."""
 

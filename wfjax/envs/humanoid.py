@@ -36,6 +36,7 @@ from wfjax.envs.base import (
     OUTCOME_INVALID,
     OUTCOME_RUNNING,
     OUTCOME_TIMEOUT,
+    episode_steps,
 )
 
 # Task constants (ref. §3.1 crawl, §4.1 jump), per second unless stated.
@@ -142,9 +143,7 @@ class Humanoid:
         self.dt = self.config.dt
         if max_time is None:
             max_time = CRAWL_MAX_TIME if task == "crawl" else JUMP_MAX_TIME
-        if max_time <= 0:
-            raise ValueError(f"max_time must be > 0 seconds, got {max_time}")
-        self.max_steps = int(round(max_time / self.control_dt))
+        self.max_steps = episode_steps(max_time, self.control_dt)
 
         self.engine = hp.make_physics(physics, self.config, physics_threads)
         self.physics = self.engine.name

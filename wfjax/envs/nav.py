@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .base import Capabilities, OUTCOME_FAILURE, OUTCOME_RUNNING, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
+from .base import Capabilities, OUTCOME_FAILURE, OUTCOME_RUNNING, OUTCOME_SUCCESS, OUTCOME_TIMEOUT, episode_steps
 
 # Wall segments (x1a, x2a, x1b, x2b) of the reference's map 0.
 WALLS = np.array(
@@ -112,9 +112,15 @@ class Navigation:
     capabilities: ClassVar[Capabilities] = Capabilities(goal_state=True, draws_map=True)
     cpu_microbatch = 0  # no limit on the learners stepped at once (wfjax.core.batching)
 
+    def __post_init__(self):
+        for name in ("goal_radius", "max_power"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        episode_steps(self.max_time, self.control_dt)
+
     @property
     def max_steps(self) -> int:
-        return int(round(self.max_time / self.control_dt))
+        return episode_steps(self.max_time, self.control_dt)
 
     @property
     def cp_matrix(self):
