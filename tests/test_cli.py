@@ -97,6 +97,7 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
     (["=3"], ["key=value"]),
     # what int32 counters and float32 values cannot hold, and the domain of eqs. 2-3
     (["episodes=2147483648"], ["episodes", "at most 2147483647", "int32"]),
+    (["seed=4294967296"], ["seed", "0 to 4294967295", "32-bit"]),
     (["learner.alpha0=1e39"], ["learner.alpha0", "finite float32", "1e+39"]),
     (["sweep.tau0=[0.1,1e-39]"], ["sweep.tau0", "learner.tau0", "finite float32", "1e-39"]),
     (["task.env.step_cost=.inf"], ["task.env.step_cost", "finite float32", "inf"]),

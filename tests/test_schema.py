@@ -154,6 +154,10 @@ F32 = "a finite float32 number (0, or 1.2e-38 to 3.4e+38 in magnitude)"
     (schema.CheckpointConfig, dict(min_interval_s=-1), "checkpoint.min_interval_s must be a non-negative number of "
      "seconds, got -1"),
     (schema.EvalConfig, dict(episodes=2), "missing run=<run dir>"),
+    (schema.EvalConfig, dict(run="r", episodes=2**31), "episodes must be at most 2147483647, got 2147483648"),
+    (schema.EvalConfig, dict(run="r", seed=2**32), "seed must be at most 4294967295, got 4294967296"),
+    (schema.RunConfig, dict(seed=-1), "seed must be 0 to 4294967295 (a 32-bit PRNG seed: larger ones repeat smaller "
+     "ones), got -1"),
     (schema.EvalConfig, dict(run="r", video_format="avi"), "video_format must be gif or mp4, got 'avi'"),
 ])
 def test_sections_check_their_values_in_post_init(cls, kw, words):
@@ -187,6 +191,15 @@ def test_float32_values_are_those_float32_holds_unchanged_in_kind(x):
     with np.errstate(over="raise", under="raise"):
         y = np.float32(got)
     assert got == x and np.isfinite(y) and (x == 0 or abs(y) >= tiny)
+
+
+def test_the_seed_bound_is_where_jax_seeds_repeat():
+    import jax
+
+    assert np.array_equal(jax.random.PRNGKey(schema.SEED_MAX + 1), jax.random.PRNGKey(0))
+    assert np.array_equal(jax.random.PRNGKey(-1), jax.random.PRNGKey(schema.SEED_MAX))
+    keys = {tuple(np.asarray(jax.random.PRNGKey(s)).tolist()) for s in (0, 1, 2**31, schema.SEED_MAX)}
+    assert len(keys) == 4
 
 
 def test_layers_take_the_first_value_that_is_not_null():

@@ -37,6 +37,7 @@ def as_float(key: str, v) -> float:
 F32_MAX = 3.4028234663852886e38  # the largest float32
 F32_TINY = 1.1754943508222875e-38  # the smallest normal float32
 INT32_MAX = 2**31 - 1  # the loop's counters and indices are int32
+SEED_MAX = 2**32 - 1  # JAX's PRNG seeds are 32-bit (without x64): PRNGKey(2**32) == PRNGKey(0)
 
 
 def as_f32(key: str, v, inf_ok: bool = False) -> float:
@@ -369,6 +370,8 @@ class RunConfig(Section):
 
     def check(self) -> None:
         _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
+        _check(0 <= self.seed <= SEED_MAX, f"seed must be 0 to {SEED_MAX} (a 32-bit PRNG seed: larger ones repeat "
+                                           f"smaller ones), got {self.seed}")
         _check(self.episodes >= 1, f"episodes must be >= 1, got {self.episodes}")
         _check(self.episodes <= INT32_MAX, f"episodes must be at most {INT32_MAX} (int32 episode counters), "
                                            f"got {self.episodes}")
@@ -456,13 +459,14 @@ def checkpoint_config(checkpoint: CheckpointConfig | Mapping | None) -> Checkpoi
 
 
 # -- evaluation (scripts/evaluate.py) ----------------------------------------------------------------
-def _at_least(lo: int, null_ok: bool = False):
+def _at_least(lo: int, null_ok: bool = False, hi: int = INT32_MAX):
     def conv(key: str, v):
         if null_ok and v is None:
             return None
         if isinstance(v, bool) or not isinstance(v, int):
             raise ConfigError(f"{key} must be an integer{' or null' if null_ok else ''}, got {v!r}")
         _check(v >= lo, f"{key} must be >= {lo}, got {v}")
+        _check(v <= hi, f"{key} must be at most {hi}, got {v}")
         return v
     return conv
 
@@ -484,7 +488,7 @@ class EvalConfig(Section):
     step: int | str = opt("latest", _step)  # checkpoint step, or latest
     episodes: int = opt(10, _at_least(1))  # evaluation episodes per learner
     boltzmann: bool = opt(False, as_bool)  # also the Boltzmann policy at each learner's τ
-    seed: int = opt(0, _at_least(0))
+    seed: int = opt(0, _at_least(0, hi=SEED_MAX))  # a 32-bit PRNG seed
     max_steps: int | None = opt(None, _at_least(1, null_ok=True))  # None: the env's episode length
     video: int | None = opt(None, _at_least(0, null_ok=True))  # humanoid: a video of this learner
     video_format: str = opt("gif")
