@@ -275,13 +275,15 @@ def test_plot_to_unwritable_out(tiny_run, unwritable):
     assert p.returncode == 2 and one_line(p.stderr)
 
 
-@pytest.mark.parametrize("args", [["grid", "--units", "0"], ["grid", "--units", "1"], ["em", "--units", "0"],
-                                  ["grid", "--units", "4", "--out", "UNWRITABLE/g.dat"]])
-def test_make_basis_errors(unwritable, args):
+@pytest.mark.parametrize("args, word", [
+    (["grid", "--units", "0"], "--units"), (["grid", "--units", "1"], "--units"), (["em", "--units", "0"], "--units"),
+    (["bubble", "--units", "3", "--seed", "-1"], "--seed must be 0 to 4294967295"),
+    (["grid", "--units", "4", "--out", "UNWRITABLE/g.dat"], "UNWRITABLE")])
+def test_make_basis_errors(unwritable, args, word):
     p = script("make_basis.py", *[a.replace("UNWRITABLE", str(unwritable)) for a in args])
     assert p.returncode == 2, p.stderr[-2000:]
     err = one_line(p.stderr)
-    assert "--units" in err or str(unwritable.parent) in err, err
+    assert word.replace("UNWRITABLE", str(unwritable.parent)) in err, err
 
 
 @pytest.mark.parametrize("value", ["0", "abc", "-1"])

@@ -11,6 +11,7 @@ import jax
 import numpy as np
 
 from ..core import basis, ngnet
+from ..core.schema import SEED_MAX
 from ..envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from ..io.runfiles import atomic_write
 
@@ -36,6 +37,8 @@ def check_args(a) -> None:
     for k in ("robots", "steps", "iters"):
         if getattr(a, k) < 1:
             raise ValueError(f"--{k} must be >= 1, got {getattr(a, k)}")
+    if not 0 <= a.seed <= SEED_MAX:  # numpy's and JAX's seeds (em uses PRNGKey: 32 bits)
+        raise ValueError(f"--seed must be 0 to {SEED_MAX}, got {a.seed}")
 
 
 def main(a, argv) -> int:
