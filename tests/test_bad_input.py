@@ -275,6 +275,15 @@ def test_plot_to_unwritable_out(tiny_run, unwritable):
     assert p.returncode == 2 and one_line(p.stderr)
 
 
+@pytest.mark.parametrize("args, words", [(["--zoom-from", "2"], "--zoom-from must be a fraction below 1"),
+                                         (["--zoom-from", "nan"], "--zoom-from"),
+                                         (["--smooth", "0"], "--smooth must be >= 1")])
+def test_plot_options_out_of_range(tiny_run, tmp_path, args, words):
+    p = script("plot.py", "--out", str(tmp_path / "p.png"), *args, str(tiny_run))
+    assert p.returncode == 2 and words in one_line(p.stderr), p.stderr  # --zoom-from 2 was an IndexError
+    assert not (tmp_path / "p.png").exists()
+
+
 @pytest.mark.parametrize("args, word", [
     (["grid", "--units", "0"], "--units"), (["grid", "--units", "1"], "--units"), (["em", "--units", "0"], "--units"),
     (["bubble", "--units", "3", "--seed", "-1"], "--seed must be 0 to 4294967295"),

@@ -89,6 +89,11 @@ def plot(argv: list[str] | None = None) -> int:
     a = ap.parse_args(_argv(argv))
     from ..io.reporting import overlay_runs
 
+    bad = (f"--zoom-from must be a fraction below 1 (negative: no zoom), got {a.zoom_from}" if not a.zoom_from < 1
+           else f"--smooth must be >= 1 (episodes), got {a.smooth}" if a.smooth < 1 else None)
+    if bad:
+        print(f"error: {bad}", file=sys.stderr)
+        return 2
     try:
         overlay_runs(a.runs, a.out, a.title, None if a.zoom_from < 0 else a.zoom_from, not a.linear_x,
                      ci=a.ci, smooth=a.smooth)
