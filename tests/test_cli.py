@@ -98,6 +98,12 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
     # what int32 counters and float32 values cannot hold, and the domain of eqs. 2-3
     (["episodes=2147483648"], ["episodes", "at most 2147483647", "int32"]),
     (["seed=4294967296"], ["seed", "0 to 4294967295", "32-bit"]),
+    # the shape of the config: sections are mappings, "+" adds no key that nothing reads, no dangling ${...}
+    (["learner=3"], ["learner is a section", "learner.<key>=value", "learner=3"]),
+    (["task.env=3"], ["task.env is a section"]),
+    (["+foo=1"], ["unknown option 'foo'", "top level", "seeds"]),
+    (["+learner.foo=3"], ["unknown option 'learner.foo'", "valid keys at learner", "alpha0"]),
+    (["seeds=${oops}"], ["Interpolation key 'oops' not found"]),
     (["learner.alpha0=1e39"], ["learner.alpha0", "finite float32", "1e+39"]),
     (["sweep.tau0=[0.1,1e-39]"], ["sweep.tau0", "learner.tau0", "finite float32", "1e-39"]),
     (["task.env.step_cost=.inf"], ["task.env.step_cost", "finite float32", "inf"]),

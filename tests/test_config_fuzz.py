@@ -26,7 +26,9 @@ KEYS = ["seeds", "seed", "episodes", "chunk", "name", "progress", "time_limit_s"
                                 "decide_fraction", "decide_passes", "microbatch")),
         "method.C", "method.eps", "method.Fn", "method.norm", "method.dn_floor", "method.interval_ranges",
         "method.interval_unit_from", "method.abbreviate", "method.grad_clip", "method.trace_max",
-        "task.env.step_cost", "task.env.max_time", "task.env.goal_radius", "task.env.start"]
+        "task.env.step_cost", "task.env.max_time", "task.env.goal_radius", "task.env.start",
+        # whole sections, and keys added with hydra's "+"
+        "learner", "loop", "checkpoint", "sweep", "task.env", "task.bf", "+learner.foo", "++seeds", "+foo"]
 
 SCALARS = st.one_of(
     st.integers(-10**12, 10**12).map(str),

@@ -39,25 +39,50 @@ def compose(argv: list[str], config_name: str = "config") -> dict:
     overrides = parse_overrides(argv)
     try:
         with initialize_config_dir(config_dir=str(config_mod.CONFIG_DIR), version_base="1.3"):
-            cfg = hydra_compose(config_name=config_name, overrides=overrides)
+            cfg = OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=overrides), resolve=True)
     except (HydraException, OmegaConfBaseException) as e:
         first = str(e).strip().splitlines()[0]
         m = re.match(r"Could not override '([^']+)'", first)
         if m:
             raise config_mod.ConfigError(unknown_key_message(m.group(1), overrides, config_name)) from None
         raise config_mod.ConfigError(f"bad override: {first}") from None
-    return OmegaConf.to_container(cfg, resolve=True)
+    check_shape(cfg, overrides, config_name)
+    return cfg
 
 
-def unknown_key_message(key: str, overrides: list[str], config_name: str = "config") -> str:
-    """'unknown option' with the keys that are valid at that level (for the chosen method/task)."""
+# the sections of a composed training config: a mapping of keys (or null: every key at its default)
+SECTIONS = ("learner", "loop", "checkpoint", "sweep", "task.env", "task.bf", "task.per_method")
+
+
+def check_shape(cfg: dict, overrides: list[str], config_name: str = "config") -> None:
+    """A section given a value (``learner=3``) and a key added with ``+`` that nothing reads
+    (``+learner.foo=1``, hydra's way to add a key) are one-line ConfigErrors."""
+    for key in SECTIONS:
+        v = _get(cfg, key)
+        if v is not _MISSING and v is not None and not isinstance(v, dict):
+            raise config_mod.ConfigError(f"{key} is a section: set its keys ({key}.<key>=value), got {key}={v!r}")
+    added = [_override_key(o) for o in overrides if o.startswith("+") and not _override_key(o).startswith("hydra.")]
+    if added:
+        base = _base_config(overrides, config_name)
+        for key in added:
+            if _get(base, key) is _MISSING:
+                raise config_mod.ConfigError(unknown_key_message(key, overrides, config_name))
+
+
+def _base_config(overrides: list[str], config_name: str = "config") -> dict:
+    """The composed config of the group choices (method=, task=) among ``overrides`` alone."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from omegaconf import OmegaConf
 
     groups = [o for o in overrides if o.split("=", 1)[0] in ("method", "task")]
     with initialize_config_dir(config_dir=str(config_mod.CONFIG_DIR), version_base="1.3"):
-        node = OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=groups))
+        return OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=groups))
+
+
+def unknown_key_message(key: str, overrides: list[str], config_name: str = "config") -> str:
+    """'unknown option' with the keys that are valid at that level (for the chosen method/task)."""
+    node = _base_config(overrides, config_name)
     parts = key.split(".")
     for p in parts[:-1]:
         node = node.get(p) if isinstance(node, dict) else None
