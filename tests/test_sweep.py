@@ -123,7 +123,7 @@ def test_sweep_outputs(trained):
 # -- errors -----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("override, expected", [
     ("sweep.foo=[1,2]", ["sweep.foo", "tau0", "alpha0"]),      # not in the config at all
-    ("+sweep.foo=[1,2]", ["sweep.foo", "not sweepable", "tau0"]),  # added, but not a learner value
+    ("+sweep.foo=[1,2]", ["unknown option 'sweep.foo'", "tau0"]),  # added with +, but nothing reads it
     ("sweep.gamma=[0.5,1.5]", ["sweep.gamma", "[0, 1)", "1.5"]),
     ("sweep.tau0=[0.1,-1]", ["sweep.tau0", "tau0", "> 0"]),
     ("sweep.alpha0=[]", ["sweep.alpha0", "empty"]),
@@ -140,3 +140,7 @@ def test_invalid_sweep_is_a_one_line_error(tmp_path, capsys, override, expected)
 def test_invalid_sweep_raises_config_error():
     with pytest.raises(ConfigError, match=r"sweep\.lam"):
         Run(compose(["sweep.lam=[2.0]"]), Path("unused"))
+    cfg = compose([])  # a config that did not come through the command line (a hand-edited config.yaml)
+    cfg["sweep"]["foo"] = [1, 2]
+    with pytest.raises(ConfigError, match=r"sweep\.foo is not sweepable; choose from gamma, lam, alpha0"):
+        Run(cfg, Path("unused"))
