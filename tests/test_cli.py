@@ -109,6 +109,7 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
     (["task.env.step_cost=.inf"], ["task.env.step_cost", "finite float32", "inf"]),
     (["task.env.max_time=1e30"], ["max_time", "control steps", "1e+30"]),
     (["task.env.goal_radius=0"], ["goal_radius", "> 0"]),
+    (["task.env.start=[1.5,0]"], ["start must lie in the map", "[1.5, 0.0]"]),
     (["task=crawl", "task.env.iterations=3000000000"], ["task.env.iterations", "int32", "3000000000"]),
     (["task=jump", "task.env.max_time=0.001"], ["max_time", "control steps", "0.001"]),
     (["method=wf", "method.C=-1"], ["method.C", ">= 0", "eq. 3"]),

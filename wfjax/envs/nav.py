@@ -116,6 +116,9 @@ class Navigation:
         for name in ("goal_radius", "max_power"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("start", "goal"):  # a start outside ends every episode at once; a goal outside is never reached
+            if not all(abs(float(c)) <= 1.0 for c in getattr(self, name)):
+                raise ValueError(f"{name} must lie in the map [-1, 1]², got {list(getattr(self, name))}")
         episode_steps(self.max_time, self.control_dt)
 
     @property
