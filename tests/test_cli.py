@@ -112,6 +112,9 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
     (["task.env.start=[1.5,0]"], ["start must lie in the map", "[1.5, 0.0]"]),
     (["task=crawl", "task.env.iterations=3000000000"], ["task.env.iterations", "int32", "3000000000"]),
     (["task=jump", "task.env.max_time=0.001"], ["max_time", "control steps", "0.001"]),
+    (["task=jump", "task.env.physics_dt=0"], ["physics dt 0.0 must divide the control step"]),  # ZeroDivisionError
+    (["task=crawl", "task.env.armature=-1"], ["armature must be >= 0"]),
+    (["task=crawl", "task.env.iterations=0"], ["iterations must be >= 1", "got 0"]),
     (["method=wf", "method.C=-1"], ["method.C", ">= 0", "eq. 3"]),
     (["method=wf", "method.eps=0"], ["method.eps", "> 0", "eq. 2"]),
 ])

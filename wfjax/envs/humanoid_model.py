@@ -90,7 +90,7 @@ class PhysicsConfig:
 
     @property
     def n_sub(self) -> int:
-        n = round(CONTROL_DT / self.dt)
+        n = round(CONTROL_DT / self.dt) if self.dt > 0 else 0
         if n < 1 or abs(n * self.dt - CONTROL_DT) > 1e-9:
             raise ValueError(f"physics dt {self.dt} must divide the control step {CONTROL_DT}")
         return n
@@ -147,6 +147,11 @@ def _contact_options(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
         raise ValueError(f"contact_dampratio must be > 0, got {cfg.contact_dampratio}")
     if cfg.noslip_iterations < 0:
         raise ValueError(f"noslip_iterations must be >= 0, got {cfg.noslip_iterations}")
+    for name in ("iterations", "ls_iterations"):  # 0 or fewer: the solver never moves the constraints
+        if getattr(cfg, name) < 1:
+            raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
+    if cfg.armature < 0:  # a negative rotor inertia makes the mass matrix singular
+        raise ValueError(f"armature must be >= 0 [kg·m²], got {cfg.armature}")
     for el in list(spec.geoms) + list(spec.pairs):
         if cfg.friction is not None:
             el.friction[0] = cfg.friction
