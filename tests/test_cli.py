@@ -127,6 +127,19 @@ def test_more_config_errors_in_process(tmp_path, capsys, args, words):
     assert not (tmp_path / "runs").exists()
 
 
+def test_a_null_section_takes_its_defaults():
+    """``learner=null`` / ``checkpoint=null``: every key of the section at its default (checkpoint=null
+    used to turn checkpoints off; checkpoint.enabled=false does that)."""
+    from wfjax.cli.train import configure
+    from wfjax.core.schema import CheckpointConfig
+
+    base = ["seeds=2", "episodes=3", "progress=false", "out=/tmp/wfjax-never-written", "name=x"]
+    run, _, ckpt = configure(base + ["checkpoint=null", "learner=null"])
+    assert ckpt == CheckpointConfig() and ckpt.enabled and ckpt.every_episodes == 250
+    assert run.lcfg.alpha0 == 0.7 and run.lcfg.tau0 == 0.03
+    assert configure(base + ["checkpoint.enabled=false"])[2] is None
+
+
 def test_numeric_run_name(tmp_path, capsys):
     # seeds=0 makes the run stop with its config error right after the run folder is named
     assert train_main(["name=2024", "seeds=0", f"out={tmp_path}", "progress=false"]) == 2

@@ -244,7 +244,7 @@ def configure(argv: list[str]):
         cfg = compose(argv)
         run_dir = run_dir_for(cfg)
         opts = Session.from_mapping(cfg)
-        ckpt = checkpoint_config(cfg.get("checkpoint"))
+        ckpt = checkpoint_config(cfg.get("checkpoint") or {})  # checkpoint=null: every key at its default
         run = Run(cfg, run_dir)
         run.check_memory()
     except config_mod.ConfigError:
@@ -265,7 +265,7 @@ def start(argv: list[str], resume: str | None):
         raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
     run, cfg = resume_run(argv, resume)
     opts = Session.from_mapping(cfg)
-    ckpt = checkpoint_config(cfg.get("checkpoint"))
+    ckpt = checkpoint_config(cfg.get("checkpoint") or {})
     run.check_memory()
     run.lock.acquire()
     return run, opts, ckpt
