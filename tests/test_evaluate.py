@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ import numpy as np
 import pytest
 
 from wfjax.cli import evaluate as ev
+from wfjax.cli.config import ConfigError
 from wfjax.cli.train import compose
 from wfjax.train.rollout import episode, rollouts
 from wfjax.cli.run import Run
@@ -129,6 +131,15 @@ def test_bad_arguments_are_one_line_errors(argv, msg, capsys):
     assert ev.main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and msg in err and len(err.splitlines()) == 1
+
+
+def test_a_bare_run_folder_points_to_its_key(tmp_path, capsys):
+    assert ev.main([str(tmp_path)]) == 2
+    assert f"got '{tmp_path}' (a folder: run={tmp_path}?)" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match=re.escape(f"(a folder: resume={tmp_path}?)")):
+        compose([str(tmp_path)])
+    with pytest.raises(ConfigError, match=r"got 'no_such_folder'$"):
+        compose(["no_such_folder"])
 
 
 def test_missing_step_and_video_on_nav(nav_run, capsys):

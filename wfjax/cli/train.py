@@ -13,11 +13,16 @@ from . import config as config_mod
 from ..core.schema import Session, checkpoint_config
 
 
-def parse_overrides(argv: list[str]) -> list[str]:
+# the key that takes a run folder, per command (a folder given bare is pointed to it)
+FOLDER_KEY = {"config": "resume", "evaluate": "run"}
+
+
+def parse_overrides(argv: list[str], config_name: str = "config") -> list[str]:
     """Check the shape of the overrides and the group choices (method=, task=) up front."""
     for arg in argv:
         if "=" not in arg or arg.startswith("="):
-            raise config_mod.ConfigError(f"arguments must be key=value overrides, got {arg!r}")
+            hint = f" (a folder: {FOLDER_KEY[config_name]}={arg}?)" if Path(arg).is_dir() else ""
+            raise config_mod.ConfigError(f"arguments must be key=value overrides, got {arg!r}{hint}")
         key, value = arg.split("=", 1)
         key = key.lstrip("+~")
         if key in ("method", "task"):
@@ -36,7 +41,7 @@ def compose(argv: list[str], config_name: str = "config") -> dict:
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
-    overrides = parse_overrides(argv)
+    overrides = parse_overrides(argv, config_name)
     try:
         with initialize_config_dir(config_dir=str(config_mod.CONFIG_DIR), version_base="1.3"):
             cfg = OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=overrides), resolve=True)
