@@ -171,3 +171,23 @@ def test_drop_notice_names_the_first_new_learner_once(capsys):
                    "index 4, episode 9); the others train on (on_nonfinite=drop)",
                    "warning: 2 learner(s) dropped after a non-finite update (first: learner 1, setting 0, seed "
                    "index 1, episode 9); the others train on (on_nonfinite=drop)"]
+
+
+def test_host_dependent_decisions_are_the_agreed_ones():
+    """With several processes each hook's clock and Ctrl-C decision goes through ``state.agree``
+    (process 0's flag): a process whose own clock is past the limit, or whose own terminal sent
+    Ctrl-C, goes on while the agreed flag says no, and every due checkpoint waits for it."""
+    asked = []
+
+    def never(flag):
+        asked.append(flag)
+        return False
+
+    s = saver()
+    cadence = hostloop.CheckpointCadence(s, 0, 1, 100, lambda c: c, start_episode=0)
+    interrupt = hostloop.Interrupt("notice")
+    state = LoopState(0, agree=never)
+    hooks = [cadence, interrupt, hostloop.TimeLimit(0.0)]
+    assert run_chunks(sigint_in_chunk({1}), state, counter(4)[1], hooks) == "finished"
+    assert s.checkpoints.saved == [] and interrupt.requested and state.chunks == 4
+    assert asked[:3] == [True, False, True] and asked[3:6] == [True, True, True]  # chunks 1 and 2

@@ -18,7 +18,8 @@ from wfjax.core import schema
 from wfjax.cli.config import CONFIG_DIR, ConfigError, choices
 
 TOP = (schema.RunConfig, schema.Session)
-SECTIONS = {"learner": schema.LearnerConfig, "loop": schema.LoopConfig, "checkpoint": schema.CheckpointConfig}
+SECTIONS = {"learner": schema.LearnerConfig, "loop": schema.LoopConfig, "checkpoint": schema.CheckpointConfig,
+            "distributed": schema.DistributedConfig}
 NOT_FROM_YAML = {"learner": ("grad_clip", "trace_max"), "loop": ("episodes",)}  # set from other sections
 
 
@@ -153,6 +154,14 @@ F32 = "a finite float32 number (0, or 1.2e-38 to 3.4e+38 in magnitude)"
     (schema.CheckpointConfig, dict(keep=0), "checkpoint.keep must be a positive integer or null (keep all), got 0"),
     (schema.CheckpointConfig, dict(min_interval_s=-1), "checkpoint.min_interval_s must be a non-negative number of "
      "seconds, got -1"),
+    (schema.DistributedConfig, dict(coordinator="host0"), "distributed.coordinator must be HOST:PORT (process 0's "
+     "address) or null, got 'host0'"),
+    (schema.DistributedConfig, dict(coordinator="host0:1234"), "distributed.coordinator=HOST:PORT needs "
+     "distributed.processes and distributed.process_id"),
+    (schema.DistributedConfig, dict(coordinator="host0:1234", processes=2, process_id=2), "distributed.process_id "
+     "must be below distributed.processes (2), got 2"),
+    (schema.DistributedConfig, dict(processes=2, process_id=0), "distributed.processes and distributed.process_id go "
+     "with distributed.coordinator=HOST:PORT"),
     (schema.EvalConfig, dict(episodes=2), "missing run=<run dir>"),
     (schema.EvalConfig, dict(run="r", episodes=2**31), "episodes must be at most 2147483647, got 2147483648"),
     (schema.EvalConfig, dict(run="r", seed=2**32), "seed must be at most 4294967295, got 4294967296"),

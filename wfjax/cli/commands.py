@@ -52,10 +52,12 @@ def train(argv: list[str] | None = None) -> int:
     argv = _argv(argv)
     if _help(argv, TRAIN_DOC):
         return 0
-    from ..train.devices import configure_compile_cache, configure_from_argv
+    from ..train.devices import configure_compile_cache, configure_from_argv, distributed_from_argv, join_processes
 
-    configure_from_argv(argv)  # the CPU device count must reach XLA before JAX starts
+    dist = distributed_from_argv(argv)
+    configure_from_argv(argv, processes=dist.processes or 1)  # the CPU device count must reach XLA before JAX starts
     configure_compile_cache()
+    join_processes(dist)  # several processes: joined before JAX's backend starts
     from .train import train_main
 
     return train_main(argv)

@@ -40,7 +40,7 @@ def available_memory(mesh) -> tuple[int | None, str]:
     """(bytes free for the carry on each device of ``mesh``, what they are): the host's available
     memory on the CPU (all CPU devices share it, so it is divided among them), else the smallest
     free device memory (``memory_stats``); None where unknown."""
-    devs = list(mesh.devices.flat)
+    devs = [d for d in mesh.devices.flat if d.process_index == jax.process_index()]
     if devs[0].platform == "cpu":
         try:
             with open("/proc/meminfo") as f:
@@ -71,7 +71,7 @@ def gib(n: float) -> str:
 
 def machine() -> dict:
     dev = jax.devices()
-    return {"platform": dev[0].platform, "device": dev[0].device_kind, "devices": len(dev),
+    return {"platform": dev[0].platform, "device": dev[0].device_kind, "devices": len(dev), "processes": jax.process_count(),
             "cpu_count": os.cpu_count(), "python": platform.python_version(), "jax": jax.__version__,
             "processor": platform.processor() or platform.machine()}
 
@@ -99,9 +99,9 @@ class Run:
         # reuse by default, so that they compute bitwise as the run did); its hash tags the checkpoints
         cpu_devices = sharding.cpu_devices_of(self.mesh)
         self.resolved = {**c.resolved, "cpu_devices": cpu_devices}
-        if self.env.capabilities.physics_engine:  # one C MuJoCo Batch per CPU device of the mesh
-            self.env.share_cores(cpu_devices or 1)
-        self.lock = RunLock(self.dir)
+        if self.env.capabilities.physics_engine:  # one C MuJoCo Batch per CPU device of this process
+            self.env.share_cores(sharding.local_devices(self.mesh) if cpu_devices else 1)
+        self.lock = RunLock(self.dir, held_elsewhere=not sharding.is_primary())
 
     def carry_shapes(self, n: int | None = None, episodes: int | None = None):
         """ShapeDtypeStructs of the carry of ``n`` learners (default: the padded batch) with episode
@@ -163,7 +163,8 @@ class Run:
         return compiled, time.perf_counter() - t0
 
     def write_start(self):
-        runfiles.write_start(self.dir, self.resolved, self.learner_table(), self.aset.net)
+        if sharding.is_primary():  # several processes: process 0 writes the run folder
+            runfiles.write_start(self.dir, self.resolved, self.learner_table(), self.aset.net)
 
     def write_logs(self, rec, summary_extra: dict, episodes: int | None = None, counts=None,
                    diverged=None) -> dict:
@@ -177,6 +178,8 @@ class Run:
         eps = runfiles.Episodes.select(*logs, episodes=episodes,
                                        counts=None if counts is None else np.asarray(counts)[: self.n],
                                        diverged=None if diverged is None else np.asarray(diverged)[: self.n])
+        if not sharding.is_primary():
+            return runfiles.summarize(eps, summary_extra)
         c = self.config
         sweep_of = (self.settings, self.seeds) if len(self.settings) > 1 or c.sweep else None
         return runfiles.write_logs(self.dir, eps, summary_extra, f"{c.method.name} on {c.task}", sweep_of)
@@ -201,7 +204,9 @@ class Run:
         ``compiled``: :meth:`compile_map`'s result."""
         from ..train.rollout import rollouts
 
-        params = jax.tree.map(lambda a: np.asarray(a)[: self.n], params)
+        params = jax.tree.map(lambda a: sharding.to_host(a)[: self.n], params)
+        if not sharding.is_primary():
+            return
         ep = rollouts(self.trainer, params, self.map_keys(), self.MAP_STEPS, observations=True, compiled=compiled)
         steps = ep.steps[:, 0]
         paths = [ep.observations[s, 0, : int(steps[s]) + 1] for s in range(self.n)]
@@ -241,7 +246,7 @@ class Run:
         n = self.n_padded if n is None else n
         if n < self.n:
             raise CheckpointError(f"the checkpoint's batch of {n} learners does not match the run's {self.n} learners")
-        on = sharding.spec(self.mesh) if n == self.n_padded else jax.sharding.SingleDeviceSharding(self.mesh.devices.flat[0])
+        on = sharding.spec(self.mesh) if n == self.n_padded else sharding.whole(self.mesh)
         return with_sharding(self.carry_shapes(n, episodes), on)
 
     def extend(self, carry):
@@ -257,7 +262,7 @@ class Run:
         n = sharding.to_host(L.ep.n)
         n = np.where(np.arange(n.shape[0]) >= self.n, E, n).astype(n.dtype)
         out = type(carry)(L.replace(ep=L.ep.replace(n=n)), jax.tree.map(grow, rec))
-        on = sharding.spec(self.mesh) if n.shape[0] == self.n_padded else self.mesh.devices.flat[0]
+        on = sharding.spec(self.mesh) if n.shape[0] == self.n_padded else sharding.whole(self.mesh)
         return jax.device_put(out, on)
 
     def repad(self, carry):
@@ -266,7 +271,8 @@ class Run:
         if jax.tree.leaves(carry)[0].shape[0] == self.n_padded:
             return carry
         n, fresh = self.n, self.init()
-        joined = jax.tree.map(lambda c, f: np.concatenate([np.asarray(c)[:n], np.asarray(f)[n:]]), carry, fresh)
+        joined = jax.tree.map(lambda c, f: np.concatenate([sharding.to_host(c)[:n], sharding.to_host(f)[n:]]),
+                              carry, fresh)
         return jax.device_put(joined, sharding.spec(self.mesh))
 
     def checkpoints(self, keep: int | None = 3, create: bool = True):
@@ -325,24 +331,24 @@ class Run:
 
     def _live(self, L) -> np.ndarray:
         """Real learners whose updates stayed finite."""
-        return np.asarray(L.bad_episode)[: self.n] < 0
+        return sharding.to_host(L.bad_episode)[: self.n] < 0
 
     def _done(self, L, on_nonfinite: str) -> bool:
         """Training is over: every learner finished (or, with "drop", finished or diverged); with
         "stop", also as soon as any learner diverged."""
-        ep, live = np.asarray(L.episode)[: self.n], self._live(L)
+        ep, live = sharding.to_host(L.episode)[: self.n], self._live(L)
         if on_nonfinite == "stop":
             return bool((~live).any() or (ep >= self.loop.episodes).all())
         return bool(((ep >= self.loop.episodes) | ~live).all())
 
     def _slowest(self, L) -> int:
         """Episodes done by the slowest learner that has not diverged (all learners if none is left)."""
-        ep, live = np.asarray(L.episode)[: self.n], self._live(L)
+        ep, live = sharding.to_host(L.episode)[: self.n], self._live(L)
         return int(ep[live].min() if live.any() else ep.min())
 
     def _diverged(self, L, which=None) -> list[dict]:
         """learner, setting, seed index and 1-based episode of every diverged learner (or of ``which``)."""
-        bad = np.asarray(L.bad_episode)[: self.n]
+        bad = sharding.to_host(L.bad_episode)[: self.n]
         table = self.learner_table()
         which = np.flatnonzero(bad >= 0) if which is None else which
         return [{"learner": int(s), "setting": table[s]["setting"], "seed_index": table[s]["seed_index"],
@@ -352,15 +358,16 @@ class Run:
         """(episodes of the slowest learner, total env steps, mean return of every learner's latest episode)."""
         L, rec = carry
         E = self.loop.episodes
-        last = np.clip(np.asarray(L.episode)[: self.n] - 1, 0, E - 1)
-        recent = np.asarray(rec.returns)[np.arange(self.n), last]
-        return self._slowest(L), int(np.asarray(L.env_steps).sum()), float(recent.mean())
+        last = np.clip(sharding.to_host(L.episode)[: self.n] - 1, 0, E - 1)
+        recent = sharding.to_host(rec.returns)[np.arange(self.n), last]
+        return self._slowest(L), int(sharding.to_host(L.env_steps).sum()), float(recent.mean())
 
     def _train(self, opts: TrainOptions, carry) -> dict:
         from ..io.checkpoint import clean_tmp
         from ..io.checkpoint import preload as preload_orbax
 
-        clean_tmp(self.dir)  # the lock is held: tmp folders are left by killed saves
+        if sharding.is_primary():
+            clean_tmp(self.dir)  # the lock is held: tmp folders are left by killed saves
         plotting.preload()  # matplotlib and orbax import while the chunk compiles
         if opts.checkpoint is not None or opts.resume:
             preload_orbax()
@@ -368,13 +375,13 @@ class Run:
         finished = lambda c: self._done(c[0], opts.on_nonfinite)  # noqa: E731
         compiled, compile_s = (None, 0.0) if finished(state.carry) else self.compile(state.carry)  # resumed a finished run
         map_rollout = None
-        if self.env.capabilities.draws_map:  # compiles while the chunks train (the GIL is free then)
+        if self.env.capabilities.draws_map and sharding.is_primary():  # compiles while the chunks train
             pool = futures.ThreadPoolExecutor(1, "wfjax-map")
             map_rollout = pool.submit(self.compile_map, state.carry)
             pool.shutdown(wait=False)
         if opts.checkpoint is not None and not opts.resume:
             saver = hostloop.Saver(self.checkpoints(keep=opts.keep, create=True), self.checkpoint_meta)
-        chunks0, steps0 = state.chunks, int(np.asarray(state.carry[0].env_steps).sum())
+        chunks0, steps0 = state.chunks, int(sharding.to_host(state.carry[0].env_steps).sum())
         try:
             reason = hostloop.run_chunks(compiled, state, finished, self._hooks(opts, state, saver))
         except KeyboardInterrupt:
@@ -383,7 +390,7 @@ class Run:
             raise TrainingInterrupted(at_once_message(saver.step), saver.step) from None
         jax.block_until_ready(state.carry)
         wall = state.elapsed()
-        steps = int(np.asarray(state.carry[0].env_steps).sum()) - steps0
+        steps = int(sharding.to_host(state.carry[0].env_steps).sum()) - steps0
         extra = {"compile_s": round(compile_s, 3), "train_wall_s": round(wall, 3),
                  "total_wall_s": round(wall + compile_s, 3), "env_steps": steps,
                  "env_steps_per_s": round(steps / max(wall, 1e-9), 1), "chunks": state.chunks,
@@ -405,7 +412,7 @@ class Run:
             print(f"resuming {self.dir} from checkpoint step {chunks} (chunk {chunks}, "
                   f"{meta['episodes_min']}/{self.loop.episodes} episodes done by every learner)", file=sys.stderr)
         self.write_start()
-        return saver, hostloop.LoopState(self.init() if carry is None else carry, chunks)
+        return saver, hostloop.LoopState(self.init() if carry is None else carry, chunks, agree=sharding.agree)
 
     def _hooks(self, opts: TrainOptions, state: hostloop.LoopState, saver) -> list:
         """The host loop's hooks, in the order they run after a chunk."""
@@ -415,7 +422,8 @@ class Run:
             hooks.append(hostloop.DropNotice(dropped, lambda c, new: self._diverged(c[0], new)[0], state.carry))
         if opts.progress:
             desc = f"{self.config.method.name}/{self.config.task}"
-            hooks.append(hostloop.Progress(self.loop.episodes, desc, self._progress_stats, state.carry))
+            hooks.append(hostloop.Progress(self.loop.episodes, desc, self._progress_stats, state.carry,
+                                           show=sharding.is_primary()))
         if saver is not None:
             hooks.append(hostloop.CheckpointCadence(saver, opts.every_episodes, opts.every_chunks, self.loop.episodes,
                                                     lambda c: self._slowest(c[0]), self._slowest(state.carry[0]),
@@ -454,7 +462,7 @@ class Run:
             summary = self.write_logs(rec, extra, episodes=max(done, 1) if done < E else None)
         else:
             extra["diverged_learners"] = self._diverged(L)
-            summary = self.write_logs(rec, extra, counts=np.asarray(L.episode)[: self.n], diverged=~live)
+            summary = self.write_logs(rec, extra, counts=sharding.to_host(L.episode)[: self.n], diverged=~live)
         if interrupted:
             raise TrainingInterrupted(f"interrupted: checkpoint step {state.chunks} saved in {saver.checkpoints.path}; "
                                       f"continue with python scripts/train.py resume={self.dir}", state.chunks)

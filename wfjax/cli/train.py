@@ -56,7 +56,7 @@ def compose(argv: list[str], config_name: str = "config") -> dict:
 
 
 # the sections of a composed training config: a mapping of keys (or null: every key at its default)
-SECTIONS = ("learner", "loop", "checkpoint", "sweep", "task.env", "task.bf", "task.per_method")
+SECTIONS = ("learner", "loop", "checkpoint", "distributed", "sweep", "task.env", "task.bf", "task.per_method")
 
 
 def check_shape(cfg: dict, overrides: list[str], config_name: str = "config") -> None:
@@ -104,10 +104,12 @@ def run_dir_for(cfg: dict) -> Path:
     """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise)."""
     from ..io.rundir import check_name
 
+    from ..train.sharding import agree_text
+
     session = Session.from_mapping(cfg)
     name = session.name
-    if name is None:
-        name = f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if name is None:  # several processes: process 0's time
+        name = agree_text(f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}")
     try:
         name = check_name(name)
     except ValueError as e:
@@ -117,7 +119,7 @@ def run_dir_for(cfg: dict) -> Path:
 
 # the only overrides that may change on resume (run-time settings, not part of the run's config.yaml)
 RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices", "on_nonfinite", "overwrite",
-               "physics_threads")
+               "physics_threads", "distributed")
 
 
 def _override_key(arg: str) -> str:
@@ -202,12 +204,29 @@ def resume_run(argv: list[str], resume_dir: str):
     if diff:
         raise config_mod.ConfigError(
             f"resume={resume_dir}: the override differs from the run's config.yaml ({diff[0]}, run vs given); "
-            "only progress=, checkpoint.*, time_limit_s=, on_nonfinite= and cpu_devices= may change on resume, "
+            "only progress=, checkpoint.*, time_limit_s=, on_nonfinite=, cpu_devices=, physics_threads= and "
+            "distributed.* may change on resume, "
             "and episodes= may grow")
     if more:
         run = Run(merged, Path(resume_dir))
         print(f"extending {resume_dir} from {more} to {run.loop.episodes} episodes per learner", file=sys.stderr)
     return run, cfg
+
+
+def on_primary(fn, what: str) -> None:
+    """``fn()`` on process 0 only (the one process without jax.distributed), every process then
+    raising its RunFolderError when it failed there."""
+    from ..io.rundir import RunFolderError
+    from ..train.sharding import agree, is_primary
+
+    error = None
+    if is_primary():
+        try:
+            fn()
+        except RunFolderError as e:
+            error = e
+    if not agree(error is None):
+        raise error or RunFolderError(f"process 0 could not {what} (see its error)")
 
 
 def prepare_run_dir(run, overwrite: bool) -> None:
@@ -264,7 +283,7 @@ def start(argv: list[str], resume: str | None):
     one-line error before anything is compiled or written."""
     if resume is None:
         run, opts, ckpt = configure(argv)
-        prepare_run_dir(run, opts.overwrite)
+        on_primary(lambda: prepare_run_dir(run, opts.overwrite), f"start the run folder {run.dir}")
         return run, opts, ckpt
     if any(_top(a) == "overwrite" and a.split("=", 1)[1].lower() == "true" for a in argv):
         raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
@@ -272,7 +291,7 @@ def start(argv: list[str], resume: str | None):
     opts = Session.from_mapping(cfg)
     ckpt = checkpoint_config(cfg.get("checkpoint") or {})
     run.check_memory()
-    run.lock.acquire()
+    on_primary(run.lock.acquire, f"lock the run folder {run.dir}")
     return run, opts, ckpt
 
 
@@ -308,6 +327,8 @@ def train_main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         run.lock.release()
+    if run.lock.held_elsewhere:  # several processes: process 0 reports
+        return 0
     print(f"run folder: {run.dir}")
     goal = (f"learners ever reaching the goal {summary['fraction_learners_ever_success']:.2f}, "
             if run.env.capabilities.goal_state else "")

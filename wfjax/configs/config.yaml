@@ -44,6 +44,10 @@ cpu_devices: auto  # split the CPU into this many XLA devices (auto: the core co
                    # scripts/train.py and wfjax-train, which record the count in config.yaml (resume and
                    # evaluation reuse it); results equal up to float32 rounding, bitwise for a given count
 pad: true          # pad the batch to a multiple of the device count (false: reject uneven batches)
+distributed:       # one process per host, the learners over every host's devices (jax.distributed; README "Several hosts")
+  coordinator: null  # HOST:PORT of process 0 (null: this process alone)
+  processes: null    # with HOST:PORT: the number of processes (cpu_devices= is then per process)
+  process_id: null   # with HOST:PORT: this process's index, 0 .. processes - 1
 
 checkpoint:        # orbax checkpoints of the whole carry in <run dir>/checkpoints (at chunk boundaries)
   enabled: true

@@ -497,3 +497,36 @@ class EvalConfig(Section):
 
     def check(self) -> None:
         _check(self.video_format in ("gif", "mp4"), f"video_format must be gif or mp4, got {self.video_format!r}")
+
+
+# -- several processes (jax.distributed) -------------------------------------------------------------
+def _coordinator(key: str, v):
+    ok = v is None or (isinstance(v, str) and v.rpartition(":")[0] != "" and v.rpartition(":")[2].isdigit())
+    _check(ok, f"{key} must be HOST:PORT (process 0's address) or null, got {v!r}")
+    return v
+
+
+@dataclasses.dataclass(frozen=True)
+class DistributedConfig(Section):
+    """One training process per host, the learner axis over all of their devices (``jax.distributed``;
+    README, "Several hosts"). ``coordinator`` null: this process alone; HOST:PORT (process 0's): with
+    ``processes`` and this process's ``process_id`` (under SLURM, e.g. ``$SLURM_NTASKS`` and
+    ``$SLURM_PROCID``)."""
+
+    section: ClassVar[str] = "distributed"
+    coordinator: str | None = opt(None, _coordinator)
+    processes: int | None = opt(None, _at_least(1, null_ok=True))
+    process_id: int | None = opt(None, _at_least(0, null_ok=True))
+
+    @property
+    def enabled(self) -> bool:
+        return self.coordinator is not None
+
+    def check(self) -> None:
+        given = (self.processes is not None, self.process_id is not None)
+        _check(self.enabled or not any(given), "distributed.processes and distributed.process_id go with "
+               "distributed.coordinator=HOST:PORT")
+        _check(not self.enabled or all(given), "distributed.coordinator=HOST:PORT needs distributed.processes and "
+               "distributed.process_id")
+        _check(not self.enabled or self.process_id < self.processes,
+               f"distributed.process_id must be below distributed.processes ({self.processes}), got {self.process_id}")

@@ -54,17 +54,20 @@ def refuse_existing(run_dir: Path) -> None:
 
 
 class RunLock:
-    """Exclusive ``flock`` on ``<run dir>/.lock`` (creates the folder); ``release`` or process exit frees it."""
+    """Exclusive ``flock`` on ``<run dir>/.lock`` (creates the folder); ``release`` or process exit
+    frees it. ``held_elsewhere``: another process of the same multi-process run holds it (process
+    0, which writes the folder): acquire and release do nothing."""
 
-    def __init__(self, run_dir: Path):
+    def __init__(self, run_dir: Path, held_elsewhere: bool = False):
         self.dir = Path(run_dir)
         self.path = self.dir / LOCK_FILE
         self.fd: int | None = None
+        self.held_elsewhere = held_elsewhere
 
     def acquire(self) -> "RunLock":
         import fcntl
 
-        if self.fd is not None:
+        if self.fd is not None or self.held_elsewhere:
             return self
         try:
             self.dir.mkdir(parents=True, exist_ok=True)

@@ -115,11 +115,19 @@ def write_logs(run_dir: Path, eps: Episodes, summary_extra: dict, title: str, sw
     keep = eps.keep
     if sweep_of is not None:
         sweep.write_outputs(run_dir, *sweep_of, returns, lengths, outcomes, atomic_write, keep=keep)
+    summary = summarize(eps, summary_extra)
+    atomic_write(run_dir / "summary.json", json.dumps(summary, indent=1, default=float))
+    plotting.learning_curve(returns[keep], run_dir / "curve.png", f"{title} ({int(keep.sum())} learners)")
+    return summary
+
+
+def summarize(eps: Episodes, summary_extra: dict) -> dict:
+    """summary.json's content (see :func:`write_logs`), written nowhere."""
+    returns, lengths, outcomes = eps.common()
+    keep = eps.keep
     summary = metrics.summarize(returns[keep], lengths[keep], outcomes[keep])
     if eps.ragged:
         summary["episodes_completed_per_learner"] = [int(c) for c in eps.shown]
     summary.update(summary_extra)
     summary["outcome_codes"] = dict(enumerate(OUTCOME_NAMES))
-    atomic_write(run_dir / "summary.json", json.dumps(summary, indent=1, default=float))
-    plotting.learning_curve(returns[keep], run_dir / "curve.png", f"{title} ({int(keep.sum())} learners)")
     return summary

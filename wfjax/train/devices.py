@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 from pathlib import Path
 
 from ..envs import usable_cores  # the envs package itself imports nothing heavy
@@ -46,17 +47,25 @@ def _flag_count() -> int | None:
     return int(m.group(1)) if m else None
 
 
-def configure_from_argv(argv: list[str], default: str | None = DEFAULT, run_key: str = "resume") -> int | None:
+def configure_from_argv(argv: list[str], default: str | None = DEFAULT, run_key: str = "resume",
+                        processes: int = 1) -> int | None:
     """Set XLA's CPU device count before JAX is imported and return it (None: XLA's own single device).
 
     The count comes from ``cpu_devices=N|auto|null`` among the overrides, else from the
-    ``config.yaml`` of the run folder named by ``run_key=`` (the count the run was trained with),
-    else from ``default``; ``auto`` is :func:`~wfjax.envs.usable_cores`, ``null`` leaves ``XLA_FLAGS`` as it is.
+    ``config.yaml`` of the run folder named by ``run_key=`` (the count the run was trained with,
+    split evenly over ``processes``: a run records all of its processes' devices), else from
+    ``default``; ``auto`` is :func:`~wfjax.envs.usable_cores`, ``null`` leaves ``XLA_FLAGS`` as it is.
     A count already in ``XLA_FLAGS`` wins over ``default``, not over the other two. Any other value
     is a one-line error (exit 2)."""
     value = _given(argv, "cpu_devices")
     if value is None and _given(argv, run_key) is not None:
         value = recorded_cpu_devices(_given(argv, run_key)) or "null"
+        if processes > 1 and value.isdigit():
+            if int(value) % processes:
+                print(f"error: the run trained on {value} CPU devices, which do not split evenly over {processes} "
+                      "processes; give cpu_devices= (per process)", file=sys.stderr)
+                raise SystemExit(2)
+            value = str(int(value) // processes)
     if value is None:
         if default is None or _flag_count() is not None:
             return _flag_count()
@@ -66,13 +75,39 @@ def configure_from_argv(argv: list[str], default: str | None = DEFAULT, run_key:
     if value == "auto":
         value = str(usable_cores())
     if not value.isdigit() or int(value) < 1:
-        import sys
-
         print(f"error: cpu_devices must be a positive integer or auto, got {value!r}", file=sys.stderr)
         raise SystemExit(2)
     flags = re.sub(_FLAG + r"=\d+", "", os.environ.get("XLA_FLAGS", ""))
     os.environ["XLA_FLAGS"] = f"{flags} {_FLAG}={value}".strip()
     return int(value)
+
+
+def distributed_from_argv(argv: list[str]):
+    """The ``distributed.*`` overrides as a :class:`~wfjax.core.schema.DistributedConfig` (a bad
+    value is a one-line error, exit 2), read before JAX starts."""
+    import yaml
+
+    from ..core.schema import ConfigError, DistributedConfig
+
+    given = {k: _given(argv, f"distributed.{k}") for k in DistributedConfig.keys()}
+    try:
+        return DistributedConfig(**{k: None if v is None else yaml.safe_load(v) for k, v in given.items()})
+    except (ConfigError, yaml.YAMLError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def join_processes(cfg) -> None:
+    """Join the processes of a multi-process run (``cfg``: a DistributedConfig; nothing to do
+    without a coordinator), before anything starts JAX's backend. On the CPU the processes'
+    collectives go over gloo."""
+    if not cfg.enabled:
+        return
+    import jax
+
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    jax.distributed.initialize(coordinator_address=cfg.coordinator, num_processes=cfg.processes,
+                               process_id=cfg.process_id)
 
 
 def configure_compile_cache() -> None:

@@ -21,12 +21,15 @@ from typing import Any, Callable
 class LoopState:
     """The host loop's state: the carry, the chunks done since the run started (resumed or not),
     whether ``carry`` is a whole chunk's result (False while a chunk runs: the carry passed in
-    is donated) and when the loop started (``time.perf_counter``)."""
+    is donated) and when the loop started (``time.perf_counter``). ``agree(flag)``: the flag every
+    process of a multi-process run acts on (process 0's, :func:`wfjax.train.sharding.agree`), for
+    the hooks' decisions that depend on this host (the wall clock, Ctrl-C)."""
 
     carry: Any
     chunks: int = 0
     at_boundary: bool = True
     t0: float = 0.0
+    agree: Callable[[bool], bool] = bool
 
     def elapsed(self) -> float:
         """Seconds since :func:`run_chunks` started."""
@@ -110,21 +113,23 @@ class CheckpointCadence(Hook):
             self.due, self.next_ep = True, (lo // self.every_eps + 1) * self.every_eps
         elif self.every_chunks and state.chunks % self.every_chunks == 0:
             self.due = True
-        if self.due and self.clock() - self.last >= self.min_interval:
+        if self.due and state.agree(self.clock() - self.last >= self.min_interval):
             self.saver.save(state.carry, state.chunks, "periodic")
             self.due, self.last = False, self.clock()
 
 
 class Progress(Hook):
     """A tqdm bar of the episodes done by the slowest learner, with env steps/s and the mean
-    recent return; ``stats(carry)`` = (episodes, total env steps, mean recent return)."""
+    recent return; ``stats(carry)`` = (episodes, total env steps, mean recent return). ``show``
+    false: the stats are still taken (with several processes a collective) but nothing is shown."""
 
-    def __init__(self, total: int, desc: str, stats: Callable[[Any], tuple[int, int, float]], carry):
+    def __init__(self, total: int, desc: str, stats: Callable[[Any], tuple[int, int, float]], carry,
+                 show: bool = True):
         from tqdm import tqdm
 
         self.stats = stats
         self.done, self.steps0, _ = stats(carry)
-        self.bar = tqdm(total=total, initial=self.done, desc=desc, unit="ep", dynamic_ncols=True)
+        self.bar = tqdm(total=total, initial=self.done, desc=desc, unit="ep", dynamic_ncols=True, disable=not show)
 
     def after_chunk(self, state: LoopState) -> None:
         done, steps, recent = self.stats(state.carry)
@@ -200,7 +205,7 @@ class Interrupt(Hook):
         return state.at_boundary and not self.forced
 
     def after_chunk(self, state: LoopState) -> str | None:
-        return "interrupt" if self.requested else None
+        return "interrupt" if state.agree(self.requested) else None
 
 
 class TimeLimit(Hook):
@@ -210,4 +215,4 @@ class TimeLimit(Hook):
         self.seconds = seconds
 
     def after_chunk(self, state: LoopState) -> str | None:
-        return "time_limit" if state.elapsed() > self.seconds else None
+        return "time_limit" if state.agree(state.elapsed() > self.seconds) else None

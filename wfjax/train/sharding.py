@@ -1,8 +1,10 @@
 """The learner axis over devices and hosts (``jax.sharding``): a 1-D ``Mesh`` named "learners" and
 a ``NamedSharding`` that splits the leading (learner) axis of every carry leaf.
 
-Multi-host: call :func:`initialize_distributed` (``jax.distributed.initialize``) first in every
-process; the mesh then spans all hosts' devices and host reads go through ``process_allgather``.
+Several processes (``distributed.*`` on the command line, :func:`wfjax.train.devices.configure_distributed`):
+the mesh spans every process's devices, host reads go through ``process_allgather``
+(:func:`to_host`), host-side decisions are process 0's (:func:`agree`) and only process 0 writes the
+run folder (:func:`is_primary`); the checkpoints are written by all of them (orbax).
 """
 
 from __future__ import annotations
@@ -42,6 +44,15 @@ def spec(mesh: Mesh) -> NamedSharding:
     return NamedSharding(mesh, PartitionSpec("learners"))
 
 
+def whole(mesh: Mesh):
+    """Where a batch that does not fit ``mesh``'s sharding goes (a checkpoint of another device
+    count, before it is re-padded): the first device, or with several processes a copy on every
+    device (each process can read it)."""
+    if jax.process_count() > 1:
+        return NamedSharding(mesh, PartitionSpec())
+    return jax.sharding.SingleDeviceSharding(mesh.devices.flat[0])
+
+
 def per_shard(fn, mesh: Mesh):
     """``fn`` applied independently to every device's block of learners (``jax.shard_map``):
     learners never interact, so the loop needs no collective (a batch-level ``any`` stays local)."""
@@ -50,7 +61,8 @@ def per_shard(fn, mesh: Mesh):
 
 
 def to_host(x) -> np.ndarray:
-    """A (possibly sharded, possibly multi-host) array as one numpy array on every host."""
+    """A (possibly sharded, possibly multi-host) array as one numpy array on every host (with
+    several processes a collective: every process calls it at the same point)."""
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
 
@@ -58,6 +70,35 @@ def to_host(x) -> np.ndarray:
     return np.asarray(x)
 
 
-def initialize_distributed(**kwargs) -> None:
-    """Multi-host start-up; must run before any other JAX call (see README, "Several hosts")."""
-    jax.distributed.initialize(**kwargs)
+def local_devices(mesh: Mesh) -> int:
+    """The devices of ``mesh`` that belong to this process."""
+    return sum(d.process_index == jax.process_index() for d in mesh.devices.flat)
+
+
+def is_primary() -> bool:
+    """This process writes the run folder (process 0; the only one without jax.distributed)."""
+    return jax.process_index() == 0
+
+
+def agree(flag: bool) -> bool:
+    """Process 0's ``flag`` on every process: a host-side decision (the wall clock, Ctrl-C) that all
+    processes must take at the same chunk boundary. A collective with several processes."""
+    if jax.process_count() == 1:
+        return bool(flag)
+    from jax.experimental import multihost_utils
+
+    return bool(multihost_utils.broadcast_one_to_all(np.asarray(bool(flag))))
+
+
+def agree_text(text: str, size: int = 4096) -> str:
+    """Process 0's ``text`` (at most ``size`` UTF-8 bytes) on every process, e.g. a run folder named
+    after the time it started."""
+    if jax.process_count() == 1:
+        return text
+    from jax.experimental import multihost_utils
+
+    raw = np.zeros(size, np.uint8)
+    data = text.encode()[:size]
+    raw[: len(data)] = np.frombuffer(data, np.uint8)
+    out = np.asarray(multihost_utils.broadcast_one_to_all(raw))
+    return bytes(out[out != 0]).decode()
