@@ -100,3 +100,14 @@ def test_process_0_refusing_the_run_folder_stops_every_process(tmp_path, xla_cac
 def test_bad_distributed_options_are_one_line_errors_before_jax_starts(args, words, tmp_path, xla_cache):
     [p] = train(xla_cache, *args, f"out={tmp_path}")
     assert p.returncode == 2 and words in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+def test_distributed_options_outside_the_training_command_are_refused():
+    """In-process (here: one process), ``distributed.*`` cannot join anything: refused, not ignored."""
+    from wfjax.cli.config import ConfigError
+    from wfjax.cli.train import configure
+
+    with pytest.raises(ConfigError, match=r"^distributed.processes=2 but this is one of 1 processes"):
+        configure(["distributed.coordinator=localhost:1", "distributed.processes=2", "distributed.process_id=0"])
+    with pytest.raises(ConfigError, match=r"^distributed.processes must be an integer or null, got 'abc'$"):
+        configure(["distributed.processes=abc"])

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from . import config as config_mod
-from ..core.schema import Session, checkpoint_config
+from ..core.schema import DistributedConfig, Session, checkpoint_config
 
 
 # the key that takes a run folder, per command (a folder given bare is pointed to it)
@@ -257,6 +257,17 @@ def interrupted_message(run) -> str:
             f"python scripts/train.py resume={run.dir} continues or rewrites the logs")
 
 
+def check_joined(dist: DistributedConfig) -> None:
+    """``distributed.*`` takes effect only where the training command joined the processes before
+    JAX started (:func:`wfjax.train.devices.join_processes`): a one-line ConfigError otherwise."""
+    import jax
+
+    if jax.process_count() != (dist.processes or 1):
+        raise config_mod.ConfigError(
+            f"distributed.processes={dist.processes} but this is one of {jax.process_count()} processes: the "
+            "training command (wfjax-train, scripts/train.py) joins them before JAX starts")
+
+
 def configure(argv: list[str]):
     """(Run, run-time options, checkpoint settings) of a new run's overrides, checked down to the
     memory its carry needs; nothing is compiled or written. Every problem is a one-line ConfigError
@@ -266,6 +277,7 @@ def configure(argv: list[str]):
 
     try:
         cfg = compose(argv)
+        check_joined(DistributedConfig.from_mapping(cfg.get("distributed")))
         run_dir = run_dir_for(cfg)
         opts = Session.from_mapping(cfg)
         ckpt = checkpoint_config(cfg.get("checkpoint") or {})  # checkpoint=null: every key at its default
@@ -288,6 +300,7 @@ def start(argv: list[str], resume: str | None):
     if any(_top(a) == "overwrite" and a.split("=", 1)[1].lower() == "true" for a in argv):
         raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
     run, cfg = resume_run(argv, resume)
+    check_joined(DistributedConfig.from_mapping(cfg.get("distributed")))
     opts = Session.from_mapping(cfg)
     ckpt = checkpoint_config(cfg.get("checkpoint") or {})
     run.check_memory()
