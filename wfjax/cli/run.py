@@ -102,6 +102,7 @@ class Run:
         if self.env.capabilities.physics_engine:  # one C MuJoCo Batch per CPU device of this process
             self.env.share_cores(sharding.local_devices(self.mesh) if cpu_devices else 1)
         self.lock = RunLock(self.dir, held_elsewhere=not sharding.is_primary())
+        self._read = None  # the last carry's counters on the host (:meth:`_counters`)
 
     def carry_shapes(self, n: int | None = None, episodes: int | None = None):
         """ShapeDtypeStructs of the carry of ``n`` learners (default: the padded batch) with episode
@@ -329,26 +330,34 @@ class Run:
         finally:
             self.lock.release()
 
+    def _counters(self, L) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(episode, bad_episode, env_steps) of the real learners on the host, read once per carry:
+        the checks and hooks after a chunk all use them (with several processes, one gather)."""
+        if self._read is None or self._read[0] is not L.episode:
+            host = sharding.to_host((L.episode, L.bad_episode, L.env_steps))
+            self._read = (L.episode, tuple(a[: self.n] for a in host))
+        return self._read[1]
+
     def _live(self, L) -> np.ndarray:
         """Real learners whose updates stayed finite."""
-        return sharding.to_host(L.bad_episode)[: self.n] < 0
+        return self._counters(L)[1] < 0
 
     def _done(self, L, on_nonfinite: str) -> bool:
         """Training is over: every learner finished (or, with "drop", finished or diverged); with
         "stop", also as soon as any learner diverged."""
-        ep, live = sharding.to_host(L.episode)[: self.n], self._live(L)
+        ep, live = self._counters(L)[0], self._live(L)
         if on_nonfinite == "stop":
             return bool((~live).any() or (ep >= self.loop.episodes).all())
         return bool(((ep >= self.loop.episodes) | ~live).all())
 
     def _slowest(self, L) -> int:
         """Episodes done by the slowest learner that has not diverged (all learners if none is left)."""
-        ep, live = sharding.to_host(L.episode)[: self.n], self._live(L)
+        ep, live = self._counters(L)[0], self._live(L)
         return int(ep[live].min() if live.any() else ep.min())
 
     def _diverged(self, L, which=None) -> list[dict]:
         """learner, setting, seed index and 1-based episode of every diverged learner (or of ``which``)."""
-        bad = sharding.to_host(L.bad_episode)[: self.n]
+        bad = self._counters(L)[1]
         table = self.learner_table()
         which = np.flatnonzero(bad >= 0) if which is None else which
         return [{"learner": int(s), "setting": table[s]["setting"], "seed_index": table[s]["seed_index"],
@@ -358,9 +367,9 @@ class Run:
         """(episodes of the slowest learner, total env steps, mean return of every learner's latest episode)."""
         L, rec = carry
         E = self.loop.episodes
-        last = np.clip(sharding.to_host(L.episode)[: self.n] - 1, 0, E - 1)
-        recent = sharding.to_host(rec.returns)[np.arange(self.n), last]
-        return self._slowest(L), int(sharding.to_host(L.env_steps).sum()), float(recent.mean())
+        ep, _, steps = self._counters(L)
+        recent = sharding.to_host(rec.returns)[np.arange(self.n), np.clip(ep - 1, 0, E - 1)]
+        return self._slowest(L), int(steps.sum()), float(recent.mean())
 
     def _train(self, opts: TrainOptions, carry) -> dict:
         from ..io.checkpoint import clean_tmp
@@ -462,7 +471,7 @@ class Run:
             summary = self.write_logs(rec, extra, episodes=max(done, 1) if done < E else None)
         else:
             extra["diverged_learners"] = self._diverged(L)
-            summary = self.write_logs(rec, extra, counts=sharding.to_host(L.episode)[: self.n], diverged=~live)
+            summary = self.write_logs(rec, extra, counts=self._counters(L)[0], diverged=~live)
         if interrupted:
             raise TrainingInterrupted(f"interrupted: checkpoint step {state.chunks} saved in {saver.checkpoints.path}; "
                                       f"continue with python scripts/train.py resume={self.dir}", state.chunks)

@@ -60,14 +60,14 @@ def per_shard(fn, mesh: Mesh):
     return jax.shard_map(fn, mesh=mesh, in_specs=(p,), out_specs=p, check_vma=False)
 
 
-def to_host(x) -> np.ndarray:
-    """A (possibly sharded, possibly multi-host) array as one numpy array on every host (with
-    several processes a collective: every process calls it at the same point)."""
+def to_host(x):
+    """A (possibly sharded, possibly multi-host) array, or a pytree of them, as numpy arrays on every
+    host (with several processes one collective: every process calls it at the same point)."""
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
 
-        return np.asarray(multihost_utils.process_allgather(x, tiled=True))
-    return np.asarray(x)
+        return jax.tree.map(np.asarray, multihost_utils.process_allgather(x, tiled=True))
+    return jax.tree.map(np.asarray, x)
 
 
 def local_devices(mesh: Mesh) -> int:
