@@ -71,7 +71,8 @@ def gib(n: float) -> str:
 
 def machine() -> dict:
     dev = jax.devices()
-    return {"platform": dev[0].platform, "device": dev[0].device_kind, "devices": len(dev), "processes": jax.process_count(),
+    return {"platform": dev[0].platform, "device": dev[0].device_kind, "devices": len(dev),
+            "processes": jax.process_count(),
             "cpu_count": os.cpu_count(), "python": platform.python_version(), "jax": jax.__version__,
             "processor": platform.processor() or platform.machine()}
 

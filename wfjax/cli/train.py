@@ -103,7 +103,6 @@ def unknown_key_message(key: str, overrides: list[str], config_name: str = "conf
 def run_dir_for(cfg: dict) -> Path:
     """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise)."""
     from ..io.rundir import check_name
-
     from ..train.sharding import agree_text
 
     session = Session.from_mapping(cfg)
