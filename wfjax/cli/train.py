@@ -213,8 +213,8 @@ def resume_run(argv: list[str], resume_dir: str):
 
 
 def on_primary(fn, what: str) -> None:
-    """``fn()`` on process 0 only (the one process without jax.distributed), every process then
-    raising its RunFolderError when it failed there."""
+    """``fn()`` on process 0 only (:func:`wfjax.train.sharding.is_primary`; every process when there
+    is one), every process then raising its RunFolderError when it failed there."""
     from ..io.rundir import RunFolderError
     from ..train.sharding import agree, is_primary
 
@@ -339,7 +339,9 @@ def train_main(argv: list[str] | None = None) -> int:
         return 130
     finally:
         run.lock.release()
-    if run.lock.held_elsewhere:  # several processes: process 0 reports
+    from ..train.sharding import is_primary
+
+    if not is_primary():  # several processes: process 0 reports
         return 0
     print(f"run folder: {run.dir}")
     goal = (f"learners ever reaching the goal {summary['fraction_learners_ever_success']:.2f}, "

@@ -1,7 +1,7 @@
 """The learner axis over devices and hosts (``jax.sharding``): a 1-D ``Mesh`` named "learners" and
 a ``NamedSharding`` that splits the leading (learner) axis of every carry leaf.
 
-Several processes (``distributed.*`` on the command line, :func:`wfjax.train.devices.configure_distributed`):
+Several processes (``distributed.*`` on the command line, joined by :func:`wfjax.train.devices.join_processes`):
 the mesh spans every process's devices, host reads go through ``process_allgather``
 (:func:`to_host`), host-side decisions are process 0's (:func:`agree`) and only process 0 writes the
 run folder (:func:`is_primary`); the checkpoints are written by all of them (orbax).
@@ -76,7 +76,7 @@ def local_devices(mesh: Mesh) -> int:
 
 
 def is_primary() -> bool:
-    """This process writes the run folder (process 0; the only one without jax.distributed)."""
+    """This process writes the run folder: process 0 of a multi-process run, or the only process."""
     return jax.process_index() == 0
 
 
