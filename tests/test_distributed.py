@@ -74,7 +74,7 @@ def test_two_processes_train_and_resume_as_one_process_on_two_devices(tmp_path, 
     assert "run folder:" in first[0].stdout and "run folder:" not in first[1].stdout  # process 0 reports
     second = train(xla_cache, f"resume={two}", "progress=false", processes=2)
     assert [p.returncode for p in second] == [0, 0], [p.stderr[-2000:] for p in second]
-    assert "resuming" in second[0].stderr
+    assert "resuming" in second[0].stderr and "resuming" not in second[1].stderr  # process 0's info line
     assert tables(two) == tables(tmp_path / "one")  # bit for bit: the same per-device batches
     cfg = yaml.safe_load((two / "config.yaml").read_text())
     assert cfg == yaml.safe_load((tmp_path / "one" / "config.yaml").read_text()) and cfg["cpu_devices"] == 2

@@ -100,6 +100,21 @@ def test_keyboard_interrupt_from_a_hook_is_graceful_only_with_an_interrupt_hook(
         run_chunks(step, LoopState(0), finished, [hostloop.OnChunk(boom)])
 
 
+def test_a_ctrl_c_on_another_process_stops_this_one_at_the_same_boundary():
+    """Several processes: the time limit is process 0's decision, a Ctrl-C anyone's. Here no Ctrl-C
+    reached this process (nor process 0), but one reached another process from chunk 3 on."""
+    asked = []
+
+    def agree(flag, any_process=False):
+        asked.append((bool(flag), any_process))
+        return any_process and len(asked) >= 5
+
+    state = LoopState(0, agree=agree)
+    hooks = [hostloop.Interrupt("n"), hostloop.TimeLimit(1e6)]
+    assert run_chunks(counter(100)[0], state, counter(100)[1], hooks) == "interrupt"
+    assert state.chunks == 3 and asked == [(False, True), (False, False)] * 2 + [(False, True)]
+
+
 class FakeCheckpoints:
     def __init__(self):
         self.saved = []
@@ -174,20 +189,24 @@ def test_drop_notice_names_the_first_new_learner_once(capsys):
 
 
 def test_host_dependent_decisions_are_the_agreed_ones():
-    """With several processes each hook's clock and Ctrl-C decision goes through ``state.agree``
-    (process 0's flag): a process whose own clock is past the limit, or whose own terminal sent
-    Ctrl-C, goes on while the agreed flag says no, and every due checkpoint waits for it."""
+    """With several processes each hook's clock decision goes through ``state.agree`` (process 0's
+    flag) and a Ctrl-C through ``state.agree(..., any_process=True)``: a process whose own clock is
+    past the limit goes on while process 0's says no, every due checkpoint waits for process 0's
+    clock, and this process's own Ctrl-C stops every process at the next boundary."""
     asked = []
 
-    def never(flag):
-        asked.append(flag)
-        return False
+    def process_0_says_no(flag, any_process=False):  # process 0: no clock past its limit, no Ctrl-C
+        asked.append((bool(flag), any_process))
+        return bool(flag) if any_process else False
 
     s = saver()
     cadence = hostloop.CheckpointCadence(s, 0, 1, 100, lambda c: c, start_episode=0)
     interrupt = hostloop.Interrupt("notice")
-    state = LoopState(0, agree=never)
+    state = LoopState(0, agree=process_0_says_no)
     hooks = [cadence, interrupt, hostloop.TimeLimit(0.0)]
-    assert run_chunks(sigint_in_chunk({1}), state, counter(4)[1], hooks) == "finished"
-    assert s.checkpoints.saved == [] and interrupt.requested and state.chunks == 4
-    assert asked[:3] == [True, False, True] and asked[3:6] == [True, True, True]  # chunks 1 and 2
+    assert run_chunks(counter(100)[0], state, counter(3)[1], hooks) == "finished"
+    assert s.checkpoints.saved == [] and state.chunks == 3  # due every chunk, never agreed
+    assert asked[:3] == [(True, False), (False, True), (True, False)] and len(asked) == 9
+    asked.clear()
+    assert run_chunks(sigint_in_chunk({1}), LoopState(0, agree=process_0_says_no), counter(100)[1], hooks) == "interrupt"
+    assert interrupt.requested and asked[-1] == (True, True) and len(asked) == 5  # chunk 1 whole, chunk 2's Ctrl-C

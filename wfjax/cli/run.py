@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import platform
-import sys
 import time
 from concurrent import futures
 from dataclasses import dataclass
@@ -233,8 +232,8 @@ class Run:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")
         added = ck.added_keys(ck.normalize(stored), ck.normalize(run.resolved))
         if added:
-            print(f"warning: {Path(run_dir) / 'config.yaml'} predates the option(s) {', '.join(added)}; "
-                  "using these defaults", file=sys.stderr)
+            sharding.note(f"warning: {Path(run_dir) / 'config.yaml'} predates the option(s) {', '.join(added)}; "
+                          "using these defaults")
         return run
 
     def abstract_carry(self, n: int | None = None, episodes: int | None = None):
@@ -419,8 +418,8 @@ class Run:
                 raise ValueError("train: pass either carry or resume=True, not both")
             carry, meta, chunks = self.restore(checkpoints=ckpts)
             saver = hostloop.Saver(ckpts, self.checkpoint_meta, step=chunks)
-            print(f"resuming {self.dir} from checkpoint step {chunks} (chunk {chunks}, "
-                  f"{meta['episodes_min']}/{self.loop.episodes} episodes done by every learner)", file=sys.stderr)
+            sharding.note(f"resuming {self.dir} from checkpoint step {chunks} (chunk {chunks}, "
+                          f"{meta['episodes_min']}/{self.loop.episodes} episodes done by every learner)")
         self.write_start()
         return saver, hostloop.LoopState(self.init() if carry is None else carry, chunks, agree=sharding.agree)
 
@@ -429,7 +428,8 @@ class Run:
         hooks = []
         if opts.on_nonfinite == "drop":
             dropped = lambda c: set(np.flatnonzero(~self._live(c[0])).tolist())  # noqa: E731
-            hooks.append(hostloop.DropNotice(dropped, lambda c, new: self._diverged(c[0], new)[0], state.carry))
+            hooks.append(hostloop.DropNotice(dropped, lambda c, new: self._diverged(c[0], new)[0], state.carry,
+                                             warn=sharding.note))
         if opts.progress:
             desc = f"{self.config.method.name}/{self.config.task}"
             hooks.append(hostloop.Progress(self.loop.episodes, desc, self._progress_stats, state.carry,

@@ -208,7 +208,9 @@ def resume_run(argv: list[str], resume_dir: str):
             "and episodes= may grow")
     if more:
         run = Run(merged, Path(resume_dir))
-        print(f"extending {resume_dir} from {more} to {run.loop.episodes} episodes per learner", file=sys.stderr)
+        from ..train.sharding import note
+
+        note(f"extending {resume_dir} from {more} to {run.loop.episodes} episodes per learner")
     return run, cfg
 
 
@@ -332,7 +334,9 @@ def train_main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except TrainingInterrupted as e:
-        print(str(e), file=sys.stderr)
+        from ..train.sharding import note
+
+        note(str(e))
         return 130
     except KeyboardInterrupt:  # outside the chunk loop (compilation, final logs and figures)
         print(interrupted_message(run), file=sys.stderr)

@@ -17,19 +17,25 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 
+def _one_process(flag: bool, any_process: bool = False) -> bool:
+    """:attr:`LoopState.agree` of a run in one process: its own flag."""
+    return bool(flag)
+
+
 @dataclass
 class LoopState:
     """The host loop's state: the carry, the chunks done since the run started (resumed or not),
     whether ``carry`` is a whole chunk's result (False while a chunk runs: the carry passed in
-    is donated) and when the loop started (``time.perf_counter``). ``agree(flag)``: the flag every
-    process of a multi-process run acts on (process 0's, :func:`wfjax.train.sharding.agree`), for
-    the hooks' decisions that depend on this host (the wall clock, Ctrl-C)."""
+    is donated) and when the loop started (``time.perf_counter``). ``agree(flag, any_process=False)``:
+    the flag every process of a multi-process run acts on (process 0's, or whether any process's is
+    set; :func:`wfjax.train.sharding.agree`), for the hooks' decisions that depend on this host (the
+    wall clock, Ctrl-C)."""
 
     carry: Any
     chunks: int = 0
     at_boundary: bool = True
     t0: float = 0.0
-    agree: Callable[[bool], bool] = bool
+    agree: Callable[..., bool] = _one_process
 
     def elapsed(self) -> float:
         """Seconds since :func:`run_chunks` started."""
@@ -155,10 +161,12 @@ class OnChunk(Hook):
 class DropNotice(Hook):
     """One warning per chunk in which learners were dropped after a non-finite update
     (``on_nonfinite=drop``): ``dropped(carry)`` is the set of dropped learners, ``describe(carry,
-    learners)`` the first new one's {learner, setting, seed_index, episode}."""
+    learners)`` the first new one's {learner, setting, seed_index, episode}; ``warn(line)`` shows it
+    (default: stderr; with several processes, process 0's)."""
 
-    def __init__(self, dropped: Callable[[Any], set], describe: Callable[[Any, list], dict], carry):
-        self.dropped, self.describe = dropped, describe
+    def __init__(self, dropped: Callable[[Any], set], describe: Callable[[Any, list], dict], carry,
+                 warn: Callable[[str], None] = lambda line: print(line, file=sys.stderr)):
+        self.dropped, self.describe, self.warn = dropped, describe, warn
         self.seen = dropped(carry)
 
     def after_chunk(self, state: LoopState) -> None:
@@ -167,15 +175,16 @@ class DropNotice(Hook):
             return
         self.seen.update(new)
         d = self.describe(state.carry, new)
-        print(f"warning: {len(new)} learner(s) dropped after a non-finite update (first: learner "
-              f"{d['learner']}, setting {d['setting']}, seed index {d['seed_index']}, episode "
-              f"{d['episode']}); the others train on (on_nonfinite=drop)", file=sys.stderr)
+        self.warn(f"warning: {len(new)} learner(s) dropped after a non-finite update (first: learner "
+                  f"{d['learner']}, setting {d['setting']}, seed index {d['seed_index']}, episode "
+                  f"{d['episode']}); the others train on (on_nonfinite=drop)")
 
 
 class Interrupt(Hook):
     """Ctrl-C (SIGINT) while the loop runs: the first one prints ``notice``, lets the running chunk
     finish and stops the loop at its boundary ("interrupt"); a second one raises KeyboardInterrupt
-    at once (``forced``). The handler is installed only in the main thread (elsewhere only a
+    at once (``forced``). With several processes, a Ctrl-C that reached any of them stops all of
+    them at the same boundary. The handler is installed only in the main thread (elsewhere only a
     KeyboardInterrupt raised at a boundary stops the loop gracefully)."""
 
     def __init__(self, notice: str):
@@ -205,7 +214,7 @@ class Interrupt(Hook):
         return state.at_boundary and not self.forced
 
     def after_chunk(self, state: LoopState) -> str | None:
-        return "interrupt" if state.agree(self.requested) else None
+        return "interrupt" if state.agree(self.requested, any_process=True) else None
 
 
 class TimeLimit(Hook):

@@ -3,11 +3,14 @@ a ``NamedSharding`` that splits the leading (learner) axis of every carry leaf.
 
 Several processes (``distributed.*`` on the command line, joined by :func:`wfjax.train.devices.join_processes`):
 the mesh spans every process's devices, host reads go through ``process_allgather``
-(:func:`to_host`), host-side decisions are process 0's (:func:`agree`) and only process 0 writes the
-run folder (:func:`is_primary`); the checkpoints are written by all of them (orbax).
+(:func:`to_host`), host-side decisions are process 0's (a Ctrl-C: any process's; :func:`agree`), only
+process 0 writes the run folder (:func:`is_primary`) and prints the info lines (:func:`note`); the
+checkpoints are written by all of them (orbax).
 """
 
 from __future__ import annotations
+
+import sys
 
 import jax
 import numpy as np
@@ -80,13 +83,23 @@ def is_primary() -> bool:
     return jax.process_index() == 0
 
 
-def agree(flag: bool) -> bool:
-    """Process 0's ``flag`` on every process: a host-side decision (the wall clock, Ctrl-C) that all
-    processes must take at the same chunk boundary. A collective with several processes."""
+def note(message: str) -> None:
+    """``message`` on stderr from process 0 only: a line that every process would print alike
+    (resuming, extending, a learner dropped, an interrupted run's checkpoints)."""
+    if is_primary():
+        print(message, file=sys.stderr)
+
+
+def agree(flag: bool, any_process: bool = False) -> bool:
+    """Process 0's ``flag`` on every process (``any_process``: whether any process's flag is set): a
+    host-side decision (the wall clock, Ctrl-C) that all processes must take at the same chunk
+    boundary. A collective with several processes."""
     if jax.process_count() == 1:
         return bool(flag)
     from jax.experimental import multihost_utils
 
+    if any_process:
+        return bool(np.asarray(multihost_utils.process_allgather(np.asarray([bool(flag)]))).any())
     return bool(multihost_utils.broadcast_one_to_all(np.asarray(bool(flag))))
 
 
