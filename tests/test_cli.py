@@ -115,6 +115,8 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
     (["task=jump", "task.env.physics_dt=0"], ["physics dt 0.0 must divide the control step"]),  # ZeroDivisionError
     (["task=crawl", "task.env.armature=-1"], ["armature must be >= 0"]),
     (["task=crawl", "task.env.iterations=0"], ["iterations must be >= 1", "got 0"]),
+    (["task=jump", "task.env.contact_timeconst=0.0005"], ["contact_timeconst must be >= 2 × physics_dt = 0.002 s",
+                                                           "got 0.0005"]),  # MuJoCo ran 0.002 s instead
     (["method=wf", "method.C=-1"], ["method.C", ">= 0", "eq. 3"]),
     (["method=wf", "method.eps=0"], ["method.eps", "> 0", "eq. 2"]),
 ])

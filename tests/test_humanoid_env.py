@@ -553,6 +553,25 @@ def test_contact_options_reach_every_contact_and_large_friction_needs_the_ellipt
         hm.load_mj_model(hm.PhysicsConfig(cone="round"))
 
 
+def test_a_contact_time_constant_below_two_physics_steps_is_refused_as_mujoco_ignores_it():
+    """MuJoCo's refsafe replaces solref[0] < 2 timesteps by 2 timesteps: such a value would change
+    nothing (the same trajectory bit for bit), so ``contact_timeconst`` refuses it."""
+    m = hm.load_mj_model(hm.PhysicsConfig(contact_timeconst=0.002))
+    tiny = hm.load_mj_model(hm.PhysicsConfig(contact_timeconst=0.002))
+    tiny.geom_solref[:, 0] = tiny.pair_solref[:, 0] = 1e-6
+
+    def qpos(model):
+        d = hm.standing_data(model)
+        d.qpos[2] += 0.01  # a drop onto the floor: the contacts' stiffness acts
+        for _ in range(200):
+            mujoco.mj_step(model, d)
+        return d.qpos.copy()
+
+    np.testing.assert_array_equal(qpos(tiny), qpos(m))
+    with pytest.raises(ValueError, match=r"contact_timeconst must be >= 2 × physics_dt = 0.002 s .* got 0.0019"):
+        hm.load_mj_model(hm.PhysicsConfig(contact_timeconst=0.0019))
+
+
 def test_ffi_library_is_loaded_and_registered_once_under_concurrent_first_use(monkeypatch):
     """Tracing threads (the map roll-out compiles in the background) may be the first to need the
     handler: eight threads starting together load the library and register its target once."""

@@ -141,8 +141,9 @@ def _contact_options(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
     parent-child filter then excludes exactly the jointed pairs, as ODE's, ref. §1.6)."""
     if cfg.friction is not None and cfg.friction <= 0:
         raise ValueError(f"friction must be > 0, got {cfg.friction}")
-    if cfg.contact_timeconst is not None and cfg.contact_timeconst <= 0:
-        raise ValueError(f"contact_timeconst must be > 0 seconds, got {cfg.contact_timeconst}")
+    if cfg.contact_timeconst is not None and not cfg.contact_timeconst >= 2 * cfg.dt:  # MuJoCo's refsafe
+        raise ValueError(f"contact_timeconst must be >= 2 × physics_dt = {2 * cfg.dt:g} s (MuJoCo uses "
+                         f"{2 * cfg.dt:g} s for any smaller one), got {cfg.contact_timeconst}")
     if cfg.contact_dampratio is not None and cfg.contact_dampratio <= 0:
         raise ValueError(f"contact_dampratio must be > 0, got {cfg.contact_dampratio}")
     if cfg.noslip_iterations < 0:
