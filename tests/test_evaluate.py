@@ -149,6 +149,23 @@ def test_missing_step_and_video_on_nav(nav_run, capsys):
     assert "humanoid" in capsys.readouterr().err
 
 
+def test_episodes_that_cannot_fit_the_host_memory_are_a_one_line_error(nav_run, capsys, monkeypatch):
+    """Every episode's return is kept (and written): far too many episodes would run for hours and
+    then exhaust the memory, so they are refused first, with the number that fits."""
+    import wfjax.cli.run as run_mod
+
+    n, per = nav_run.n, ev.BYTES_PER_EPISODE
+    monkeypatch.setattr(run_mod, "host_memory", lambda: 1000 * n * 2 * per)  # room for 1000 episodes, 2 policies
+    assert ev.main([f"run={nav_run.dir}", "episodes=1001", "boltzmann=true"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.splitlines() == [err] and f"episodes=1001 for {n} learners (2 policies)" in err, err
+    assert "use at most 1000 episodes" in err
+    ev.check_memory(n, 1000, 2)  # what fits passes
+    ev.check_memory(n, 2000, 1)  # one policy: twice the episodes
+    monkeypatch.setattr(run_mod, "host_memory", lambda: None)  # unknown: not checked
+    ev.check_memory(n, 10**9, 2)
+
+
 # PyOpenGL without libEGL fails inside ``import mujoco`` with an AttributeError when MUJOCO_GL=egl
 # (seen on the GPU machines): simulated by making the import of mujoco.egl raise it.
 _NO_EGL = """

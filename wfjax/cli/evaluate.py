@@ -41,6 +41,25 @@ def parse_args(argv: list[str]) -> EvalConfig:
         raise EvaluationError(str(e)) from None
 
 
+# Host memory an evaluation holds per learner, episode and policy at its peak: the keys, the
+# episodes' results, their per-episode lists and evaluation.json's text (230 B measured: 2 learners
+# x 800 000 episodes, 2-core VM, 2026-12-21).
+BYTES_PER_EPISODE = 250
+
+
+def check_memory(learners: int, episodes: int, policies: int) -> None:
+    """An EvaluationError (one line) when ``episodes`` per learner would not fit in the host's
+    available memory (:func:`wfjax.cli.run.host_memory`), before anything is rolled out."""
+    from .run import host_memory
+
+    need, free = learners * episodes * policies * BYTES_PER_EPISODE, host_memory()
+    if free is not None and need > free:
+        raise EvaluationError(
+            f"episodes={episodes} for {learners} learners ({policies} polic{'ies' if policies > 1 else 'y'}) needs "
+            f"about {need / 2**30:.1f} GiB of host memory (every episode's return is kept and written), "
+            f"{free / 2**30:.1f} GiB is available: use at most {free // (learners * policies * BYTES_PER_EPISODE)} episodes")
+
+
 # -- roll-outs -------------------------------------------------------------------------------------
 def eval_keys(seed: int, n: int, episodes: int) -> jax.Array:
     """Key of (learner s, episode e) = fold_in(fold_in(PRNGKey(seed + 104729), s), e)."""
@@ -77,6 +96,7 @@ def evaluate(run_dir, write: bool = True, **options) -> dict:
     pictures, video, video_format, fps = o.pictures, o.video, o.video_format, o.fps
 
     run = Run.from_dir(run_dir)
+    check_memory(run.n, episodes, 2 if boltzmann else 1)
     named = step != "latest"
     carry, meta, step = run.restore(int(step) if named else None)
     L = _host(carry[0], run.n)

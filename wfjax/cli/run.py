@@ -35,22 +35,27 @@ class NonFiniteError(RuntimeError):
     """A learner produced a non-finite update; the run was stopped after saving its logs."""
 
 
+def host_memory() -> int | None:
+    """Bytes of host memory available now (``MemAvailable``; else the free pages); None where unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            info = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in f if line.strip()}
+        return info["MemAvailable"]
+    except (OSError, KeyError, ValueError, IndexError):
+        try:
+            return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            return None
+
+
 def available_memory(mesh) -> tuple[int | None, str]:
     """(bytes free for the carry on each device of ``mesh``, what they are): the host's available
     memory on the CPU (all CPU devices share it, so it is divided among them), else the smallest
     free device memory (``memory_stats``); None where unknown."""
     devs = [d for d in mesh.devices.flat if d.process_index == jax.process_index()]
     if devs[0].platform == "cpu":
-        try:
-            with open("/proc/meminfo") as f:
-                info = {line.split(":")[0]: int(line.split()[1]) * 1024 for line in f if line.strip()}
-            free = info["MemAvailable"]
-        except (OSError, KeyError, ValueError, IndexError):
-            try:
-                free = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-            except (ValueError, OSError, AttributeError):
-                return None, "host memory"
-        return free // len(devs), "available host memory"
+        free = host_memory()
+        return (None, "host memory") if free is None else (free // len(devs), "available host memory")
     stats = [d.memory_stats() or {} for d in devs]
     if not all("bytes_limit" in s for s in stats):
         return None, f"{devs[0].platform} memory"
