@@ -31,24 +31,39 @@ def _port() -> int:
         return s.getsockname()[1]
 
 
-def train(args: list[str], processes: int, pin: bool = False) -> float:
-    """Run scripts/train.py in ``processes`` processes (1: plain), with ``pin`` each on its own
-    slice of this process's cores; returns the wall seconds."""
+def launch(args: list[str], processes: int = 1, pin: bool = False, env: dict | None = None,
+           timeout: float | None = None) -> list[subprocess.CompletedProcess]:
+    """``scripts/train.py args`` as ``processes`` processes joined over localhost (``distributed.*``;
+    1: one plain process), with ``pin`` each on its own slice of this process's cores (as ``taskset
+    -c`` does); their outputs once all have ended (all are killed when one outlasts ``timeout``)."""
     cmd = [sys.executable, str(REPO / "scripts" / "train.py"), *args]
-    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    extra = [[]] if processes == 1 else [
-        [f"distributed.coordinator=localhost:{_port()}", f"distributed.processes={processes}"]]
-    if processes > 1:
-        extra = [extra[0] + [f"distributed.process_id={i}"] for i in range(processes)]
-    t0 = time.perf_counter()
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"} if env is None else env
+    port = _port()
+    extra = [[]] if processes == 1 else [[f"distributed.coordinator=localhost:{port}", f"distributed.processes={processes}",
+                                          f"distributed.process_id={i}"] for i in range(processes)]
     cores = sorted(os.sched_getaffinity(0))
     share = [cores[i::processes] for i in range(processes)]
-    procs = [subprocess.Popen(cmd + e, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    procs = [subprocess.Popen(cmd + e, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               preexec_fn=(lambda c=share[i]: os.sched_setaffinity(0, c)) if pin else None)
              for i, e in enumerate(extra)]
-    errs = [p.communicate()[1] for p in procs]
-    if any(p.returncode for p in procs):
-        raise SystemExit(f"training failed: {errs[0][-2000:]}")
+    outs = []
+    for p in procs:
+        try:
+            out, err = p.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            for q in procs:
+                q.kill()
+            raise
+        outs.append(subprocess.CompletedProcess(p.args, p.returncode, out, err))
+    return outs
+
+
+def train(args: list[str], processes: int, pin: bool = False) -> float:
+    """:func:`launch` that must succeed; returns the wall seconds."""
+    t0 = time.perf_counter()
+    done = launch(args, processes, pin)
+    if any(p.returncode for p in done):
+        raise SystemExit(f"training failed: {done[0].stderr[-2000:]}")
     return time.perf_counter() - t0
 
 

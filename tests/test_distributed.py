@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
+from benchmarks.processes import launch
+
 ARGS = ["seeds=3", "episodes=30", "chunk=40", "progress=false", "cpu_devices=1"]
 
 
@@ -28,31 +27,9 @@ def _env(cache: Path) -> dict:
                 JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("localhost", 0))
-        return s.getsockname()[1]
-
-
 def train(cache: Path, *args, processes: int = 1) -> list[subprocess.CompletedProcess]:
     """scripts/train.py with ``args`` in ``processes`` processes joined over localhost."""
-    cmd = [sys.executable, str(REPO / "scripts" / "train.py"), *args]
-    if processes == 1:
-        return [subprocess.run(cmd, capture_output=True, text=True, env=_env(cache), timeout=300)]
-    port = _free_port()
-    procs = [subprocess.Popen(cmd + [f"distributed.coordinator=localhost:{port}", f"distributed.processes={processes}",
-                                     f"distributed.process_id={i}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True, env=_env(cache)) for i in range(processes)]
-    outs = []
-    for p in procs:
-        try:
-            out, err = p.communicate(timeout=300)
-        except subprocess.TimeoutExpired:
-            for q in procs:
-                q.kill()
-            raise
-        outs.append(subprocess.CompletedProcess(p.args, p.returncode, out, err))
-    return outs
+    return launch(list(args), processes, env=_env(cache), timeout=300)
 
 
 def tables(run: Path) -> dict:
