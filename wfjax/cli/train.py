@@ -85,19 +85,33 @@ def _base_config(overrides: list[str], config_name: str = "config") -> dict:
         return OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=groups))
 
 
+def _key_paths(node: dict, prefix: str = "") -> list[str]:
+    """Every key of a config tree as a dotted path (the task's ``per_method`` tables left out)."""
+    out = []
+    for k, v in node.items():
+        path = f"{prefix}{k}"
+        out.append(path)
+        if isinstance(v, dict) and k != "per_method":
+            out += _key_paths(v, path + ".")
+    return out
+
+
 def unknown_key_message(key: str, overrides: list[str], config_name: str = "config") -> str:
-    """'unknown option' with the keys that are valid at that level (for the chosen method/task)."""
-    node = _base_config(overrides, config_name)
+    """'unknown option' with the keys that are valid at that level (for the chosen method/task),
+    and where a key of that name is valid elsewhere (``task.env.physics`` → ``physics=``)."""
+    base = node = _base_config(overrides, config_name)
     parts = key.split(".")
     for p in parts[:-1]:
         node = node.get(p) if isinstance(node, dict) else None
         if node is None:
             break
     where = ".".join(parts[:-1])
+    elsewhere = [p + "=" for p in _key_paths(base) if p.split(".")[-1] == parts[-1] and p != key]
+    hint = f" (did you mean {' or '.join(elsewhere[:3])}?)" if elsewhere else ""
     if not isinstance(node, dict):
-        return f"unknown option {key!r}"
+        return f"unknown option {key!r}{hint}"
     label = f"{where} ({node['name']})" if isinstance(node.get("name"), str) and where in ("method", "task") else (where or "top level")
-    return f"unknown option {key!r}; valid keys at {label}: {', '.join(sorted(node))}"
+    return f"unknown option {key!r}{hint}; valid keys at {label}: {', '.join(sorted(node))}"
 
 
 def run_dir_for(cfg: dict) -> Path:
