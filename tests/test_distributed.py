@@ -42,7 +42,7 @@ def test_two_processes_train_and_resume_as_one_process_on_two_devices(tmp_path, 
     # a time limit stops both processes after their first chunk (process 0's clock), with a checkpoint
     # after every chunk (the 0 s interval is also process 0's); then two processes resume the run
     first = train(xla_cache, *ARGS, f"out={tmp_path}", "name=two", "time_limit_s=0.001", "checkpoint.every_chunks=1",
-                  "checkpoint.min_interval_s=0", processes=2)
+                  "checkpoint.min_interval_s=0", "progress=true", processes=2)  # the bar's stats: collectives
     assert [p.returncode for p in first] == [0, 0], [p.stderr[-2000:] for p in first]
     two = tmp_path / "two"
     stopped = json.loads((two / "summary.json").read_text())

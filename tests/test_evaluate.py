@@ -66,6 +66,18 @@ def test_evaluate_named_step(nav_run):
     assert again["policies"] == res["policies"]  # deterministic
 
 
+def test_latest_returns_are_picked_on_the_devices_as_from_the_whole_table(nav_run):
+    """The progress bar's mean recent return: each learner's return of its latest episode, picked on
+    the devices (Run._latest_returns), equals the host-side pick from the whole return table."""
+    for step in nav_run.checkpoints(create=False).steps():
+        carry = nav_run.restore(step)[0]
+        table, episode = np.asarray(carry[1].returns, np.float64), np.asarray(carry[0].episode)
+        want = table[np.arange(nav_run.n), np.clip(episode - 1, 0, table.shape[1] - 1)]
+        got = nav_run._latest_returns(carry)
+        assert got.shape == (nav_run.n,) and (want != 0).all()
+        np.testing.assert_array_equal(got, want)
+
+
 def test_rollout_records_match_observations(nav_run):
     params = jax.tree.map(lambda a: np.asarray(a)[:1], nav_run.restore()[0][0].params)
     keys = jax.random.PRNGKey(3)[None, None]

@@ -108,6 +108,7 @@ class Run:
             self.env.share_cores(sharding.local_devices(self.mesh) if cpu_devices else 1)
         self.lock = RunLock(self.dir, held_elsewhere=not sharding.is_primary())
         self._read = None  # the last carry's counters on the host (:meth:`_counters`)
+        self._pick = None  # the compiled pick of :meth:`_latest_returns`
 
     def carry_shapes(self, n: int | None = None, episodes: int | None = None):
         """ShapeDtypeStructs of the carry of ``n`` learners (default: the padded batch) with episode
@@ -368,13 +369,22 @@ class Run:
         return [{"learner": int(s), "setting": table[s]["setting"], "seed_index": table[s]["seed_index"],
                  "episode": int(bad[s]) + 1} for s in which]
 
+    def _latest_returns(self, carry) -> np.ndarray:
+        """Every real learner's return of its latest episode (its first before one ended), picked on
+        the devices: one number per learner reaches the host, not the (learners × episodes) table
+        (76 ms per chunk for 4096 × 2000 on the 2-core CPU, against 0.25 ms)."""
+        if self._pick is None:
+            def pick(c):
+                returns, episode = c
+                return jnp.take_along_axis(returns, jnp.clip(episode - 1, 0, returns.shape[1] - 1)[:, None], axis=1)[:, 0]
+
+            self._pick = jax.jit(sharding.per_shard(pick, self.mesh))
+        return sharding.to_host(self._pick((carry[1].returns, carry[0].episode)))[: self.n]
+
     def _progress_stats(self, carry) -> tuple[int, int, float]:
         """(episodes of the slowest learner, total env steps, mean return of every learner's latest episode)."""
-        L, rec = carry
-        E = self.loop.episodes
-        ep, _, steps = self._counters(L)
-        recent = sharding.to_host(rec.returns)[np.arange(self.n), np.clip(ep - 1, 0, E - 1)]
-        return self._slowest(L), int(steps.sum()), float(recent.mean())
+        L = carry[0]
+        return self._slowest(L), int(self._counters(L)[2].sum()), float(self._latest_returns(carry).mean())
 
     def _train(self, opts: TrainOptions, carry) -> dict:
         from ..io.checkpoint import clean_tmp
