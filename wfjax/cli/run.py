@@ -371,8 +371,8 @@ class Run:
 
     def _latest_returns(self, carry) -> np.ndarray:
         """Every real learner's return of its latest episode (its first before one ended), picked on
-        the devices: one number per learner reaches the host, not the (learners × episodes) table
-        (76 ms per chunk for 4096 × 2000 on the 2-core CPU, against 0.25 ms)."""
+        the devices: one number per learner reaches the host (with several processes, one small
+        gather), not the whole (learners × episodes) table."""
         if self._pick is None:
             def pick(c):
                 returns, episode = c
