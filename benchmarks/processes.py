@@ -38,9 +38,10 @@ def launch(args: list[str], processes: int = 1, pin: bool = False, env: dict | N
     -c`` does); their outputs once all have ended (all are killed when one outlasts ``timeout``)."""
     cmd = [sys.executable, str(REPO / "scripts" / "train.py"), *args]
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"} if env is None else env
-    port = _port()
-    extra = [[]] if processes == 1 else [[f"distributed.coordinator=localhost:{port}", f"distributed.processes={processes}",
-                                          f"distributed.process_id={i}"] for i in range(processes)]
+    extra = [[]]
+    if processes > 1:
+        join = [f"distributed.coordinator=localhost:{_port()}", f"distributed.processes={processes}"]
+        extra = [join + [f"distributed.process_id={i}"] for i in range(processes)]
     cores = sorted(os.sched_getaffinity(0))
     share = [cores[i::processes] for i in range(processes)]
     procs = [subprocess.Popen(cmd + e, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

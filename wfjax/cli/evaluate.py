@@ -42,8 +42,9 @@ def parse_args(argv: list[str]) -> EvalConfig:
 
 
 # Host memory an evaluation holds per learner, episode and policy at its peak: the keys, the
-# episodes' results, their per-episode lists and evaluation.json's text (230 B measured: 2 learners
-# x 800 000 episodes, 2-core VM, 2026-12-21).
+# episodes' results, their per-episode lists and evaluation.json's text. 230 B measured on the 2-core
+# VM, 2026-12-21: peak RSS (`/usr/bin/time -f %M python scripts/evaluate.py run=R episodes=E
+# max_steps=5`, R a `seeds=2 episodes=5` run) 772 476 KB at E = 800 000 against 403 792 KB at E = 10.
 BYTES_PER_EPISODE = 250
 
 
