@@ -5,8 +5,9 @@
 # (fig5 needs only the run folders it continues) and back before committing.
 #   bash benchmarks/cpu16_session.sh bench [TASKS] [BATCHES] [gpu]   # C MuJoCo trainer throughput (default jump and
 #        crawl at 40/160/640 learners) -> $OUT/*.json; gpu: also train under JAX's GPU backend with physics=mujoco
-#   bash benchmarks/cpu16_session.sh devices [BATCHES] [COUNTS]   # jump trainer at each batch (default 10,40) on each
-#        cpu_devices count (default "1 auto": one device vs one per core) -> $OUT/jump_b<B>_d<N>.json
+#   bash benchmarks/cpu16_session.sh devices [BATCHES] [COUNTS] [TASK]   # TASK's trainer (default jump) at each batch
+#        (default 10,40) on each cpu_devices count (default "1 auto": one device vs one per core)
+#        -> $OUT/<TASK>_b<B>_d<N>.json
 #   bash benchmarks/cpu16_session.sh fig5 TASK S "METHODS" DIR   # continue the Fig. 5 runs DIR/<method> (copies
 #        of committed results/TASK/<method>, carried) for S seconds in the background, 16 / #methods threads each,
 #        a checkpoint every 25 chunks; survives the call while the machine stays warm (setsid)
@@ -29,10 +30,11 @@ bench)  # [TASKS] [BATCHES] [gpu]: rows stream to $OUT/bench.log, so a cut-off c
         out=/tmp/r name=g checkpoint.enabled=false 2>&1 | grep -v warp | tail -3 | tee "$OUT/gpu_backend_mujoco.txt" )
   fi
   ;;
-devices)  # [BATCHES] [COUNTS]: one CPU device against one per core, each batch in its own command
+devices)  # [BATCHES] [COUNTS] [TASK]: one CPU device against one per core, each batch in its own command
+  t=${4:-jump}
   for b in $(echo "${2:-10,40}" | tr , ' '); do for n in ${3:-1 auto}; do
-    python3 scripts/bench.py throughput --task jump --methods dcob,wfdcob --batches "$b" --physics mujoco \
-      --iterations 200 --out "$OUT/jump_b${b}_d${n}.json" "cpu_devices=$n" 2>&1 | grep --line-buffered -v warp | tee -a "$OUT/bench.log"
+    python3 scripts/bench.py throughput --task "$t" --methods dcob,wfdcob --batches "$b" --physics mujoco \
+      --iterations 200 --out "$OUT/${t}_b${b}_d${n}.json" "cpu_devices=$n" 2>&1 | grep --line-buffered -v warp | tee -a "$OUT/bench.log"
   done; done
   ;;
 fig5)
