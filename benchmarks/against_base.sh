@@ -10,8 +10,8 @@
 # BASE then CUR:
 #   startup  `python scripts/train.py progress=false out=<tmp> name=r` (the default run; a checkout
 #            with a persistent compilation cache uses its own, fresh at round 1, so round 1 is cold)
-#   suite    the checkout's README test command (`python -m pytest -q -n 2`, with `--dist loadgroup`
-#            where tests/ pins groups), each in a fresh cache home (XDG_CACHE_HOME, WFJAX_CACHE), as on
+#   suite    the checkout's README test command (`python -m pytest -q -n 2`, plus `--dist loadgroup`
+#            where its README has it), each in a fresh cache home (XDG_CACHE_HOME, WFJAX_CACHE), as on
 #            a fresh machine
 # and prints CSV rows: round,checkout,commit,what,seconds,detail (seconds: `/usr/bin/time` wall for
 # startup, pytest's own "in N s" for suite; detail: pytest's summary line, or the exit code).
