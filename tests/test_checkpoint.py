@@ -516,14 +516,15 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     ckpts = run.checkpoints(keep=None, create=False)
     raw = ckpts.manager.restore(step, args=ckpts.ocp.args.Composite(state=ckpts.ocp.args.StandardRestore()))["state"]
     assert set(raw) == {"0", "1"} and set(raw["0"]) == set(training.STORED)
+    n = run.n  # the run's learners; a process with more CPU devices pads the batch after them
     for name, (part, field) in training.STORED.items():
         got = getattr(carry.learners, part) if field is None else getattr(getattr(carry.learners, part), field)
         for path, leaf in jax.tree_util.tree_flatten_with_path(got)[0]:
             if leaf.size:
                 want = _at(raw["0"][name], [ck._key_name(k) for k in path])
-                assert np.array_equal(np.asarray(leaf), np.asarray(want)), f"{name}{path}"
+                assert np.array_equal(np.asarray(leaf)[:n], np.asarray(want)), f"{name}{path}"
     for name in ("returns", "lengths", "outcomes"):
-        assert np.array_equal(np.asarray(getattr(carry.records, name)), np.asarray(raw["1"][name]))
+        assert np.array_equal(np.asarray(getattr(carry.records, name))[:n], np.asarray(raw["1"][name]))
     L0 = carry.learners
     assert int(np.asarray(L0.episode).min()) == meta["episodes_min"]
     # train on: every learner keeps stepping, its counters and θ move on (the committed run has
@@ -532,7 +533,6 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     trainer = training.Trainer(run.trainer.env, run.trainer.aset, run.trainer.lcfg, loop)
     after = jax.jit(lambda c: trainer.run_chunk(c, 60))(carry)
     L1 = after.learners
-    n = run.n
     steps0, steps1 = np.asarray(L0.env_steps)[:n], np.asarray(L1.env_steps)[:n]
     assert np.all(steps1 == steps0 + 60)  # the per-step schedule: one control step per iteration
     assert np.all(np.asarray(L1.episode)[:n] >= np.asarray(L0.episode)[:n]) and np.all(np.asarray(L1.bad_episode) < 0)

@@ -149,7 +149,8 @@ def test_cpu_devices_of_a_resumed_or_evaluated_run(tmp_path, monkeypatch, record
     from wfjax.envs import usable_cores
     from wfjax.train.devices import configure_from_argv
 
-    monkeypatch.delenv("XLA_FLAGS", raising=False)
+    monkeypatch.setenv("XLA_FLAGS", "")  # recorded, so the teardown restores it (a delenv of an absent
+    monkeypatch.delenv("XLA_FLAGS")      # variable records nothing: the count set below would leak)
     (tmp_path / "config.yaml").write_text(f"method:\n  name: dcob\n{recorded}\n")
     count = configure_from_argv([f"{key}={tmp_path}", *given], default=default, run_key=key)
     assert count == (usable_cores() if expected == "cores" else expected)
