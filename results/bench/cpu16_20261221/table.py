@@ -1,7 +1,7 @@
 """The markdown table of results/README.md ("16 cores") from the rows streamed to the four calls'
 bench.log files (every finished row; the calls returned at most 8 files, so some JSONs are missing);
 a configuration measured in two calls shows both, in call order:
-trainer control steps/s and overhead over raw C MuJoCo (one Batch on all 16 cores) per task, learners,
+trainer control steps/s and overhead over raw C MuJoCo (one Batch of the padded batch on at most 16 threads) per task, learners,
 method, machine (call 4 ran on another one: no ratio across machines) and CPU device count. Usage: python results/bench/cpu16_20261221/table.py results/bench/cpu16_20261221"""
 import glob
 import json
