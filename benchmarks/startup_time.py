@@ -3,7 +3,8 @@
     python -m benchmarks.startup_time [--repeat 3] [--cache warm|cold|off] [--json out.json] [key=value ...]
 
 Each repeat starts a fresh interpreter (a child process) that times, around the functions doing
-the work, the phases: interpreter start (python and ``site``, up to the first line of the child),
+the work, the phases: interpreter start and exit (python and ``site`` up to the first line of the
+child, and from the command's return to the end of the process),
 config (compose + validate + build the env/action set/learner), init (the initial carry), compile,
 training (the compiled chunks), checkpoint saves, logs (CSVs, summary.json), figures (curve.png,
 greedy rollouts and map.png) and imports (everything else: module imports on the way, mostly). The
@@ -41,6 +42,9 @@ def timed(owner, name, phase):
     setattr(owner, name, wrapper)
 
 argv = json.loads(sys.argv[1])
+import contextlib, wfjax.cli.commands as commands
+gc_settings = getattr(commands, "process_gc", lambda own: contextlib.nullcontext())(True)  # as wfjax-train
+gc_settings.__enter__()
 import wfjax.train.devices as dev
 dev.configure_from_argv(argv)
 if hasattr(dev, "configure_compile_cache"):  # what wfjax-train / scripts/train.py do
@@ -65,6 +69,7 @@ def save(self, step, carry, meta):
 ck.Checkpoints.save = save
 timed(ck.Checkpoints, "__init__", "checkpoint")
 rc = cli.train_main(argv)
+gc_settings.__exit__(None, None, None)
 total_in = time.perf_counter() - t_first
 summary = json.loads(open(sys.argv[2]).read())
 spent["training (chunks)"] = summary["train_wall_s"] - spent.pop("periodic checkpoints (in training)", 0.0)
@@ -73,7 +78,7 @@ print("PHASES " + json.dumps({"rc": rc, "in_child": total_in, "phases": dict(spe
 
 
 def once(overrides: list[str], cache: str) -> dict:
-    """One fresh-interpreter run: {"total", "interpreter start", phase: seconds, "imports and other"}.
+    """One fresh-interpreter run: {"total", "interpreter start + exit", phase: seconds, "imports and other"}.
     ``cache``: the persistent compilation cache folder ("" = off)."""
     with tempfile.TemporaryDirectory() as tmp:
         argv = [*overrides, f"out={tmp}", "name=startup", "progress=false"]
@@ -88,7 +93,7 @@ def once(overrides: list[str], cache: str) -> dict:
     got = json.loads(line[len("PHASES "):])
     phases = got["phases"]
     # the summary's training time is inside train_main: the rest of train_main is imports and glue
-    out = {"total": total, "interpreter start": total - got["in_child"], **phases}
+    out = {"total": total, "interpreter start + exit": total - got["in_child"], **phases}
     out["imports and other"] = total - sum(v for k, v in out.items() if k != "total")
     return out
 

@@ -106,6 +106,22 @@ def test_help_needs_no_jax():
     assert "key=value" in p.stdout
 
 
+def test_own_process_commands_tune_and_freeze_the_collector():
+    """wfjax-train / wfjax-evaluate as their process's own command (no argv: the console scripts,
+    scripts/*.py) raise the collector's first threshold and freeze the heap when they return, so the
+    interpreter's exit does not rescan it; called from Python with an argv they leave it alone."""
+    for command in ("train", "evaluate"):
+        p = python("import gc, sys; from wfjax.cli.commands import GC_THRESHOLDS, " + command + " as cmd; "
+                   "before = gc.get_threshold(); "
+                   "assert cmd(['no-equals-sign']) == 2, 'exit code'; "
+                   "assert gc.get_threshold() == before and gc.get_freeze_count() == 0, 'touched with an argv'; "
+                   "sys.argv = ['wfjax-cmd', 'no-equals-sign']; "
+                   "assert cmd() == 2, 'exit code'; "
+                   "assert gc.get_threshold() == GC_THRESHOLDS != before, gc.get_threshold(); "
+                   "assert gc.get_freeze_count() > 0, 'not frozen'")
+        assert p.returncode == 0, (command, p.stderr[-2000:])
+
+
 def test_heavy_modules_imported_where_needed():
     p = python("import sys; import wfjax.cli.train, wfjax.cli.run, wfjax.io.checkpoint, wfjax.io.plotting, wfjax.cli.evaluate; "
                "heavy = [m for m in ('matplotlib', 'orbax', 'mujoco', 'hydra') if m in sys.modules]; "

@@ -11,6 +11,8 @@ and evaluation, the persistent compilation cache of
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import sys
 
 TRAIN_DOC = """Train DCOB / WF-DCOB / wire-fitting learners: ``wfjax-train method=wfdcob task=nav``
@@ -35,6 +37,30 @@ the command, seed and statistics next to each file.
 """
 
 
+# Python's cyclic garbage collector in a training or evaluation process: importing JAX and tracing the
+# trainer leave ~2.6e5 long-lived objects, among which the default thresholds (700, 10, 10) collect ~690
+# times in the default navigation run (1.0-1.5 s of the 2-core CPU's wall time), and which the
+# interpreter's exit scans again (~1.1 s). The first threshold below collects ~45 times (0.4-0.7 s);
+# freezing the heap when the command returns lets the exit skip it (0.2 s). Results do not depend on either.
+GC_THRESHOLDS = (10_000, 10, 10)
+
+
+@contextlib.contextmanager
+def process_gc(own_process: bool):
+    """The collector settings of :data:`GC_THRESHOLDS` around a command that is its process's own
+    (``wfjax-train``, ``python scripts/train.py``: no ``argv`` given); the heap is frozen
+    (``gc.freeze``) when it returns. A command called with an ``argv`` (from Python) leaves the
+    collector alone."""
+    if not own_process:
+        yield
+        return
+    gc.set_threshold(*GC_THRESHOLDS)
+    try:
+        yield
+    finally:
+        gc.freeze()
+
+
 def _argv(argv: list[str] | None) -> list[str]:
     return sys.argv[1:] if argv is None else list(argv)
 
@@ -49,32 +75,35 @@ def _help(argv: list[str], doc: str) -> bool:
 
 def train(argv: list[str] | None = None) -> int:
     """``wfjax-train key=value ...``: exit code 0, 2 (bad input), 3 (non-finite stop) or 130 (Ctrl-C)."""
-    argv = _argv(argv)
+    own, argv = argv is None, _argv(argv)
     if _help(argv, TRAIN_DOC):
         return 0
-    from ..train.devices import configure_compile_cache, configure_from_argv, distributed_from_argv, join_processes
+    with process_gc(own):
+        from ..train.devices import (configure_compile_cache, configure_from_argv, distributed_from_argv,
+                                     join_processes)
 
-    dist = distributed_from_argv(argv)
-    configure_from_argv(argv, processes=dist.processes or 1)  # the CPU device count must reach XLA before JAX starts
-    configure_compile_cache()
-    join_processes(dist)  # several processes: joined before JAX's backend starts
-    from .train import train_main
+        dist = distributed_from_argv(argv)
+        configure_from_argv(argv, processes=dist.processes or 1)  # the CPU device count must reach XLA before JAX starts
+        configure_compile_cache()
+        join_processes(dist)  # several processes: joined before JAX's backend starts
+        from .train import train_main
 
-    return train_main(argv)
+        return train_main(argv)
 
 
 def evaluate(argv: list[str] | None = None) -> int:
     """``wfjax-evaluate run=<run dir> ...``: a per-seed table and ``evaluation.json``."""
-    argv = _argv(argv)
+    own, argv = argv is None, _argv(argv)
     if _help(argv, EVALUATE_DOC):
         return 0
-    from ..train.devices import configure_compile_cache, configure_from_argv
+    with process_gc(own):
+        from ..train.devices import configure_compile_cache, configure_from_argv
 
-    configure_from_argv(argv, default=None, run_key="run")  # the run's device count (its padded batch)
-    configure_compile_cache()
-    from .evaluate import main
+        configure_from_argv(argv, default=None, run_key="run")  # the run's device count (its padded batch)
+        configure_compile_cache()
+        from .evaluate import main
 
-    return main(argv)
+        return main(argv)
 
 
 def plot(argv: list[str] | None = None) -> int:
