@@ -68,7 +68,8 @@ def save(self, step, carry, meta):
             spent["periodic checkpoints (in training)"] += time.perf_counter() - t
 ck.Checkpoints.save = save
 timed(ck.Checkpoints, "__init__", "checkpoint")
-rc = cli.train_main(argv)
+programs = {"programs": dev.program_cache_dir()} if hasattr(dev, "program_cache_dir") else {}  # as wfjax-train
+rc = cli.train_main(argv, **programs)
 gc_settings.__exit__(None, None, None)
 total_in = time.perf_counter() - t_first
 summary = json.loads(open(sys.argv[2]).read())
@@ -103,15 +104,16 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--cache", choices=["cold", "warm", "off"], default="warm",
-                    help="persistent compilation cache: empty before every run (cold), filled by an untimed "
-                         "first run (warm, a second `python scripts/train.py`), or off")
+                    help="persistent compilation cache and exported programs: empty before every run (cold), "
+                         "filled by an untimed first run (warm, a second `python scripts/train.py`), or off")
     ap.add_argument("overrides", nargs="*")
     a = ap.parse_intermixed_args()
-    with tempfile.TemporaryDirectory() as cache_root:
+    with tempfile.TemporaryDirectory() as cache_root:  # the exported programs go beside, <cache>-programs
+        warm = os.path.join(cache_root, "xla")
         if a.cache == "warm":
-            once(a.overrides, cache_root)
+            once(a.overrides, warm)
         runs = [once(a.overrides, "" if a.cache == "off" else
-                     cache_root if a.cache == "warm" else tempfile.mkdtemp(dir=cache_root))
+                     warm if a.cache == "warm" else os.path.join(tempfile.mkdtemp(dir=cache_root), "xla"))
                 for _ in range(a.repeat)]
     keys = list(runs[0])
     med = {k: statistics.median(r.get(k, 0.0) for r in runs) for k in keys}

@@ -80,7 +80,7 @@ def train(argv: list[str] | None = None) -> int:
         return 0
     with process_gc(own):
         from ..train.devices import (configure_compile_cache, configure_from_argv, distributed_from_argv,
-                                     join_processes)
+                                     join_processes, program_cache_dir)
 
         dist = distributed_from_argv(argv)
         configure_from_argv(argv, processes=dist.processes or 1)  # the CPU device count must reach XLA before JAX starts
@@ -88,7 +88,7 @@ def train(argv: list[str] | None = None) -> int:
         join_processes(dist)  # several processes: joined before JAX's backend starts
         from .train import train_main
 
-        return train_main(argv)
+        return train_main(argv, programs=program_cache_dir())
 
 
 def evaluate(argv: list[str] | None = None) -> int:

@@ -9,6 +9,7 @@ training on the maze:
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 import platform
 import time
@@ -109,6 +110,7 @@ class Run:
         self.lock = RunLock(self.dir, held_elsewhere=not sharding.is_primary())
         self._read = None  # the last carry's counters on the host (:meth:`_counters`)
         self._pick = None  # the compiled pick of :meth:`_latest_returns`
+        self.programs = None  # a ProgramCache for the chunk (:meth:`compile`); the training command sets one
 
     def carry_shapes(self, n: int | None = None, episodes: int | None = None):
         """ShapeDtypeStructs of the carry of ``n`` learners (default: the padded batch) with episode
@@ -161,13 +163,29 @@ class Run:
 
     def compile(self, carry):
         """Ahead-of-time compile of one chunk: the run never compiles again. Each device runs the
-        chunk on its own shard of learners (``shard_map``): no communication inside the loop."""
+        chunk on its own shard of learners (``shard_map``): no communication inside the loop. With
+        :attr:`programs` (a :class:`wfjax.train.programs.ProgramCache`) the chunk's exported program
+        is reused from an earlier run of the same configuration (not with ``physics=mujoco``, whose
+        C MuJoCo call belongs to this process)."""
         t0 = time.perf_counter()
-        sh = sharding.spec(self.mesh)
         local = sharding.per_shard(lambda c: self.trainer.run_chunk(c, self.chunk), self.mesh)
-        fn = jax.jit(local, donate_argnums=0, in_shardings=(sh,), out_shardings=sh)
-        compiled = fn.lower(carry).compile()
+        compiled = None
+        host_physics = self.env.capabilities.physics_engine and self.env.physics == "mujoco"
+        if self.programs is not None and not host_physics:
+            compiled = self.programs.compile("chunk", local, carry, self.program_description(), donate=True)
+        if compiled is None:
+            sh = sharding.spec(self.mesh)
+            compiled = jax.jit(local, donate_argnums=0, in_shardings=(sh,), out_shardings=sh).lower(carry).compile()
         return compiled, time.perf_counter() - t0
+
+    def program_description(self) -> dict:
+        """What the run's traced programs are built from besides the code: the resolved
+        configuration and the contents of a basis-function file outside the package."""
+        bf, out = self.resolved.get("bf") or {}, {"config": self.resolved}
+        path = Path(str(bf.get("path", "")))
+        if bf.get("kind") == "file" and path.is_file():
+            out["bf_sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+        return out
 
     def write_start(self):
         if sharding.is_primary():  # several processes: process 0 writes the run folder

@@ -323,7 +323,10 @@ def start(argv: list[str], resume: str | None):
     return run, opts, ckpt
 
 
-def train_main(argv: list[str] | None = None) -> int:
+def train_main(argv: list[str] | None = None, programs: str | None = None) -> int:
+    """Train as ``wfjax-train`` does (exit code 0, 2, 3 or 130); ``programs``: a folder of exported
+    chunk programs to reuse and fill (:mod:`wfjax.train.programs`; the command passes
+    :func:`wfjax.train.devices.program_cache_dir`)."""
     argv = sys.argv[1:] if argv is None else argv
     from ..io.checkpoint import CheckpointError, TrainingInterrupted
     from ..io.render import check_gl_env
@@ -335,6 +338,10 @@ def train_main(argv: list[str] | None = None) -> int:
 
         check_gl_env()
         run, opts, ckpt = start(argv, resume)
+        if programs is not None:
+            from ..train.programs import ProgramCache
+
+            run.programs = ProgramCache(programs)
     except (config_mod.ConfigError, CheckpointError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -118,3 +118,11 @@ def configure_compile_cache() -> None:
     root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(root, "wfjax", "xla"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+
+
+def program_cache_dir() -> str | None:
+    """Where the training command keeps the chunks' exported programs (:mod:`wfjax.train.programs`):
+    beside JAX's persistent compilation cache, ``<its folder>-programs``; None where that cache is
+    switched off (``JAX_COMPILATION_CACHE_DIR`` empty or unset)."""
+    d = os.environ.get("JAX_COMPILATION_CACHE_DIR")
+    return f"{d.rstrip(os.sep)}-programs" if d else None
