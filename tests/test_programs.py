@@ -151,3 +151,21 @@ def test_key_ignores_object_addresses_in_static_tree_data():
     assert len({str(jax.tree.structure(t)) for t in trees}) == 3  # the addresses differ
     keys = {program_key("f", {"run": 1}, *jax.tree.flatten(t)) for t in trees}
     assert len(keys) == 1
+
+
+def test_key_is_the_same_in_every_process():
+    """The key of arrays sharded over two CPU devices, computed in fresh processes: a set of devices
+    iterates in an order that can differ between processes, the mesh's order does not."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import jax, jax.numpy as jnp; from jax.sharding import Mesh, NamedSharding, PartitionSpec as P; "
+            "from wfjax.train.programs import program_key; "
+            "mesh = Mesh(jax.devices(), ('learners',)); "
+            "x = jax.device_put(jnp.zeros((4, 3)), NamedSharding(mesh, P('learners'))); "
+            "print(program_key('f', {'run': 1}, *jax.tree.flatten({'x': x, 'y': x[:, 0]})))")
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    keys = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                           check=True).stdout.strip() for _ in range(4)}
+    assert len(keys) == 1 and len(next(iter(keys))) == 32, keys

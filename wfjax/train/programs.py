@@ -59,9 +59,15 @@ def _signature(leaves, treedef) -> list:
     """The arguments' tree (without the object addresses that static node data such as MJX's
     contact arrays print: those come from the model, which the code and configuration determine),
     shapes, dtypes, shardings and devices."""
-    return [re.sub(r" at 0x[0-9a-fA-F]+", "", str(treedef))] + [(x.shape, str(x.dtype), repr(x.sharding),
-                              [(d.id, d.platform, d.device_kind, d.process_index) for d in x.sharding.device_set])
-                             for x in leaves]
+    return [re.sub(r" at 0x[0-9a-fA-F]+", "", str(treedef))] + [
+        (x.shape, str(x.dtype), repr(x.sharding), [(d.id, d.platform, d.device_kind, d.process_index)
+                                                  for d in _devices_in_order(x.sharding)]) for x in leaves]
+
+
+def _devices_in_order(s) -> list:
+    """A sharding's devices in its mesh's order (a set's order varies between processes)."""
+    mesh = getattr(s, "mesh", None)
+    return list(mesh.devices.flat) if mesh is not None else sorted(s.device_set, key=lambda d: d.id)
 
 
 def program_key(name: str, description: dict, leaves, treedef) -> str:
