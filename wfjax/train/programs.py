@@ -1,14 +1,14 @@
 """Traced programs kept across processes: the training chunk, traced and lowered once, exported
 (``jax.export``) into a file named by a key of everything its program is traced from, so that a
-later run of the same configuration on the same machine skips tracing and lowering (about 1.5 s of
-the default navigation run on the 2-core CPU; XLA compilation of the program then comes from JAX's
-persistent compilation cache).
+later run of the same configuration on the same machine skips tracing and lowering (the default
+navigation run's compile step took 1.1-1.2 s instead of 2.0-2.6 s on the 2-core CPU, results/README.md;
+XLA compilation of the program then comes from JAX's persistent compilation cache).
 
 The key covers the bytes of every file of the ``wfjax`` package, the versions of Python, jax,
 jaxlib, numpy, mujoco and mujoco-mjx, JAX's configuration values, the caller's description of the
 run (the resolved configuration, including the contents of a basis-function file it names), and
 the arguments' tree, shapes, dtypes, shardings and devices. A run that misses traces as usual and
-writes the file (atomically; the newest :data:`KEEP` files are kept); both paths compile the same
+writes the file (atomically; the :data:`KEEP` most recently used files are kept); both paths compile the same
 exported program, so their results are identical. An unreadable file counts as a miss.
 """
 
