@@ -3,6 +3,9 @@ option), to check that a refactor leaves every learner's results bit-identical:
 
     git checkout OLD && python -m benchmarks.results_fingerprint --out /tmp/old.npz
     git checkout NEW && python -m benchmarks.results_fingerprint --out /tmp/new.npz --compare /tmp/old.npz
+
+``--programs DIR`` compiles through exported programs as the training command does (run it twice
+with one DIR to compare the loaded programs too); ``--cases a,b`` runs a subset.
 """
 
 from __future__ import annotations
@@ -36,12 +39,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--compare", type=Path, default=None, help="an earlier --out file")
+    ap.add_argument("--programs", type=Path, default=None,
+                    help="compile the chunks through this folder of exported programs, as the training command "
+                         "does (wfjax/train/programs.py; a second call with the same folder loads them)")
+    ap.add_argument("--cases", default=None, help="comma-separated subset of the cases (default: all)")
     a = ap.parse_args()
+    cases = CASES if a.cases is None else {k: CASES[k] for k in a.cases.split(",")}
     res = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, ov in CASES.items():
+        for name, ov in cases.items():
             cfg = compose(ov + [f"out={tmp}", f"name={name}", "progress=false", "checkpoint.enabled=false"])
-            Run(cfg, Path(tmp) / name).train(progress=False)
+            run = Run(cfg, Path(tmp) / name)
+            if a.programs is not None:
+                from wfjax.train.programs import ProgramCache
+
+                run.programs = ProgramCache(a.programs)
+            run.train(progress=False)
             res[name] = np.loadtxt(Path(tmp) / name / "returns.csv", delimiter=",", skiprows=1)
             print(f"{name:12s} {res[name].shape} mean return {res[name][:, 1:].mean():.6f}", flush=True)
     np.savez(a.out, **res)
