@@ -38,10 +38,11 @@ the command, seed and statistics next to each file.
 
 
 # Python's cyclic garbage collector in a training or evaluation process: importing JAX and tracing the
-# trainer leave ~2.6e5 long-lived objects, among which the default thresholds (700, 10, 10) collect ~690
-# times in the default navigation run (1.0-1.5 s of the 2-core CPU's wall time), and which the
-# interpreter's exit scans again (~1.1 s). The first threshold below collects ~45 times (0.4-0.7 s);
-# freezing the heap when the command returns lets the exit skip it (0.2 s). Results do not depend on either.
+# trainer leave ~2.5e5 long-lived objects, among which the default thresholds (700, 10, 10) collect ~670
+# times in a warm default navigation run (1.0-1.3 s of the 2-core CPU's wall time), and which the
+# interpreter's exit scans again (~1 s). The first threshold below collects ~42 times (0.4-0.6 s);
+# freezing the heap when the command returns lets the exit skip it (start + exit 0.3 s; results/README.md,
+# `python -m benchmarks.startup_time --gc default|command`). Results do not depend on either.
 GC_THRESHOLDS = (10_000, 10, 10)
 
 
