@@ -1,0 +1,37 @@
+# The user guide as a static site: pip install -e ".[docs]", then mkdocs serve (or mkdocs build --strict,
+# as .ci/run does). The pages are plain Markdown with relative links, readable on the repository host too.
+site_name: wfjax
+docs_dir: docs
+nav:
+  - Home: index.md
+  - Concepts and the paper map: concepts.md
+  - Configuration reference: configuration.md
+  - Tasks: tasks.md
+  - The humanoid: humanoid.md
+  - The library: library.md
+  - Physics engines: physics.md
+  - Devices, sweeps and several processes: devices.md
+  - Checkpoints and evaluation: checkpoints.md
+  - Bad input: bad_input.md
+  - Reproducing the paper's figures: reproducing.md
+  - Benchmarks and tests: benchmarks.md
+theme:
+  name: mkdocs
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    unrecognized_links: warn
+hooks:
+  - mkdocs_hooks.py
+# Links from docs/ to files outside it (../README.md, ../results/...) are checked by mkdocs_hooks.py
+# and point at extra.source_url + path when it is set, else at the file in this checkout.
+extra:
+  source_url: ""
+markdown_extensions:
+  - tables
+  - toc:
+      permalink: true
