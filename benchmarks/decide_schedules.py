@@ -1,6 +1,6 @@
 """Ways to move the per-step schedule's deciding learners on the CPU, measured against the trainer's
 own ``Trainer._decide_some`` (the numbers behind issue 12's "decision cost" notes in
-results/README.md).
+results/history.md).
 
 * ``gather``: the trainer's passes with the slots moved by one gather / scatter per leaf (the
   default before the unrolled row copies of ``wfjax.train.trainer.slot_moves``, and still the way

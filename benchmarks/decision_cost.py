@@ -1,5 +1,5 @@
 """Cost of one decision of the per-step schedule and the length of the humanoid's actions (the
-numbers behind the CPU trainer-overhead discussion in results/README.md).
+numbers of results/engineering.md, "Decisions").
 
 Times ``Trainer.decide`` for one learner (jit, 200 calls, includes dispatch) and its main pieces,
 and the number of control steps of every action at the standing start state.
