@@ -80,8 +80,8 @@ def main(argv=None) -> int:
                 ret += r
                 qp = np.asarray(env.qpos(s))
                 qv = np.asarray(env.qvel(s))
-                pen = armed_before and not bool(s.fall_armed)
-                armed_before = bool(s.fall_armed)
+                pen = armed_before and not bool(s.task["fall_armed"])
+                armed_before = bool(s.task["fall_armed"])
                 if pen:
                     pens.append(t)
                     if first_pen is None:

@@ -1,4 +1,4 @@
-"""Tests of the 5-DoF humanoid environment (issue 3; ``shared/spec/reference_humanoid.md``).
+"""Tests of the 5-DoF humanoid environment (issue 3; the facts of ``docs/humanoid.md``).
 
 Fast by design: one jitted ``step`` per task (module fixtures), C MuJoCo for pure-kinematics checks,
 the LPF tested as a pure function. No timing asserts.
@@ -92,14 +92,14 @@ def test_total_mass_and_standing_geometry():
     assert math.isclose(float(m.body_mass[1]), 0.356253, rel_tol=1e-4)
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)
-    # world z of every link COM at init (ref. §1.2), in mm
+    # world z of every link COM at init (docs/humanoid.md#links), in mm
     z_ref = [242.095, 308.37, 273.17, 243.42, 177.535, 273.17, 243.42, 177.535, 185.905, 135.525,
              77.79, 33.33, 14.26, 185.905, 135.525, 77.79, 33.33, 14.26]
     np.testing.assert_allclose(d.xipos[1:, 2] * 1000, z_ref, atol=1e-3)
 
 
 def test_sign_convention_positive_shoulder_swings_arm_forward_and_up():
-    """+J1 target: the left forearm moves to +x and up (ref. §1.4), knees flex with negative angles."""
+    """+J1 target: the left forearm moves to +x and up (docs/humanoid.md#sign-convention), knees flex with negative angles."""
     m = hm.load_mj_model(hm.PhysicsConfig(dt=DT))
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)
@@ -216,7 +216,7 @@ def test_lpf_short_touch_ignored_and_release_delay():
     assert y[n_on - 1] > 0.99
     off = y[n_on:]
     release = (np.argmax(off <= hm.LPF_THRESHOLD) + 1) * h
-    assert 0.033 <= release <= 0.043, release  # ≈38 ms (ref. §1.7)
+    assert 0.033 <= release <= 0.043, release  # ≈38 ms (docs/humanoid.md#contact-filter)
 
 
 def test_lpf_reference_step_constants():
@@ -410,10 +410,10 @@ def test_robot_dropped_on_its_head_ends_the_jump_with_minus_two(jump):
         rewards.append(float(r))
         if bool(done):
             break
-    assert bool(done) and bool(s.terminal) and int(s.outcome) == OUTCOME_FAILURE and bool(s.head_hit)
+    assert bool(done) and bool(s.terminal) and int(s.outcome) == OUTCOME_FAILURE and bool(s.task["head_hit"])
     assert all(r >= 0.0 for r in rewards[:-1])  # height reward while falling
     z_max_reward = 50.0 * 0.3 * env.control_dt  # 50·z per second, z ≤ 0.3 m
-    last_limb = -1.0 if bool(s.limb_hit) else 0.0
+    last_limb = -1.0 if bool(s.task["limb_hit"]) else 0.0
     assert -2.0 + last_limb - 1e-4 <= rewards[-1] <= -2.0 + last_limb + z_max_reward
     assert len(rewards) > 10  # it fell for a while before the head touched
 
@@ -504,7 +504,7 @@ def test_ffi_step_names_its_model_by_content_not_by_address():
 
 
 def test_free_joint_linear_velocity_is_the_torso_com_world_velocity():
-    """The crawl reward's vx (ref. §3.1: L0 COM, world frame) is qvel[0] of the free joint: MuJoCo gives
+    """The crawl reward's vx (docs/humanoid.md#crawl: L0 COM, world frame) is qvel[0] of the free joint: MuJoCo gives
     the world velocity of the body frame origin, and L0's origin is its COM. Hand-derived check with a
     spinning torso: a finite difference of the COM position equals qvel[0:3]; an off-COM point would
     add ω × r."""

@@ -105,7 +105,7 @@ def test_collect_states_is_reproducible_from_its_seed():
 @pytest.mark.parametrize("task", ["crawl", "jump"])
 def test_default_humanoid_basis_is_the_bubble_set(task):
     """The default set (decided by benchmarks/humanoid_fidelity.py): 300 repulsion-packed units on the
-    five joint angles, spacing and σ of the reference's bubble set (reference_humanoid.md §6: nearest
+    five joint angles, spacing and σ of the reference's bubble set (docs/humanoid.md#basis-functions: nearest
     spacing 1.655–1.716 rad, σ = 0.5165), saved with the command and seed that made it; 900 DCOB actions."""
     import json
 

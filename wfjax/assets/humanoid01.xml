@@ -1,6 +1,6 @@
 <!-- humanoid01 (SkyAI, 5-DoF constrained): 18 links, 17 hinges, free root.
-     Facts: shared/spec/reference_humanoid.md section 1 (link table 1.2, joints 1.3).
-     Body frames are world-aligned at the link COM; hinge axes are the NEGATED ODE axes (section 1.4)
+     Facts: docs/humanoid.md (links, joints) in the repository.
+     Body frames are world-aligned at the link COM; hinge axes are the NEGATED ODE axes (docs/humanoid.md#sign-convention)
      so that MuJoCo angles/rates/torques equal the reference's. Masses = raw grams x 1.2/739.7 (1.200 kg).
      Generated once by a script (numbers only); wfjax/envs/humanoid_model.py edits the options
      (timestep, gains, solver) at load time. Self-collision pairs: see <contact>. -->
@@ -120,7 +120,7 @@
          forearms against the same-side thigh and shank. Arms move in the planes y = ±82 mm and
          cannot reach torso/head/legs unless the held roll joints are back-driven. Box-box pairs
          (feet vs torso, foot vs foot) are left out: they cost ~40% of the MJX step on the CPU
-         (results/humanoid_env.md). Reference (§1.6): all non-jointed pairs collide. -->
+         (results/humanoid_env.md). Reference (docs/humanoid.md#contacts): all non-jointed pairs collide. -->
     <pair geom1="g10" geom2="g0"/>
     <pair geom1="g15" geom2="g0"/>
     <pair geom1="g11" geom2="g0"/>

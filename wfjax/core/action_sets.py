@@ -126,7 +126,7 @@ class DCOB(ActionSetBase):
     intervals: tuple[float, ...]
     # abbreviation distance d: "joints" ||C_p(μ_k) − C_p(x)|| (paper, reference DCOB-Q) or "state"
     # ||μ_k − x|| over the whole state (the reference's crawl DCOB, MDCOB1 with SetTargetByState:
-    # reference_humanoid §5 quirk; needs x in ``begin``)
+    # docs/humanoid.md#learning-parameters; needs x in ``begin``)
     abbreviate_distance: str
 
     @property

@@ -82,7 +82,7 @@ def space_filling(n_units: int, low, high, dims, full_dim: int, lloyd_iters: int
 
 def bubbles(n_units: int, low, high, dims, full_dim: int, margin: float = 0.1, iters: int = 400,
             sigma_ratio: float = 0.3, seed: int = 0) -> NGnet:
-    """A "bubble" set like the reference's ``ngnet_bq01`` (reference_humanoid.md §6): centres pushed
+    """A "bubble" set like the reference's ``ngnet_bq01`` (docs/humanoid.md#basis-functions): centres pushed
     apart by short-range repulsion until they pack the box [low + margin, high − margin] uniformly
     (a max–min spacing), isotropic σ = ``sigma_ratio`` × the median nearest-centre distance (the
     reference: σ = 0.6 × bubble radius = 0.3 × spacing). Deterministic for a given ``seed``.

@@ -1,27 +1,31 @@
 """The 5-DoF humanoid (humanoid01) in MuJoCo: crawling and jumping (paper §VI; issues 3, 12).
 
-Robot, drive, contact filter and tasks follow ``shared/spec/reference_humanoid.md`` ("ref. §x"):
+Robot, drive, contact filter and tasks follow the authors' reference implementation (SkyAI), as
+``docs/humanoid.md`` restates it (cited by section, ``docs/humanoid.md#drive``):
 
-* 18 links / 17 hinges / free root (ref. §1.2–1.4), MJCF ``wfjax/assets/humanoid01.xml``;
+* 18 links / 17 hinges / free root (docs/humanoid.md#links, #joints, #sign-convention), MJCF
+  ``wfjax/assets/humanoid01.xml``;
 * 5-D command u = desired angles of (shoulder pitch, elbow, hip pitch, knee, ankle pitch) copied to
-  both sides (ref. §1.5), the other 7 joints PD-held at 0; PD law of eq. 29 (K_p, K_d, |ũ| ≤ ũ_max)
-  as MuJoCo position actuators (kp, kv, forcerange) integrated with a clamp-aware ``implicitfast``
+  both sides (docs/humanoid.md#drive), the other 7 joints PD-held at 0; PD law of eq. 29 (K_p, K_d,
+  |ũ| ≤ ũ_max) as MuJoCo position actuators (kp, kv, forcerange) integrated with a clamp-aware ``implicitfast``
   step by one of two engines (:mod:`wfjax.envs.humanoid_physics`: MJX traced into the loop, or C
   MuJoCo's threaded batch through one callback per control step; ``physics=auto`` picks C MuJoCo on
   the CPU);
-* state x of eq. 25 (ref. §2); C_p / C_d of eqs. 27–28;
-* per-link floor contact through the 10 Hz second-order LPF, threshold 0.1, warm start (ref. §1.7);
-* rewards written per second and multiplied by the physics step h (the reference gave per-0.2 ms
-  values: 0.01·vx per step = 50·vx per second), so the sum over a control step does not depend on h.
+* state x of eq. 25 (docs/humanoid.md#state); C_p / C_d of eqs. 27–28;
+* per-link floor contact through the 10 Hz second-order LPF, threshold 0.1, warm start
+  (docs/humanoid.md#contact-filter);
+* the task (crawl, jump or a task object of the same form, :mod:`wfjax.envs.humanoid_tasks`): named
+  reward terms per physics step, its termination and its own state; ``reward_terms`` names them and
+  the state keeps each term's episode sum (``state.terms``).
 
-``step`` advances one 5 ms control step: the engine runs its ``n_sub`` physics steps, then the
-contact filter, rewards and termination run over the substeps (``lax.scan``), the same code for
-both engines.
+``step`` advances one 5 ms control step: the engine runs its ``n_sub`` physics steps, then per
+substep the contact filter, the task's terms, their sum and its termination (``lax.scan``), the same
+code for both engines and every task; then the time limit and the NaN guard.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import chex
 import jax
@@ -30,6 +34,7 @@ import numpy as np
 
 from wfjax.envs import humanoid_model as hm
 from wfjax.envs import humanoid_physics as hp
+from wfjax.envs import humanoid_tasks as ht
 from wfjax.envs.base import (
     Capabilities,
     OUTCOME_FAILURE,
@@ -39,18 +44,14 @@ from wfjax.envs.base import (
     episode_steps,
 )
 
-# Task constants (ref. §3.1 crawl, §4.1 jump), per second unless stated.
-CRAWL_VX_GAIN = 50.0  # 0.01 per 0.2 ms step
-CRAWL_VY2_GAIN = -500.0  # −0.1 per 0.2 ms step
-CRAWL_FALL_PENALTY = -4.0  # once per action (L0 or L1 touches)
-CRAWL_SUM_MIN = -40.0  # episode ends (failure) when the reward sum falls below
-CRAWL_MAX_TIME = 20.0
-JUMP_Z_GAIN = 50.0  # 0.01·z per 0.2 ms step while no link touches
-JUMP_HEAD_PENALTY = -2.0  # L0/L1 touches: penalty and end
-JUMP_LIMB_PENALTY = -1.0  # any link of hm.JUMP_LIMB_LINKS touches: penalty and end
-JUMP_MAX_TIME = 5.0
+TASKS = tuple(ht.TASKS)  # the built-in humanoid tasks (wfjax.envs.humanoid_tasks)
 
-TASKS = ("crawl", "jump")
+
+class SubstepTorso(NamedTuple):
+    """What a task reads of one physics substep besides the contacts."""
+
+    z: jax.Array  # () torso COM height [m]
+    vxy: jax.Array  # (2,) torso world velocity (x, y) [m/s]
 
 
 @chex.dataclass
@@ -58,26 +59,26 @@ class HumanoidState:
     """Batched-friendly state of one learner's humanoid episode (all leaves float32/int32/bool)."""
 
     phys: Any  # the engine's physical state (mjx.Data or humanoid_physics.MjPhys)
-    lpf_s1: jax.Array  # (18,) contact LPF first state (ref. §1.7)
+    lpf_s1: jax.Array  # (18,) contact LPF first state (docs/humanoid.md#contact-filter)
     lpf_s2: jax.Array  # (18,) contact LPF output
     contact: jax.Array  # (18,) bool, filtered contact flags after the last physics step
     reward_sum: jax.Array  # () float32, sum of rewards of the episode so far
+    terms: dict  # term name -> () float32, that reward term's sum over the episode so far
     steps: jax.Array  # () int32, control steps since reset
     done: jax.Array  # () bool, sticky
     terminal: jax.Array  # () bool, the episode ended in a terminal (failure) state
     outcome: jax.Array  # () int32, OUTCOME_* code
     invalid: jax.Array  # () bool, the simulation produced NaN/inf (episode ended, state frozen)
-    fall_armed: jax.Array  # () bool, crawl: the once-per-action fall penalty may still be emitted
-    head_hit: jax.Array  # () bool, jump: the −2 torso/head penalty was emitted this episode
-    limb_hit: jax.Array  # () bool, jump: the −1 limb penalty was emitted this episode
+    task: dict  # the task's own state (wfjax.envs.humanoid_tasks), e.g. crawl: fall_armed; jump: head_hit, limb_hit
 
 
 class Humanoid:
     """Crawling / jumping humanoid implementing :class:`wfjax.envs.base.Env`.
 
     Args:
-      task: "crawl" or "jump" (ref. §3.1, §4.1).
-      gains: "reference" (K_p 2.5, K_d 0.08, 1.029 N·m; ref. §1.1; the default, decided by the fidelity
+      task: "crawl" or "jump" (docs/humanoid.md#crawl, #jump), or a task object of the same form
+        (:mod:`wfjax.envs.humanoid_tasks`: its reward terms, termination and state).
+      gains: "reference" (K_p 2.5, K_d 0.08, 1.029 N·m; docs/humanoid.md#constants; the default, decided by the fidelity
         study results/humanoid_fidelity) or "paper" (5.0, 1.6, 2.06; paper §VI).
       physics_dt: MuJoCo step [s]; must divide 5 ms (study: results/humanoid_physics_step/).
       iterations, ls_iterations: Newton solver iteration counts.
@@ -88,7 +89,7 @@ class Humanoid:
         (None: the MJCF's 2, 0.005 s, 1); noslip_iterations: MuJoCo's no-slip solver (0: off); cone: friction
         cone, "pyramidal" (MJCF) or "elliptic" (needed for a large friction: a pyramid of slope μ ≫ 1
         barely holds the robot up and it sinks through the floor);
-        collide_all: every non-jointed link pair collides (ODE, ref. §1.6) instead of the MJCF's
+        collide_all: every non-jointed link pair collides (ODE, docs/humanoid.md#contacts) instead of the MJCF's
         pair list (crawl fidelity study, results/humanoid_fidelity).
       physics: "auto" (C MuJoCo on the CPU backend, MJX otherwise), "mujoco" or "mjx".
       physics_threads: C MuJoCo worker threads (0: the usable cores shared among JAX's CPU devices,
@@ -104,7 +105,7 @@ class Humanoid:
 
     def __init__(
         self,
-        task: str = "crawl",
+        task: Any = "crawl",
         gains: str = "reference",
         physics_dt: float = 0.001,
         iterations: int = 4,
@@ -121,10 +122,15 @@ class Humanoid:
         physics: str = "auto",
         physics_threads: int = 0,
     ):
-        if task not in TASKS:
-            raise ValueError(f"task must be one of {TASKS}, got {task!r}")
-        self.task = task
-        self.name = f"humanoid_{task}"
+        if isinstance(task, str):
+            if task not in TASKS:
+                raise ValueError(f"task must be one of {TASKS} or a task object "
+                                 f"(wfjax.envs.humanoid_tasks), got {task!r}")
+            task = ht.TASKS[task]()
+        self.rules = task  # the task's terms, termination and state (wfjax.envs.humanoid_tasks)
+        self.task = task.name
+        self.reward_terms = tuple(task.reward_terms)
+        self.name = f"humanoid_{task.name}"
         self.config = hm.PhysicsConfig(
             dt=float(physics_dt),
             gains=gains,
@@ -142,7 +148,7 @@ class Humanoid:
         self.n_sub = self.config.n_sub
         self.dt = self.config.dt
         if max_time is None:
-            max_time = CRAWL_MAX_TIME if task == "crawl" else JUMP_MAX_TIME
+            max_time = task.max_time
         self.max_steps = episode_steps(max_time, self.control_dt)
 
         self.engine = hp.make_physics(physics, self.config, physics_threads)
@@ -156,9 +162,6 @@ class Humanoid:
         self._cp = jax.device_put(hm.cp_selection_matrix())
         self._lpf_a = hm.lpf_coeff(self.dt)
         self._lpf_unit = hm.lpf_warm_unit(self.dt)
-        limb = np.zeros(hm.N_LINKS, bool)
-        limb[list(hm.JUMP_LIMB_LINKS)] = True
-        self._limb_mask = jax.device_put(limb)
         # materialised by jit so that its arrays are committed like step outputs: a state from
         # reset() and one from step() then hit the same compiled step (one compilation).
         self._state0 = jax.jit(self._initial_state)()
@@ -181,35 +184,34 @@ class Humanoid:
         return self._cp
 
     def cp(self, x: jax.Array) -> jax.Array:
-        """C_p(x) = the five left joint angles (eq. 27; ref. §2 idx 5..9)."""
+        """C_p(x) = the five left joint angles (eq. 27; docs/humanoid.md#state idx 5..9)."""
         return x[..., 5:10]
 
     def cd(self, x: jax.Array) -> jax.Array:
-        """C_d(x) = the five left joint rates (eq. 28; ref. §2 idx 16..20)."""
+        """C_d(x) = the five left joint rates (eq. 28; docs/humanoid.md#state idx 16..20)."""
         return x[..., 16:21]
 
     def reset(self, key: jax.Array) -> HumanoidState:
-        """Standing start (deterministic: ``key`` is unused, ref. §1.9)."""
+        """Standing start (deterministic: ``key`` is unused, docs/humanoid.md#initial-state)."""
         del key
         return self._state0
 
     def _initial_state(self) -> HumanoidState:
         z = jnp.zeros(hm.N_LINKS, jnp.float32)
-        f, t = jnp.array(False), jnp.array(True)
+        f = jnp.array(False)
         return HumanoidState(
             phys=self.engine.initial(),
             lpf_s1=z,
             lpf_s2=z,
             contact=jnp.zeros(hm.N_LINKS, bool),
             reward_sum=jnp.zeros((), jnp.float32),
+            terms={n: jnp.zeros((), jnp.float32) for n in self.reward_terms},
             steps=jnp.zeros((), jnp.int32),
             done=f,
             terminal=f,
             outcome=jnp.array(OUTCOME_RUNNING, jnp.int32),
             invalid=f,
-            fall_armed=t,
-            head_hit=f,
-            limb_hit=f,
+            task=self.rules.initial(),
         )
 
     def observe(self, state: HumanoidState) -> jax.Array:
@@ -225,64 +227,43 @@ class Humanoid:
         return self.engine.qvel(state.phys)
 
     def start_action(self, state: HumanoidState) -> HumanoidState:
-        """Re-arm the crawl's once-per-action fall penalty (not after the episode has ended)."""
-        return state.replace(fall_armed=state.fall_armed | ~state.done)
+        """The task's re-arm of "once per action" terms (crawl: the fall penalty; not after the episode has ended)."""
+        return state.replace(task=self.rules.start_action(state.task, state.done))
 
     def command_to_ctrl(self, command: jax.Array) -> jax.Array:
-        """17 PD targets from the 5-D command (ref. §1.5)."""
+        """17 PD targets from the 5-D command (docs/humanoid.md#drive)."""
         return self._coupling @ command
 
     def step(self, state: HumanoidState, command: jax.Array):
-        """Advance one 5 ms control step; returns (state, reward, done, obs)."""
+        """Advance one 5 ms control step; returns (state, reward, done, obs). Per physics substep:
+        engine -> contact filter -> the task's reward terms -> their sum -> termination; then the
+        time limit and the NaN guard."""
         command = self._check_command(command)
         phys, subs, ok = self.engine.advance(state.phys, self.command_to_ctrl(command))
         first_episode_step = state.steps == 0
         h = self.dt
         a = self._lpf_a
         u1, u2 = self._lpf_unit
-        crawl = self.task == "crawl"
+        rules, names = self.rules, self.reward_terms
 
         def substep(c, xs):
-            i, raw, z, vxy = xs
-            s1, s2, r_acc, rsum, armed, head_hit, limb_hit, fail = c
+            i, raw, sub = xs
+            s1, s2, r_acc, rsum, sums, ts, fail = c
             warm = first_episode_step & (i == 0)
             s1 = jnp.where(warm, raw * u1, s1)
             s2 = jnp.where(warm, raw * u2, s2)
             s1, s2 = hm.lpf_update(s1, s2, raw, a)
-            flags = s2 > hm.LPF_THRESHOLD
-            head = flags[hm.TORSO] | flags[hm.HEAD]
-            if crawl:
-                vx, vy = vxy[0], vxy[1]
-                r = (CRAWL_VX_GAIN * vx + CRAWL_VY2_GAIN * vy * vy) * h
-                pen = armed & head
-                r = r + jnp.where(pen, CRAWL_FALL_PENALTY, 0.0)
-                armed = armed & ~pen
-                rsum = rsum + r
-                fail = fail | (rsum < CRAWL_SUM_MIN)
-            else:
-                airborne = ~jnp.any(flags)
-                r = jnp.where(airborne, JUMP_Z_GAIN * z * h, 0.0)
-                pen_h = ~head_hit & head
-                pen_l = ~limb_hit & jnp.any(flags & self._limb_mask)
-                r = r + jnp.where(pen_h, JUMP_HEAD_PENALTY, 0.0) + jnp.where(pen_l, JUMP_LIMB_PENALTY, 0.0)
-                head_hit = head_hit | pen_h
-                limb_hit = limb_hit | pen_l
-                rsum = rsum + r
-                fail = fail | pen_h | pen_l
-            return (s1, s2, r_acc + r, rsum, armed, head_hit, limb_hit, fail), None
+            terms, ts = rules.terms(ts, s2 > hm.LPF_THRESHOLD, sub, h)
+            r = ht.sum_terms(terms, names)
+            rsum = rsum + r
+            sums = {n: sums[n] + terms[n] for n in names}
+            fail = fail | rules.ends(ts, rsum)
+            return (s1, s2, r_acc + r, rsum, sums, ts, fail), None
 
-        carry = (
-            state.lpf_s1,
-            state.lpf_s2,
-            jnp.zeros((), jnp.float32),
-            state.reward_sum,
-            state.fall_armed,
-            state.head_hit,
-            state.limb_hit,
-            jnp.array(False),
-        )
-        xs = (jnp.arange(self.n_sub), subs.raw, subs.z, subs.vxy)
-        (s1, s2, reward, rsum, armed, head_hit, limb_hit, fail), _ = jax.lax.scan(substep, carry, xs)
+        carry = (state.lpf_s1, state.lpf_s2, jnp.zeros((), jnp.float32), state.reward_sum, state.terms, state.task,
+                 jnp.array(False))
+        xs = (jnp.arange(self.n_sub), subs.raw, SubstepTorso(z=subs.z, vxy=subs.vxy))
+        (s1, s2, reward, rsum, sums, ts, fail), _ = jax.lax.scan(substep, carry, xs)
 
         steps = state.steps + 1
         timeout = steps >= self.max_steps
@@ -305,14 +286,13 @@ class Humanoid:
             lpf_s2=s2,
             contact=s2 > hm.LPF_THRESHOLD,
             reward_sum=rsum.astype(jnp.float32),
+            terms={n: v.astype(jnp.float32) for n, v in sums.items()},
             steps=steps.astype(jnp.int32),
             done=done,
             terminal=terminal,
             outcome=outcome,
             invalid=jnp.array(False),
-            fall_armed=armed,
-            head_hit=head_hit,
-            limb_hit=limb_hit,
+            task=ts,
         )
         frozen = state.replace(
             steps=steps.astype(jnp.int32),
@@ -333,7 +313,7 @@ class Humanoid:
         if shape != (self.q_dim,) or dtype is None or not jnp.issubdtype(dtype, jnp.floating):
             raise ValueError(
                 f"{self.name}.step: command must have shape ({self.q_dim},) and a float dtype "
-                f"(desired joint angles, ref. §1.5); got shape {shape} dtype {dtype}"
+                f"(desired joint angles, docs/humanoid.md#drive); got shape {shape} dtype {dtype}"
             )
         return jnp.asarray(command, jnp.float32)
 

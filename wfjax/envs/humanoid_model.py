@@ -1,6 +1,6 @@
 """Model helpers of the humanoid01 environment (MJCF loading, PD drive, contact LPF, observation).
 
-Robot facts: ``shared/spec/reference_humanoid.md`` (cited as "ref. §x"). Paper: §VI, eqs. 25–29.
+Robot facts: ``docs/humanoid.md`` (the authors' reference implementation, SkyAI, in our words). Paper: §VI, eqs. 25–29.
 
 Everything here is a pure function of explicit arguments (no module-level mutable state): the
 environment class in :mod:`wfjax.envs.humanoid` composes them.
@@ -17,41 +17,41 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-N_LINKS = 18  # L0..L17 (ref. §1.2); body id = link index + 1 (body 0 is the world)
-N_JOINTS = 17  # J0..J16 (ref. §1.3); actuator k drives joint Jk
+N_LINKS = 18  # L0..L17 (docs/humanoid.md#links); body id = link index + 1 (body 0 is the world)
+N_JOINTS = 17  # J0..J16 (docs/humanoid.md#joints); actuator k drives joint Jk
 Q_DIM = 5
 OBS_DIM = 21
-CONTROL_DT = 0.005  # ref. §1.6: control cycle 5 ms
-INIT_Z = 0.242095  # ref. §1.9: torso COM height at start
+CONTROL_DT = 0.005  # docs/humanoid.md#contacts: control cycle 5 ms
+INIT_Z = 0.242095  # docs/humanoid.md#initial-state: torso COM height at start
 START_SINK = 1e-7  # [m] the start is this much below the touching height (standing_data)
 
-# 5-D command -> 17 joint targets (ref. §1.5 coupling): (u0..u4) -> (J1,J4), (J3,J6), (J8,J13),
+# 5-D command -> 17 joint targets (docs/humanoid.md#drive coupling): (u0..u4) -> (J1,J4), (J3,J6), (J8,J13),
 # (J9,J14), (J10,J15); all other joints are PD-held at 0.
 COUPLING = ((1, 4), (3, 6), (8, 13), (9, 14), (10, 15))
-LEFT_JOINTS = (1, 3, 8, 9, 10)  # the observed copies (ref. §2, state idx 5..9 and 16..20)
+LEFT_JOINTS = (1, 3, 8, 9, 10)  # the observed copies (docs/humanoid.md#state, state idx 5..9 and 16..20)
 JOINT_DIMS = (5, 6, 7, 8, 9)  # the state indices of their angles: C_p(x) = x[JOINT_DIMS] (eq. 27)
-# Joint-angle box of C_p = (J1, J3, J8, J9, J10) in radians (ref. §1.3 limits): where basis-function
+# Joint-angle box of C_p = (J1, J3, J8, J9, J10) in radians (docs/humanoid.md#joints limits): where basis-function
 # centres (wfjax.cli.make_basis) and random motions (the benchmarks' raw-env workload) are placed.
 JOINT_LOW = (-np.pi / 2, -np.pi / 2, -np.pi / 2, -0.78 * np.pi, -np.pi)
 JOINT_HIGH = (0.99 * np.pi, np.pi / 2, np.pi / 2, np.pi / 18, np.pi)
 
 TORSO, HEAD = 0, 1
-# Jump task "other link" group (ref. §4.1): arms, hip spheres, thighs, shanks, ankle spheres.
+# Jump task "other link" group (docs/humanoid.md#jump): arms, hip spheres, thighs, shanks, ankle spheres.
 JUMP_LIMB_LINKS = (2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 14, 15, 16)
 
 GAINS = {
     # name: (Kp [N·m/rad], Kd [N·m·s/rad], |torque| max [N·m])
     "paper": (5.0, 1.6, 2.06),  # paper §VI (eq. 29 and u_max)
-    "reference": (2.5, 0.08, 1.029),  # SkyAI defaults (ref. §1.1)
+    "reference": (2.5, 0.08, 1.029),  # SkyAI defaults (docs/humanoid.md#constants)
 }
 
-LPF_F = 10.0  # Hz (ref. §1.7)
+LPF_F = 10.0  # Hz (docs/humanoid.md#contact-filter)
 LPF_Q = 0.8
 LPF_THRESHOLD = 0.1
 
 
 def coupling_matrix() -> np.ndarray:
-    """The constant 17×5 0/1 matrix mapping the command u to the 17 joint targets (ref. §1.5)."""
+    """The constant 17×5 0/1 matrix mapping the command u to the 17 joint targets (docs/humanoid.md#drive)."""
     a = np.zeros((N_JOINTS, Q_DIM), np.float32)
     for k, joints in enumerate(COUPLING):
         for j in joints:
@@ -79,7 +79,7 @@ class PhysicsConfig:
     # damping-dominated paper gains, while changing the 0.1 ms behaviour by < 0.01 rad (study).
     armature: float = 1e-4
     # contact options of the crawl fidelity study (results/humanoid_fidelity; None: the MJCF's values).
-    # ODE (ref. §1.6): mu = ∞ (no slip), k = 1e6 N/m and c = 800 N·s/m per contact point, all
+    # ODE (docs/humanoid.md#contacts): mu = ∞ (no slip), k = 1e6 N/m and c = 800 N·s/m per contact point, all
     # non-jointed link pairs collide.
     friction: float | None = 100.0  # sliding friction of every contact (ODE reference: infinite; None: the MJCF's 2)
     contact_timeconst: float | None = None  # solref[0] of every contact [s] (MJCF: 0.005)
@@ -101,7 +101,7 @@ def asset_path() -> str:
 
 
 def load_mj_model(cfg: PhysicsConfig, floor_sensors: bool = False) -> mujoco.MjModel:
-    """C MuJoCo model of humanoid01 with the options of ``cfg`` (ref. §1, §9).
+    """C MuJoCo model of humanoid01 with the options of ``cfg`` (docs/humanoid.md, #mujoco-model).
 
     ``floor_sensors`` adds one contact sensor per link (sensordata[k]: number of contacts of link k's
     geom with the floor, dist ≤ margin = 0), for the C MuJoCo engine. Sensors do not act on the
@@ -121,7 +121,7 @@ def load_mj_model(cfg: PhysicsConfig, floor_sensors: bool = False) -> mujoco.MjM
     m.opt.iterations = cfg.iterations
     m.opt.ls_iterations = cfg.ls_iterations
     # PD law eq. 29 as a MuJoCo position actuator: force = kp (q* - q) - kv q̇, clipped to ±umax
-    # (the clip applies to the sum, as in the reference, ref. §1.5).
+    # (the clip applies to the sum, as in the reference, docs/humanoid.md#drive).
     m.actuator_gainprm[:, 0] = kp
     m.actuator_biasprm[:, :3] = np.array([0.0, -kp, -kd])
     m.actuator_forcerange[:] = np.array([-umax, umax])
@@ -138,7 +138,7 @@ def load_mj_model(cfg: PhysicsConfig, floor_sensors: bool = False) -> mujoco.MjM
 def _contact_options(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
     """friction / contact_timeconst / contact_dampratio on every geom and explicit pair (a pair does
     not inherit its geoms' values); collide_all: link geoms collide with each other (MuJoCo's
-    parent-child filter then excludes exactly the jointed pairs, as ODE's, ref. §1.6)."""
+    parent-child filter then excludes exactly the jointed pairs, as ODE's, docs/humanoid.md#contacts)."""
     if cfg.friction is not None and cfg.friction <= 0:
         raise ValueError(f"friction must be > 0, got {cfg.friction}")
     if cfg.contact_timeconst is not None and not cfg.contact_timeconst >= 2 * cfg.dt:  # MuJoCo's refsafe
@@ -181,12 +181,12 @@ def _add_floor_sensors(spec: mujoco.MjSpec) -> None:
 
 
 def standing_data(m: mujoco.MjModel) -> mujoco.MjData:
-    """The start of every episode (ref. §1.9): standing, joints 0, forward kinematics done.
+    """The start of every episode (docs/humanoid.md#initial-state): standing, joints 0, forward kinematics done.
 
     The MJCF places the feet exactly at the floor (distance 0), a borderline contact that float64
     C MuJoCo reports as +2e-17 m (no contact) and float32 MJX as touching. The robot is lowered by
     START_SINK so that both engines see the feet on the floor at the first step, as the warm-started
-    contact filter assumes (ref. §1.7); 0.1 µm changes nothing else measurably."""
+    contact filter assumes (docs/humanoid.md#contact-filter); 0.1 µm changes nothing else measurably."""
     d = mujoco.MjData(m)
     d.qpos[2] -= START_SINK
     mujoco.mj_forward(m, d)
@@ -194,12 +194,12 @@ def standing_data(m: mujoco.MjModel) -> mujoco.MjData:
 
 
 def lpf_coeff(h: float) -> float:
-    """Filter gain a = 1 − exp(−2π f h) of the contact low-pass filter (ref. §1.7)."""
+    """Filter gain a = 1 − exp(−2π f h) of the contact low-pass filter (docs/humanoid.md#contact-filter)."""
     return 1.0 - math.exp(-2.0 * math.pi * LPF_F * h)
 
 
 def lpf_update(s1: jax.Array, s2: jax.Array, x: jax.Array, a: float) -> tuple[jax.Array, jax.Array]:
-    """One step of the second-order LPF of ref. §1.7: e = x − s2 − s1/q; s1 += a e; s2 += a s1."""
+    """One step of the second-order LPF of docs/humanoid.md#contact-filter: e = x − s2 − s1/q; s1 += a e; s2 += a s1."""
     e = x - s2 - s1 / LPF_Q
     s1 = s1 + a * e
     s2 = s2 + a * s1
@@ -207,7 +207,7 @@ def lpf_update(s1: jax.Array, s2: jax.Array, x: jax.Array, a: float) -> tuple[ja
 
 
 def lpf_warm_unit(h: float) -> tuple[float, float]:
-    """(s1, s2) after 2/(f h) steps from zero with input 1 (the warm start of ref. §1.7).
+    """(s1, s2) after 2/(f h) steps from zero with input 1 (the warm start of docs/humanoid.md#contact-filter).
 
     The filter is linear, so warming with a raw vector x gives (x·s1_unit, x·s2_unit).
     """
@@ -238,12 +238,12 @@ def quat_rotate(q: jax.Array, v: jax.Array) -> jax.Array:
 
 
 def wrap_angle(a: jax.Array) -> jax.Array:
-    """Wrap to [−π, π) (ODE reports wrapped hinge angles, ref. §1.4)."""
+    """Wrap to [−π, π) (ODE reports wrapped hinge angles, docs/humanoid.md#sign-convention)."""
     return (a + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
 
 
 def observe_state(qpos: jax.Array, qvel: jax.Array, qpos_adr, dof_adr) -> jax.Array:
-    """21-D state x of eq. 25 / ref. §2 from the positions and velocities (float32).
+    """21-D state x of eq. 25 / docs/humanoid.md#state from the positions and velocities (float32).
 
     qpos[0:3] torso COM (body frame origin = COM), qpos[3:7] quaternion (w,x,y,z), qvel[0:3] world
     linear velocity, qvel[3:6] body-frame angular velocity (rotated to the world frame here).

@@ -129,7 +129,7 @@ def mjx_physics_step(m, d):
 
 def raw_floor_contacts(d, geom_link: jax.Array, floor_geom: int) -> jax.Array:
     """Raw per-link flag (18,) float32 of MJX data: 1 where a link geom penetrates the floor (dist ≤ 0)
-    (ref. §1.7). The contacts are those of the state before the last step, as in C MuJoCo."""
+    (docs/humanoid.md#contact-filter). The contacts are those of the state before the last step, as in C MuJoCo."""
     c = d._impl.contact
     g1, g2 = c.geom1, c.geom2
     with_floor = (g1 == floor_geom) | (g2 == floor_geom)

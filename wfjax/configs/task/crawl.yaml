@@ -1,4 +1,4 @@
-# Humanoid crawling (§VI-C; reward details: reference_humanoid.md §3). Learner values where the paper
+# Humanoid crawling (§VI-C; reward details: docs/humanoid.md#crawl). Learner values where the paper
 # leaves them open follow the reference (alpha0 0.3, decay 0.002, floor 0.05, tau0 5, tau decay 0.004).
 name: crawl
 seeds: 10

@@ -1,4 +1,4 @@
-# Humanoid jumping (§VI-C; reward details: reference_humanoid.md §4). Learner values where the paper
+# Humanoid jumping (§VI-C; reward details: docs/humanoid.md#jump). Learner values where the paper
 # leaves them open follow the reference (alpha0 0.3, decay 0.002, floor 0.05, tau0 5, tau decay 0.001 as the reference jump agent).
 name: jump
 seeds: 10
