@@ -20,7 +20,7 @@ from ..core.action_sets import ACTION_SETS
 from ..core.batching import auto_cap
 from ..core.schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool,
                            as_f32, as_float, as_int32, as_list, as_str, method_config)
-from ..envs import TASKS, build_env
+from ..envs import TASKS, build_env, env_class, env_options, task_section
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"  # wfjax/configs, package data (also in a wheel)
 
@@ -29,6 +29,25 @@ __all__ = ["CONFIG_DIR", "Config", "ConfigError", "build", "choices", "make_env"
 
 def choices(group: str) -> list[str]:
     return sorted(p.stem for p in (CONFIG_DIR / group).glob("*.yaml"))
+
+
+def check_task(name: str) -> None:
+    """A ``task=`` choice: a task YAML file's name, or a plug-in task (``module:Class`` or an entry point
+    of group ``wfjax.tasks``, :mod:`wfjax.envs`), whose task section (:func:`wfjax.envs.task_section`)
+    is then registered under that name in hydra's config store (group ``task``), so that ``task=`` and
+    ``task.env.<key>=`` compose as for a built-in task. Anything else is a one-line ConfigError."""
+    if name in choices("task"):
+        return
+    try:
+        section = task_section(name)
+    except ValueError as e:
+        if ":" not in name:
+            raise ConfigError(f"unknown task {name!r}; choose one of {', '.join(choices('task'))}, an entry point "
+                              "of group 'wfjax.tasks', or module:Class (e.g. examples.pendulum:Pendulum)") from None
+        raise ConfigError(str(e)) from None
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(group="task", name=name, node=section)
 
 
 HUMANOID_ENV = {"gains": str, "physics_dt": float, "iterations": int, "ls_iterations": int, "self_collision": bool,
@@ -54,7 +73,7 @@ def _env_options(opts: dict, types: dict) -> dict:
     unknown = sorted(set(opts) - set(types))
     if unknown:
         raise ConfigError(f"unknown task.env key {unknown[0]!r}; valid keys: {', '.join(types)}")
-    conv = {float: as_f32, int: as_int32, bool: as_bool, str: as_str, "point": _as_point}
+    conv = {float: as_f32, int: as_int32, bool: as_bool, str: as_str, "point": _as_point, None: lambda k, v: v}
     return {k: None if v is None else conv[types[k]](f"task.env.{k}", v) for k, v in opts.items()}
 
 
@@ -62,9 +81,11 @@ def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
     """The task's env (:func:`wfjax.envs.build_env`); ``physics``/``physics_threads`` choose the humanoid's
     engine (the maze has none)."""
     name = task["name"]
-    if not isinstance(name, str) or name not in TASKS:
-        raise ConfigError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
-    kwargs = _env_options(dict(task.get("env") or {}), ENV_OPTIONS[name])  # null passes through: "the MJCF's value" / "task default"
+    try:
+        types = ENV_OPTIONS[name] if name in ENV_OPTIONS else {k: t for k, (t, _) in env_options(env_class(name)).items()}
+    except ValueError as e:  # a plug-in task that does not load (wfjax.envs.env_class)
+        raise ConfigError(str(e)) from None
+    kwargs = _env_options(dict(task.get("env") or {}), types)  # null passes through: "the MJCF's value" / "task default"
     try:
         return build_env(name, physics, physics_threads, **kwargs)
     except (TypeError, ValueError) as e:

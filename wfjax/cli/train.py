@@ -25,7 +25,9 @@ def parse_overrides(argv: list[str], config_name: str = "config") -> list[str]:
             raise config_mod.ConfigError(f"arguments must be key=value overrides, got {arg!r}{hint}")
         key, value = arg.split("=", 1)
         key = key.lstrip("+~")
-        if key in ("method", "task"):
+        if key == "task":
+            config_mod.check_task(value)  # a task file, or a plug-in task (module:Class, entry point)
+        elif key == "method":
             options = config_mod.choices(key)
             if value not in options:
                 raise config_mod.ConfigError(f"unknown {key} {value!r}; choose one of {', '.join(options)}")
@@ -122,7 +124,8 @@ def run_dir_for(cfg: dict) -> Path:
     session = Session.from_mapping(cfg)
     name = session.name
     if name is None:  # several processes: process 0's time
-        name = agree_text(f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}")
+        task = cfg['task']['name'].rpartition(":")[2]  # a plug-in task module:Class by its class name
+        name = agree_text(f"{task}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}")
     try:
         name = check_name(name)
     except ValueError as e:
