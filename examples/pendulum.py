@@ -16,8 +16,8 @@ hanging position (φ = ±π: upright).
 * State x = (φ/π, φ̇/(2π)); C_p(x) = x[0], C_d(x) = dq/dt = 2 x[1].
 * Reward terms per second, times the substep: ``height`` = (1 − cos φ)/2 (0 hanging, 1 upright) and
   ``effort`` = −c (τ/τ_max)².
-* The episode ends by the time limit, or (failure) when |φ| > ``max_turn``·π: the pole went over the
-  top and on down the other side instead of being caught.
+* The episode ends by the time limit (10 s), or (failure) when |φ| > ``max_turn``·π: the pole went
+  over the top and on down the other side instead of being caught.
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ class Pendulum:
     kp: float = 20.0  # PD gains of the drive [N·m/rad], [N·m·s/rad]
     kd: float = 2.0
     effort_cost: float = 0.01  # weight of the effort term
-    max_turn: float = 1.5  # failure when |φ| > max_turn·π
+    max_turn: float = 2.5  # failure when |φ| > max_turn·π (over the top and down the other side)
     start_noise: float = 0.05  # initial angle uniform in ±start_noise [rad]
     max_time: float = 10.0  # episode time limit [s]
     control_dt: float = 0.05  # [s]
@@ -73,10 +73,10 @@ class Pendulum:
     reward_terms = ("height", "effort")
     # the task section of the config (what a task YAML file holds for a built-in task)
     defaults: ClassVar[dict] = {
-        "seeds": 4, "episodes": 300, "chunk": 2000, "sync_actions": False,
-        # 12 x 12 units over [-1.5, 1.5]² of x (angle up to 1.5 π, rate up to 3 π rad/s)
-        "bf": {"kind": "grid", "seed": 0, "per_axis": 12, "low": -1.5, "high": 1.5, "std": 0.15},
-        "learner": {"alpha0": 0.3, "alpha_min": 0.05, "tau0": 0.5, "tau_decay": 0.01, "tau_min": 0.01},
+        "seeds": 4, "episodes": 300, "chunk": 2000, "sync_actions": True,
+        # 8 x 8 units over [-1.2, 1.2]² of x (angle up to 1.2 π, rate up to 2.4 π rad/s)
+        "bf": {"kind": "grid", "seed": 0, "per_axis": 8, "low": -1.2, "high": 1.2, "std": 0.2},
+        "learner": {"alpha0": 0.3, "alpha_min": 0.05, "tau0": 0.1, "tau_decay": 0.01},
         "per_method": {"dcob": {"intervals": [0.1, 0.3]}, "wfdcob": {"interval_ranges": [[0.05, 0.4]]},
                        "wf": {"wires": 20, "u_range": 0.3}},
     }

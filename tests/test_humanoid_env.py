@@ -256,6 +256,44 @@ def test_crawl_fall_penalty_once_per_action_and_rearm(crawl):
     s, r3, _, _ = step(s, u)
     assert float(r3) == pytest.approx(-4.0, abs=0.05)
     assert float(s.reward_sum) == pytest.approx(-8.0, abs=0.1)
+    # the per-term episode sums: the penalty alone is exactly -8; the terms add up to the episode's sum
+    assert env.reward_terms == ("velocity", "fall") and float(s.terms["fall"]) == -8.0
+    assert float(s.terms["velocity"] + s.terms["fall"]) == pytest.approx(float(s.reward_sum), abs=1e-5)
+
+
+def test_a_task_object_of_ones_own_drives_the_humanoid():
+    """A humanoid task defined outside the package (wfjax.envs.humanoid_tasks' form): its terms are
+    summed in its order, its termination ends the episode (failure), its state is kept."""
+    from wfjax.envs.base import OUTCOME_FAILURE as FAIL
+
+    class Stand:
+        name, max_time, reward_terms = "stand", 1.0, ("height", "bonus")
+
+        def initial(self):
+            return {"n": jnp.int32(0)}
+
+        def terms(self, state, contact, sub, h):
+            return {"height": 10.0 * sub.z * h, "bonus": jnp.float32(0.001)}, {"n": state["n"] + 1}
+
+        def ends(self, state, reward_sum):
+            return state["n"] >= 3 * n_sub  # after three control steps
+
+        def start_action(self, state, done):
+            return state
+
+    env = Humanoid(task=Stand(), physics_dt=DT, physics="mujoco")
+    n_sub = env.n_sub
+    assert env.task == "stand" and env.name == "humanoid_stand" and env.max_steps == 200
+    step = jax.jit(env.step)
+    s = env.reset(jax.random.PRNGKey(0))
+    for k in range(3):
+        s, r, done, _ = step(s, jnp.zeros(5, jnp.float32))
+        assert bool(done) == (k == 2)
+    assert int(s.task["n"]) == 3 * n_sub and int(s.outcome) == FAIL and bool(s.terminal)
+    assert float(s.terms["bonus"]) == pytest.approx(0.001 * 3 * n_sub, rel=1e-5)
+    z = hm.INIT_Z  # standing still: 10·z per second over 15 ms
+    assert float(s.terms["height"]) == pytest.approx(10.0 * z * 3 * env.control_dt, rel=0.01)
+    assert float(s.reward_sum) == pytest.approx(float(s.terms["height"] + s.terms["bonus"]), abs=1e-6)
 
 
 def test_crawl_reward_floor_ends_in_failure_and_done_is_sticky(crawl):

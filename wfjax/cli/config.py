@@ -41,9 +41,6 @@ def check_task(name: str) -> None:
     try:
         section = task_section(name)
     except ValueError as e:
-        if ":" not in name:
-            raise ConfigError(f"unknown task {name!r}; choose one of {', '.join(choices('task'))}, an entry point "
-                              "of group 'wfjax.tasks', or module:Class (e.g. examples.pendulum:Pendulum)") from None
         raise ConfigError(str(e)) from None
     from hydra.core.config_store import ConfigStore
 

@@ -25,7 +25,7 @@ ENTRY_POINT_GROUP = "wfjax.tasks"
 
 # what an env class must have (wfjax.envs.base.Env): methods, then class attributes
 ENV_METHODS = ("reset", "step", "observe", "cp", "cd", "start_action")
-ENV_ATTRIBUTES = ("obs_dim", "q_dim", "control_dt", "capabilities")
+ENV_ATTRIBUTES = ("obs_dim", "q_dim", "control_dt", "capabilities", "reward_terms")
 
 # keys of a plug-in task's ``defaults`` (the task section of the config: what a task YAML file holds)
 DEFAULT_KEYS = ("seeds", "episodes", "chunk", "sync_actions", "bf", "learner", "per_method")
@@ -52,7 +52,7 @@ def _entry_point(task: str) -> str:
 
     found = [ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == task]
     if not found:
-        raise ValueError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}, an entry point of group "
+        raise ValueError(f"unknown task {task!r}; choose one of {', '.join(sorted(TASKS))}, an entry point of group "
                          f"{ENTRY_POINT_GROUP!r}, or module:Class (e.g. examples.pendulum:Pendulum)")
     return found[0].value
 
@@ -96,7 +96,7 @@ def check_env_class(spec: str, cls) -> type:
     from .base import Capabilities
 
     if not inspect.isclass(cls):
-        raise ValueError(f"task {spec!r} is a {type(cls).__name__}, not an env class (see wfjax.envs.base.Env)")
+        raise ValueError(f"task {spec!r} is a {type(cls).__name__} object, not an env class (see wfjax.envs.base.Env)")
     missing = [m for m in ENV_METHODS if not callable(getattr(cls, m, None))]
     missing += [a for a in ENV_ATTRIBUTES if not hasattr(cls, a)]
     if missing:

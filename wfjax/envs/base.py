@@ -14,6 +14,9 @@ that learners can ``vmap`` over them inside one compiled loop:
   constant matrix :math:`\\hat C_p` with ``cp(x) = cp_matrix @ x`` (footnote 1).
 * ``start_action(state) -> state``: called when a new action starts, to re-arm "once per action"
   reward terms (identity where the task has none).
+* ``reward_terms``: the names of the terms the reward is the sum of (may be empty); a task that names
+  them keeps each one's sum over the episode so far in its state's ``terms`` dict (name -> () float32),
+  which the evaluation reports (docs/tasks.md).
 
 Every task state carries the fields of :class:`EpisodeFlags` (as attributes of the state dataclass):
 ``terminal`` (the episode ended in a terminal state, so V(x') = 0 by default), ``outcome`` (the
@@ -81,6 +84,7 @@ class Env(Protocol):
     max_steps: int  # control steps per episode before the time limit
     capabilities: ClassVar[Capabilities]
     cpu_microbatch: int  # on the CPU, step at most this many learners at once (0: no limit; wfjax.core.batching)
+    reward_terms: tuple[str, ...]  # the reward's named terms (empty: none); their episode sums in ``state.terms``
 
     @property
     def cp_matrix(self) -> jax.Array: ...

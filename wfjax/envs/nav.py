@@ -111,6 +111,7 @@ class Navigation:
     q_dim = 2
     capabilities: ClassVar[Capabilities] = Capabilities(goal_state=True, draws_map=True)
     cpu_microbatch = 0  # no limit on the learners stepped at once (wfjax.core.batching)
+    reward_terms = ()  # the maze reports no reward terms
 
     def __post_init__(self):
         for name in ("goal_radius", "max_power"):

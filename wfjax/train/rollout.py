@@ -24,6 +24,7 @@ class Episodes(NamedTuple):
     outcomes: Any  # OUTCOME_* code of the final env state
     observations: Any  # (..., max_steps + 1, obs_dim): x after reset and after every control step (or None)
     records: Any  # ``record(env state)`` at the same times (or None)
+    terms: Any = None  # reward term name -> its sum over the episode (an env with ``reward_terms``; else None)
 
 
 def episode(trainer: Trainer, params, key, max_steps: int, tau=None, record=None) -> Episodes:
@@ -31,7 +32,8 @@ def episode(trainer: Trainer, params, key, max_steps: int, tau=None, record=None
     Boltzmann at temperature ``tau`` (may be traced, e.g. per learner). A new action is chosen
     at x as soon as the running one ends; once the episode has ended the state is frozen.
     ``records`` stacks ``record(env_state)`` after reset and after every control step (e.g. MuJoCo
-    ``qpos`` for rendering; zeros without ``record``)."""
+    ``qpos`` for rendering; zeros without ``record``); ``terms``: each reward term's episode sum, read
+    from the final env state of an env that names its ``reward_terms``."""
     env, aset = trainer.env, trainer.aset
     record = record or (lambda s: jnp.zeros(()))
     where = lambda c, a, b: jax.tree.map(lambda u, v: jnp.where(c, u, v), a, b)
@@ -58,9 +60,11 @@ def episode(trainer: Trainer, params, key, max_steps: int, tau=None, record=None
                      ep=Episode(n=i32(0), over=no, ret=f32(0), steps=i32(0), bad=i32(-1), env_steps=i32(0)))
     rec0 = record(L.env)
     (L, _), (xs, recs) = jax.lax.scan(step, (L, key), None, length=max_steps)
+    names = env.reward_terms  # the env state keeps each term's episode sum (docs/tasks.md)
     return Episodes(returns=L.ep.ret, steps=L.ep.steps, outcomes=L.env.outcome,
                     observations=jnp.concatenate([x[None], xs], axis=0),
-                    records=jax.tree.map(lambda a, b: jnp.concatenate([a[None], b], axis=0), rec0, recs))
+                    records=jax.tree.map(lambda a, b: jnp.concatenate([a[None], b], axis=0), rec0, recs),
+                    terms={n: L.env.terms[n] for n in names} if names else None)
 
 
 def batched(trainer: Trainer, episodes: int, max_steps: int, greedy: bool = True, observations: bool = False,
