@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))  # the checkout's root: ``examples`` imports as a package
+if str(REPO) not in sys.path:  # the checkout's root: ``examples`` imports as a package
+    sys.path.insert(0, str(REPO))
 
 from examples.pendulum import Pendulum  # noqa: E402
 from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_TIMEOUT  # noqa: E402
@@ -92,21 +93,21 @@ def _train(tmp_path, *overrides):
 
 
 def test_pendulum_trains_by_dcob_from_the_command_line_and_learns(tmp_path, monkeypatch, capsys):
-    """DCOB learns the swing-up: over 2 learners, the mean return of episodes 151-200 exceeds that of
+    """DCOB learns the swing-up: over 4 learners, the mean return of episodes 151-200 exceeds that of
     the first 50 by a margin a learner that does not learn fails (the first episodes' returns, near
     random, are about 0.4; docs/tasks.md states what longer runs reach). Then the run resumes to more
     episodes and its greedy evaluation reports each reward term."""
     monkeypatch.chdir(REPO)
-    assert _train(tmp_path, "method=dcob", "seeds=2", "episodes=200", "name=p") == 0
+    assert _train(tmp_path, "method=dcob", "seeds=4", "episodes=200", "name=p") == 0
     run = tmp_path / "p"
     returns = np.loadtxt(run / "returns.csv", delimiter=",", skiprows=1)[:, 1:]
-    assert returns.shape == (200, 2)
+    assert returns.shape == (200, 4)
     early, late = returns[:50].mean(), returns[150:].mean()
     assert late > early + 0.8, (early, late)
     config = (run / "config.yaml").read_text()
     assert f"name: {SPEC}" in config  # resume and evaluate rebuild the task from its module:Class
     assert _train(tmp_path, f"resume={run}", "episodes=210") == 0
-    assert np.loadtxt(run / "returns.csv", delimiter=",", skiprows=1).shape == (210, 3)
+    assert np.loadtxt(run / "returns.csv", delimiter=",", skiprows=1).shape == (210, 5)
     from wfjax.cli.evaluate import evaluate
 
     result = evaluate(run, episodes=2, write=False)

@@ -103,3 +103,14 @@ def test_an_entry_point_names_a_task(usermod, monkeypatch):
     monkeypatch.setattr(md, "entry_points", lambda group=None: [ep] if group == "wfjax.tasks" else [])
     assert env_class("mine").__name__ == "Env"
     assert compose(["task=mine"])["task"]["name"] == "mine"
+
+
+def test_a_module_of_the_current_folder_imports_without_pythonpath(tmp_path, monkeypatch):
+    """As ``python -m`` would: a module not on sys.path is looked for in the current folder."""
+    (tmp_path / "cwdtasks.py").write_text(textwrap.dedent(GOOD))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    try:
+        assert env_class("cwdtasks:Env").__name__ == "Env" and sys.path[-1] == str(tmp_path)
+    finally:
+        sys.modules.pop("cwdtasks", None)

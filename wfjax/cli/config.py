@@ -20,7 +20,7 @@ from ..core.action_sets import ACTION_SETS
 from ..core.batching import auto_cap
 from ..core.schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool,
                            as_f32, as_float, as_int32, as_list, as_str, method_config)
-from ..envs import TASKS, build_env, env_class, env_options, task_section
+from ..envs import build_env, env_class, env_options, task_section
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"  # wfjax/configs, package data (also in a wheel)
 
