@@ -108,10 +108,13 @@ def test_pendulum_trains_by_dcob_from_the_command_line_and_learns(tmp_path, monk
     assert f"name: {SPEC}" in config  # resume and evaluate rebuild the task from its module:Class
     assert _train(tmp_path, f"resume={run}", "episodes=210") == 0
     assert np.loadtxt(run / "returns.csv", delimiter=",", skiprows=1).shape == (210, 5)
-    from wfjax.cli.evaluate import evaluate
+    from wfjax.cli.evaluate import evaluate, format_table
 
     result = evaluate(run, episodes=2, write=False)
     greedy = result["policies"]["greedy"]
     terms = greedy["overall"]["reward_terms"]
     assert set(terms) == {"height", "effort"} and terms["height"] > 0 >= terms["effort"]
     assert terms["height"] + terms["effort"] == pytest.approx(greedy["overall"]["mean_return"], rel=1e-4, abs=1e-5)
+    for row in greedy["per_learner"]:
+        assert sum(row["reward_terms"].values()) == pytest.approx(row["mean_return"], rel=1e-4, abs=1e-5)
+    assert "mean episode sum of each reward term: height" in format_table(result)

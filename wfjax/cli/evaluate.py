@@ -186,6 +186,9 @@ def format_table(result: dict) -> str:
         o = pol["overall"]
         lines.append(f"{'all':>7} {'':>7} {'':>4} {'':>7} {o['mean_return']:>10.4f} "
                      f"{o['std_of_learner_means']:>9.4f} {o['success_rate']:>7.2f} {o['mean_length']:>9.1f}")
+        if "reward_terms" in o:  # the mean return as the sum of the task's reward terms
+            lines.append("mean episode sum of each reward term: "
+                         + ", ".join(f"{k} {v:.4f}" for k, v in o["reward_terms"].items()))
     return "\n".join(lines)
 
 
