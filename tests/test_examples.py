@@ -113,7 +113,7 @@ def test_pendulum_trains_by_dcob_from_the_command_line_and_learns(tmp_path, monk
     result = evaluate(run, episodes=2, write=False)
     greedy = result["policies"]["greedy"]
     terms = greedy["overall"]["reward_terms"]
-    assert set(terms) == {"height", "effort"} and terms["height"] > 0 >= terms["effort"]
+    assert list(terms) == ["height", "effort"] and terms["height"] > 0 >= terms["effort"]  # in the task's order
     assert terms["height"] + terms["effort"] == pytest.approx(greedy["overall"]["mean_return"], rel=1e-4, abs=1e-5)
     for row in greedy["per_learner"]:
         assert sum(row["reward_terms"].values()) == pytest.approx(row["mean_return"], rel=1e-4, abs=1e-5)

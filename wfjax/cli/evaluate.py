@@ -139,14 +139,15 @@ def evaluate(run_dir, write: bool = True, **options) -> dict:
             if taus is not None:
                 row["tau"] = float(taus[s])
             if out.terms is not None:  # why the return is what it is: each reward term's mean episode sum
-                row["reward_terms"] = {k: float(v[s].mean()) for k, v in out.terms.items()}
+                row["reward_terms"] = {k: float(out.terms[k][s].mean()) for k in run.env.reward_terms}
             rows.append(row)
         result["policies"][name] = {
             "per_learner": rows,
             "overall": {"mean_return": float(ret.mean()), "std_of_learner_means": float(ret.mean(1).std()),
                         "success_rate": float((oc == OUTCOME_SUCCESS).mean()), "mean_length": float(stp.mean())}}
         if out.terms is not None:
-            result["policies"][name]["overall"]["reward_terms"] = {k: float(v.mean()) for k, v in out.terms.items()}
+            result["policies"][name]["overall"]["reward_terms"] = {k: float(out.terms[k].mean())
+                                                                   for k in run.env.reward_terms}
     suffix = f"-{step}" if named else ""
     if write:
         from ..io.runfiles import atomic_write
