@@ -80,7 +80,7 @@ def test_a_class_of_ones_own_module_is_a_task_with_its_options_and_defaults(user
     ("usertasks:Missing", "module 'usertasks' has no attribute 'Missing'"),
     ("usertasks:not_a_class", "is a int object, not an env class"),
     ("usertasks:Lacking", "Lacking is not an env class: it lacks step, observe, cp, cd, start_action, q_dim, "
-                          "control_dt, capabilities, reward_terms"),
+                          "control_dt, capabilities, reward_terms, cpu_microbatch"),
     ("usertasks:NoDefaults", "NoDefaults.defaults must be a dict"),
     ("usertasks:", "a plug-in task is module:Class"),
     ("no_such_task", "unknown task 'no_such_task'; choose one of crawl, jump, nav"),

@@ -25,7 +25,7 @@ ENTRY_POINT_GROUP = "wfjax.tasks"
 
 # what an env class must have (wfjax.envs.base.Env): methods, then class attributes
 ENV_METHODS = ("reset", "step", "observe", "cp", "cd", "start_action")
-ENV_ATTRIBUTES = ("obs_dim", "q_dim", "control_dt", "capabilities", "reward_terms")
+ENV_ATTRIBUTES = ("obs_dim", "q_dim", "control_dt", "capabilities", "reward_terms", "cpu_microbatch")
 
 # keys of a plug-in task's ``defaults`` (the task section of the config: what a task YAML file holds)
 DEFAULT_KEYS = ("seeds", "episodes", "chunk", "sync_actions", "bf", "learner", "per_method")
