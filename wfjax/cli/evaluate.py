@@ -138,11 +138,16 @@ def evaluate(run_dir, write: bool = True, **options) -> dict:
                    "episodes_trained": int(L.episode[s]), **stats(ret[s], stp[s], oc[s])}
             if taus is not None:
                 row["tau"] = float(taus[s])
+            if out.terms is not None:  # why the return is what it is: each reward term's mean episode sum
+                row["reward_terms"] = {k: float(out.terms[k][s].mean()) for k in run.env.reward_terms}
             rows.append(row)
         result["policies"][name] = {
             "per_learner": rows,
             "overall": {"mean_return": float(ret.mean()), "std_of_learner_means": float(ret.mean(1).std()),
                         "success_rate": float((oc == OUTCOME_SUCCESS).mean()), "mean_length": float(stp.mean())}}
+        if out.terms is not None:
+            result["policies"][name]["overall"]["reward_terms"] = {k: float(out.terms[k].mean())
+                                                                   for k in run.env.reward_terms}
     suffix = f"-{step}" if named else ""
     if write:
         from ..io.runfiles import atomic_write
@@ -182,6 +187,9 @@ def format_table(result: dict) -> str:
         o = pol["overall"]
         lines.append(f"{'all':>7} {'':>7} {'':>4} {'':>7} {o['mean_return']:>10.4f} "
                      f"{o['std_of_learner_means']:>9.4f} {o['success_rate']:>7.2f} {o['mean_length']:>9.1f}")
+        if "reward_terms" in o:  # the mean return as the sum of the task's reward terms
+            lines.append("mean episode sum of each reward term: "
+                         + ", ".join(f"{k} {v:.4f}" for k, v in o["reward_terms"].items()))
     return "\n".join(lines)
 
 
