@@ -494,9 +494,11 @@ def _at(tree, path):
 
 
 def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_path):
-    """A committed Fig. 5 checkpoint (written with the flat 21-field learner state) restores into
-    the nested state: every stored field, read back raw by its stored name, is the field that
-    ``training.STORED`` maps it to; the learners then train on and their greedy policy evaluates."""
+    """A committed Fig. 5 checkpoint (written with the flat 21-field learner state and the humanoid
+    state of the "flags" layout) restores into the nested state: every stored field, read back raw
+    by its stored name, is the field that ``training.STORED`` maps it to, the jump's task state the
+    stored head_hit / limb_hit, its reward-term sums 0; the learners then train on and their greedy
+    policy evaluates."""
     from wfjax.train import trainer as training
     from wfjax.train.rollout import rollouts
 
@@ -519,12 +521,21 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     n = run.n  # the run's learners; a process with more CPU devices pads the batch after them
     for name, (part, field) in training.STORED.items():
         got = getattr(carry.learners, part) if field is None else getattr(getattr(carry.learners, part), field)
+        if name == "env":  # the fields stored by name; the task flags and term sums below
+            got = {f.name: getattr(got, f.name) for f in dataclasses.fields(got) if f.name not in ("task", "terms")}
         for path, leaf in jax.tree_util.tree_flatten_with_path(got)[0]:
             if leaf.size:
                 want = _at(raw["0"][name], [ck._key_name(k) for k in path])
                 assert np.array_equal(np.asarray(leaf)[:n], np.asarray(want)), f"{name}{path}"
     for name in ("returns", "lengths", "outcomes"):
         assert np.array_equal(np.asarray(getattr(carry.records, name))[:n], np.asarray(raw["1"][name]))
+    env, old = carry.learners.env, raw["0"]["env"]
+    assert {"fall_armed", "head_hit", "limb_hit"} <= set(old) and "terms" not in old  # the "flags" layout
+    assert set(env.task) == {"head_hit", "limb_hit"} and set(env.terms) == {"height", "head", "limb"}
+    for k in env.task:
+        assert np.array_equal(np.asarray(env.task[k])[:n], np.asarray(old[k])), k
+    for k, v in env.terms.items():
+        assert v.dtype == np.float32 and v.shape == env.reward_sum.shape and not np.any(np.asarray(v)), k
     L0 = carry.learners
     assert int(np.asarray(L0.episode).min()) == meta["episodes_min"]
     # train on: every learner keeps stepping, its counters and θ move on (the committed run has

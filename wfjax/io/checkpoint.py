@@ -8,8 +8,9 @@ chunk boundary (the step number is the number of chunks done since the start of 
                                 the per-episode return / length / outcome buffers (StandardSave of
                                 the carry as nested dicts by field name, ``0/params/theta``: the
                                 learner state flat by the names of ``training.STORED``, whatever
-                                its grouping in memory; leaves of size zero, which orbax cannot
-                                store, are rebuilt from the target)
+                                its grouping in memory; a humanoid's environment state by the
+                                names of :data:`ENV_LAYOUTS`; leaves of size zero, which orbax
+                                cannot store, are rebuilt from the target)
     checkpoints/<step>/meta/    JSON: the resolved config, its hash, chunks and episodes done, why
                                 the checkpoint was written (periodic / final / interrupt / nonfinite)
 
@@ -18,10 +19,13 @@ Saving is synchronous and atomic: orbax writes ``<step>.orbax-checkpoint-tmp-*``
 folder, which is never taken for a checkpoint. Restoring checks the saved leaf shapes and dtypes
 against the abstract carry of the run (built from ``Run.init`` shapes) and the config hash against
 the run's config before reading any array, so a mismatch is a one-line :class:`CheckpointError`.
+A checkpoint in an earlier layout of the humanoid's environment state (:data:`ENV_LAYOUTS`) is
+recognised by its leaves and restored into the current state.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import hashlib
 import json
@@ -229,18 +233,95 @@ def _layout_node(t) -> bool:
     return isinstance(t, (Carry, LearnerState))
 
 
-def to_layout(tree):
+# -- the humanoid's environment state on disk (both layouts are format 1) --------------------------
+# A ``wfjax.envs.humanoid.HumanoidState`` (a learner's ``env``) is stored as a dict:
+#   "terms" (written now): every field by its name except ``task`` and ``terms``; the task's state
+#       (``state.task``) by key, the keys named as a flag of the "flags" layout under that name
+#       (``env/fall_armed``: crawl; ``env/head_hit``, ``env/limb_hit``: jump), so those leaves keep
+#       their earlier names, any other key under ``env/task/<key>``; each reward term's episode sum
+#       under ``env/terms/<term>``.
+#   "flags" (written before the tasks had named reward terms): every field by its name and the three
+#       task flags of :data:`FLAGS` whatever the task, no term sums. Restored into the current state:
+#       the task's state takes its keys' flags (crawl: fall_armed; jump: head_hit, limb_hit), the
+#       others are dropped, and every term sum is 0.
+ENV_LAYOUTS = ("terms", "flags")  # the current layout first
+# the "flags" layout's task flags and the value each kept in the task that did not use it (crawl
+# never set head_hit or limb_hit; jump never cleared fall_armed)
+FLAGS = {"fall_armed": True, "head_hit": False, "limb_hit": False}
+
+
+def _humanoid_state_class():
+    """``HumanoidState`` when :mod:`wfjax.envs.humanoid` is loaded, else None (no such state exists
+    then, and importing the module here would load MuJoCo into every run)."""
+    return getattr(sys.modules.get("wfjax.envs.humanoid"), "HumanoidState", None)
+
+
+def _like(a, value, dtype=None):
+    """An array of ``value`` with the shape (and sharding) of ``a``; abstract when ``a`` is."""
+    dtype = np.dtype(dtype or a.dtype)
+    sharding = getattr(a, "sharding", None)
+    if isinstance(a, jax.ShapeDtypeStruct):
+        return jax.ShapeDtypeStruct(a.shape, dtype, sharding=sharding)
+    x = np.full(a.shape, value, dtype)
+    return jax.device_put(x, sharding) if sharding is not None else x
+
+
+def _zeros(a):
+    """Zeros of the shape and dtype of ``a`` (an array or ShapeDtypeStruct), on its sharding."""
+    z = np.zeros(a.shape, a.dtype)
+    return jax.device_put(z, a.sharding) if getattr(a, "sharding", None) is not None else z
+
+
+def env_to_layout(s, layout: str = ENV_LAYOUTS[0]) -> dict:
+    """A ``HumanoidState`` as the dict stored on disk in ``layout`` (:data:`ENV_LAYOUTS`). The
+    "flags" layout fills a flag its task does not keep with the value of :data:`FLAGS`."""
+    out = {f.name: getattr(s, f.name) for f in dataclasses.fields(s) if f.name not in ("task", "terms")}
+    task = dict(s.task)
+    flags = {k: task.pop(k) for k in FLAGS if k in task}
+    if layout == "flags":
+        flags = {k: flags[k] if k in flags else _like(s.done, v, bool) for k, v in FLAGS.items()}
+    out.update(flags)
+    if task:
+        out["task"] = task
+    if layout == "terms":
+        out["terms"] = dict(s.terms)
+    return out
+
+
+def env_from_layout(d: dict, like, layout: str = ENV_LAYOUTS[0]):
+    """Inverse of :func:`env_to_layout` onto ``like`` (a ``HumanoidState``, abstract or not). From
+    the "flags" layout the per-term sums (``state.terms``) start at 0: an episode in progress at such
+    a checkpoint reports its terms from the restore on (they feed evaluation reports only, never the
+    learning; its reward sum and everything else are restored)."""
+    fields = {f.name: d[f.name] for f in dataclasses.fields(like) if f.name not in ("task", "terms")}
+    task = {k: d[k] if k in FLAGS else d["task"][k] for k in like.task}
+    terms = {n: d["terms"][n] for n in like.terms} if layout == "terms" else \
+        {n: _zeros(a) for n, a in like.terms.items()}
+    return type(like)(**fields, task=task, terms=terms)
+
+
+def _envs(tree, like, f):
+    """``tree`` with ``f(node, like node)`` at every ``HumanoidState`` of ``like``."""
+    cls = _humanoid_state_class()
+    if cls is None:
+        return tree
+    nodes, treedef = jax.tree.flatten(like, is_leaf=lambda t: isinstance(t, cls))
+    return treedef.unflatten([f(t, n) if isinstance(n, cls) else t for n, t in zip(nodes, treedef.flatten_up_to(tree))])
+
+
+def to_layout(tree, env: str = ENV_LAYOUTS[0]):
     """``tree`` in the on-disk layout: every learner state flat by its stored names
-    (:func:`wfjax.train.trainer.stored`), every carry a plain pair (learners, records)."""
+    (:func:`wfjax.train.trainer.stored`), every carry a plain pair (learners, records), every
+    humanoid state a dict in layout ``env`` (:data:`ENV_LAYOUTS`)."""
     def f(t):
         if isinstance(t, Carry):
             return stored(t.learners), t.records
         return stored(t) if isinstance(t, LearnerState) else t
 
-    return jax.tree.map(f, tree, is_leaf=_layout_node)
+    return jax.tree.map(f, _envs(tree, tree, lambda t, _: env_to_layout(t, env)), is_leaf=_layout_node)
 
 
-def from_layout(tree, like):
+def from_layout(tree, like, env: str = ENV_LAYOUTS[0]):
     """Inverse of :func:`to_layout` onto the structure of ``like``."""
     nodes, treedef = jax.tree.flatten(like, is_leaf=_layout_node)
 
@@ -249,15 +330,16 @@ def from_layout(tree, like):
             return Carry(from_stored(t[0]), t[1])
         return from_stored(t) if isinstance(node, LearnerState) else t
 
-    return treedef.unflatten([f(n, t) for n, t in zip(nodes, treedef.flatten_up_to(tree))])
+    out = treedef.unflatten([f(n, t) for n, t in zip(nodes, treedef.flatten_up_to(tree))])
+    return _envs(out, like, lambda t, n: env_from_layout(t, n, env))
 
 
-def to_named(tree) -> dict:
+def to_named(tree, env: str = ENV_LAYOUTS[0]) -> dict:
     """The carry as nested dicts keyed by its field names in the on-disk layout (what orbax
-    stores; :func:`to_layout`), leaving out leaves of size zero (orbax cannot store them; e.g.
-    ``mjx.Data.act`` of a model without activations)."""
+    stores; :func:`to_layout`, humanoid states in layout ``env``), leaving out leaves of size zero
+    (orbax cannot store them; e.g. ``mjx.Data.act`` of a model without activations)."""
     out: dict = {}
-    for path, leaf in jax.tree_util.tree_flatten_with_path(to_layout(tree))[0]:
+    for path, leaf in jax.tree_util.tree_flatten_with_path(to_layout(tree, env))[0]:
         if int(np.prod(leaf.shape)) == 0:
             continue
         names = [_key_name(k) for k in path]
@@ -268,20 +350,31 @@ def to_named(tree) -> dict:
     return out
 
 
-def from_named(named: dict, abstract):
+def from_named(named: dict, abstract, env: str = ENV_LAYOUTS[0]):
     """Inverse of :func:`to_named` onto the structure of ``abstract`` (zero-size leaves recreated)."""
     leaves = []
-    layout = to_layout(abstract)
+    layout = to_layout(abstract, env)
     for path, a in jax.tree_util.tree_flatten_with_path(layout)[0]:
         if int(np.prod(a.shape)) == 0:
-            z = np.zeros(a.shape, a.dtype)
-            leaves.append(jax.device_put(z, a.sharding) if getattr(a, "sharding", None) is not None else z)
+            leaves.append(_zeros(a))
             continue
         d = named
         for k in path:
             d = d[_key_name(k)]
         leaves.append(d)
-    return from_layout(jax.tree.unflatten(jax.tree.structure(layout), leaves), abstract)
+    return from_layout(jax.tree.unflatten(jax.tree.structure(layout), leaves), abstract, env)
+
+
+def saved_layout(saved: dict, abstract) -> tuple[str, str | None]:
+    """The layout of the humanoid states (:data:`ENV_LAYOUTS`) in which ``abstract`` has the leaves
+    ``saved`` (a :func:`leaf_table`): (layout, None); none: (the current one, its first difference)."""
+    problem = None
+    for env in ENV_LAYOUTS:
+        p = compare_leaves(saved, leaf_table(to_named(abstract, env)))
+        if p is None:
+            return env, None
+        problem = problem or p
+    return ENV_LAYOUTS[0], problem
 
 
 def with_sharding(abstract, sharding):
@@ -398,14 +491,15 @@ class Checkpoints:
     def readable(self, step: int, like) -> bool:
         """Step ``step`` reads back completely (metadata and every array) with the shapes of ``like``."""
         ocp = self.ocp
-        target = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=getattr(a, "sharding", None)),
-                              to_named(like))
+        like = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=getattr(a, "sharding", None)),
+                            like)
         try:
             self.read_meta(step)
-            if compare_leaves(self.saved_leaves(step), leaf_table(target)) is not None:
+            env, problem = saved_layout(self.saved_leaves(step), like)
+            if problem is not None:
                 return False
             jax.block_until_ready(self.manager.restore(step, args=ocp.args.Composite(
-                state=ocp.args.StandardRestore(target)))["state"])
+                state=ocp.args.StandardRestore(to_named(like, env))))["state"])
         except Exception:  # noqa: BLE001 - any failure to read means: write it again
             return False
         return True
@@ -450,7 +544,8 @@ class Checkpoints:
 
     def restore_step(self, step: int, abstract, config: dict | None = None) -> tuple[Any, dict]:
         """Carry and metadata of ``step``; checks the config hash (when ``config``, the run's
-        resolved config, is given), the structure, shapes and dtypes before reading arrays.
+        resolved config, is given), the structure, shapes and dtypes before reading arrays; a
+        humanoid state in an earlier layout (:data:`ENV_LAYOUTS`) restores into the current one.
         ``abstract`` is the restore target, or a function ``(batch, episodes)`` that returns it for
         the step's stored batch (:meth:`stored_batch`) and, for a checkpoint of the run before it
         was extended (:func:`extension_diff`), that checkpoint's episodes (else None)."""
@@ -472,14 +567,14 @@ class Checkpoints:
         saved = self.saved_leaves(step)
         if callable(abstract):
             abstract = abstract(leading_axis(saved), episodes)
-        problem = compare_leaves(saved, leaf_table(to_named(abstract)))
+        env, problem = saved_layout(saved, abstract)
         if problem:
             raise CheckpointError(f"checkpoint step {step} does not match the run's shapes: {problem}")
         ocp = self.ocp
         try:
             out = self.manager.restore(step, args=ocp.args.Composite(
-                state=ocp.args.StandardRestore(to_named(abstract))))
-            carry = from_named(out["state"], abstract)
+                state=ocp.args.StandardRestore(to_named(abstract, env))))
+            carry = from_named(out["state"], abstract, env)
             jax.block_until_ready(carry)
         except Exception as e:  # noqa: BLE001
             raise CheckpointError(f"checkpoint step {step} in {self.path} is corrupt: {_first_line(e)}") from None
