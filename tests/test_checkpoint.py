@@ -557,6 +557,83 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     assert np.all(ep.steps >= 1)
 
 
+def _leaves(tree) -> dict:
+    """``path -> leaf`` of a tree (paths as :func:`ck.leaf_table` names them)."""
+    return dict(zip(ck.leaf_table(tree), jax.tree.leaves(tree)))
+
+
+@pytest.mark.parametrize("task", ["crawl", "jump"])
+def test_a_humanoid_checkpoint_of_the_flags_layout_restores_with_its_task_flags(tmp_path, task):
+    """A humanoid run's checkpoint in the current layout keeps the task's flags under the names of
+    the earlier state (``env/fall_armed``; ``env/head_hit``, ``env/limb_hit``), adds ``env/terms`` and
+    round-trips exactly. The same checkpoint rewritten by hand in the layout that wfjax wrote before
+    the tasks had named reward terms (all three flags whatever the task, no term sums) restores into
+    the current state: the task's flags are the stored ones, its term sums 0, every other leaf the
+    stored one; the other task's flag is dropped."""
+    from wfjax.core import basis
+    from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
+
+    bf = tmp_path / "bf6.dat"
+    ngnet.save_dat(basis.space_filling(6, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, lloyd_iters=3), bf)
+    args = [f"task={task}", "method=dcob", "seeds=3", "episodes=4", "chunk=25", f"bf={bf}", "task.env.max_time=0.3",
+            "physics=mujoco", f"out={tmp_path}", "name=new", "progress=false"]
+    at_save = {}
+
+    def hook(carry, chunks):
+        if chunks == 3:  # mid-episode (75 control steps; episodes of at most 60)
+            at_save["carry"] = jax.tree.map(np.array, carry)
+            raise KeyboardInterrupt
+
+    run = Run(compose(args), tmp_path / "new")
+    with pytest.raises(ck.TrainingInterrupted):
+        run.train(progress=False, checkpoint={"every_episodes": 100, "every_chunks": 0, "keep": 3,
+                                              "min_interval_s": 0}, on_chunk=hook)
+    carry, meta, step = Run.from_dir(tmp_path / "new").restore()
+    for x, y in zip(jax.tree.leaves(carry), jax.tree.leaves(at_save["carry"]), strict=True):
+        assert x.dtype == y.dtype and np.array_equal(np.asarray(x), y)  # the current layout round-trips
+    env = carry.learners.env
+    flags = {"crawl": ("fall_armed",), "jump": ("head_hit", "limb_hit")}[task]
+    assert set(env.task) == set(flags) and set(env.terms) == set(run.env.reward_terms)
+    total = sum(np.asarray(v, np.float64) for v in env.terms.values())
+    assert task == "jump" or np.any(total != 0)  # jump: 0 while standing, until a take-off or an end
+    np.testing.assert_allclose(total, np.asarray(env.reward_sum), rtol=1e-4, atol=1e-4)  # the terms add up
+    ckpts = ck.Checkpoints(tmp_path / "new", keep=None, create=False)
+    raw = ckpts.manager.restore(step, args=ckpts.ocp.args.Composite(state=ckpts.ocp.args.StandardRestore()))["state"]
+    fields = {f.name for f in dataclasses.fields(env)} - {"task", "terms"}
+    assert set(raw["0"]["env"]) == fields | set(flags) | {"terms"}
+    assert set(raw["0"]["env"]["terms"]) == set(run.env.reward_terms)
+
+    # the same state in the earlier layout, each flag the opposite of the task's (a flag the task
+    # does not keep: alternating), written through orbax into a copy of the run folder
+    n = np.asarray(env.done).shape[0]
+    old_env = {k: v for k, v in raw["0"]["env"].items() if k in fields}
+    for k in ("fall_armed", "head_hit", "limb_hit"):
+        old_env[k] = ~np.asarray(raw["0"]["env"][k]) if k in flags else np.arange(n) % 2 == 0
+    old = tmp_path / "old"
+    old.mkdir()
+    shutil.copy(tmp_path / "new" / "config.yaml", old)
+    named = {"0": {**raw["0"], "env": old_env}, "1": raw["1"]}
+    writer = ck.Checkpoints(old, keep=None)
+    writer.manager.save(step, args=writer.ocp.args.Composite(state=writer.ocp.args.StandardSave(named),
+                                                             meta=writer.ocp.args.JsonSave(meta)))
+    writer.manager.wait_until_finished()
+    writer.close()
+    got, _, got_step = Run.from_dir(old).restore()
+    assert got_step == step
+    genv = got.learners.env
+    assert set(genv.task) == set(flags) and set(genv.terms) == set(run.env.reward_terms)
+    for k in flags:
+        assert genv.task[k].dtype == np.bool_ and np.array_equal(np.asarray(genv.task[k]), old_env[k]), k
+    for k, v in genv.terms.items():
+        assert v.dtype == np.float32 and v.shape == (n,) and not np.any(np.asarray(v)), k
+    want, have = _leaves(carry), _leaves(got)
+    assert set(want) == set(have)
+    for path in want:
+        if "/env/task/" not in path and "/env/terms/" not in path:
+            assert np.array_equal(np.asarray(have[path]), np.asarray(want[path])), path
+    assert ck.Checkpoints(old, keep=None, create=False).readable(step, got)  # a save at this step keeps it
+
+
 FORMAT1_FIELDS = ("params", "trace", "hyper", "key", "env", "x", "phi", "choice", "u", "q_sel", "v_sel", "g_dq",
                   "g_rest", "exe", "R", "waiting", "ep_over", "episode", "ep_return", "ep_steps", "bad_episode",
                   "env_steps")  # the flat learner state that format-1 checkpoints hold
