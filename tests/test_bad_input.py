@@ -243,7 +243,7 @@ def test_carry_that_cannot_fit_is_refused_before_allocating(tmp_path, capsys):
 
 
 def test_memory_check_uses_the_free_memory(tmp_path, capsys, monkeypatch):
-    import wfjax.cli.run as run_mod
+    import wfjax.train.batch as run_mod
 
     monkeypatch.setattr(run_mod, "available_memory", lambda mesh: (10_000, "test memory"))
     assert train(tmp_path, "name=x") == 2

@@ -164,7 +164,7 @@ def test_missing_step_and_video_on_nav(nav_run, capsys):
 def test_episodes_that_cannot_fit_the_host_memory_are_a_one_line_error(nav_run, capsys, monkeypatch):
     """Every episode's return is kept (and written): far too many episodes would run for hours and
     then exhaust the memory, so they are refused first, with the number that fits."""
-    import wfjax.cli.run as run_mod
+    import wfjax.train.batch as run_mod
 
     n, per = nav_run.n, ev.BYTES_PER_EPISODE
     monkeypatch.setattr(run_mod, "host_memory", lambda: 1000 * n * 2 * per)  # room for 1000 episodes, 2 policies

@@ -114,6 +114,13 @@ class Config:
     aset: Any
 
     @property
+    def settings(self) -> list[dict[str, float]]:
+        """The sweep's grid of learner settings (:func:`wfjax.io.sweep.grid`; [{}] without a sweep)."""
+        from ..io.sweep import grid
+
+        return grid(self.sweep)
+
+    @property
     def resolved(self) -> dict:
         """The configuration as a run folder's ``config.yaml`` holds it (checkpoints store its hash),
         less the CPU devices the run trains on, which :class:`~wfjax.cli.run.Run` adds."""
@@ -146,14 +153,15 @@ def _sweep(block: dict | None, learner: LearnerConfig) -> dict[str, list[float]]
     return out
 
 
-def build(cfg: dict) -> Config:
+def build(cfg: dict, session: Session | None = None) -> Config:
     """Validate a composed config (plain dict) into a :class:`Config`. Each value is the first that
     is not null of: the command line / config file, the task's ``per_method`` entry, the task's own
-    section, the default of :mod:`wfjax.core.schema`."""
+    section, the default of :mod:`wfjax.core.schema`. ``session``: the config's :class:`Session`
+    where the caller has parsed it already (each section is parsed once per command)."""
     method, task = dict(cfg["method"]), dict(cfg["task"])
     per = dict((task.get("per_method") or {}).get(method.get("name")) or {})
     run = RunConfig.layered(cfg, {k: task.get(k) for k in ("seeds", "episodes", "chunk")})
-    session = Session.from_mapping(cfg)
+    session = Session.from_mapping(cfg) if session is None else session
     mcfg = method_config(method.get("name"), method, per)
     learner = LearnerConfig.layered(cfg.get("learner"), per, task.get("learner"), grad_clip=mcfg.grad_clip,
                                     trace_max=mcfg.trace_max)

@@ -50,8 +50,8 @@ BYTES_PER_EPISODE = 250
 
 def check_memory(learners: int, episodes: int, policies: int) -> None:
     """An EvaluationError (one line) when ``episodes`` per learner would not fit in the host's
-    available memory (:func:`wfjax.cli.run.host_memory`), before anything is rolled out."""
-    from .run import host_memory
+    available memory (:func:`wfjax.train.batch.host_memory`), before anything is rolled out."""
+    from ..train.batch import host_memory
 
     need, free = learners * episodes * policies * BYTES_PER_EPISODE, host_memory()
     if free is not None and need > free:

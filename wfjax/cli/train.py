@@ -114,12 +114,13 @@ def unknown_key_message(key: str, overrides: list[str], config_name: str = "conf
     return f"unknown option {key!r}{hint}; valid keys at {label}: {', '.join(sorted(node))}"
 
 
-def run_dir_for(cfg: dict) -> Path:
-    """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise)."""
+def run_dir_for(cfg: dict, session: Session | None = None) -> Path:
+    """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise);
+    ``session``: ``cfg``'s, where already parsed."""
     from ..io.rundir import check_name
     from ..train.sharding import agree_text
 
-    session = Session.from_mapping(cfg)
+    session = Session.from_mapping(cfg) if session is None else session
     name = session.name
     if name is None:  # several processes: process 0's time
         name = agree_text(f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}")
@@ -185,34 +186,39 @@ def resume_run(argv: list[str], resume_dir: str):
     ConfigError naming the first difference); the method and task are compared by name. The one
     exception: ``episodes=N`` above the run's extends it (its learners train on to N episodes,
     as if N had been asked from the start; config.yaml then says N)."""
-    from ..io.checkpoint import config_from_resolved, extension_diff, normalize
+    from ..io import checkpoint as ck
     from .run import Run
 
-    run = Run.from_dir(resume_dir)
     other = [a for a in argv if _top(a) not in RESUME_FREE]
     cfg = compose([a for a in argv if _top(a) in RESUME_FREE and _top(a) != "resume"])
     if not other:
-        return run, cfg
+        return Run.from_dir(resume_dir), cfg
     given = compose(other)
     keys = {_override_key(a) for a in other}
     _check_resume_target(Path(resume_dir), given, keys)
-    merged = config_from_resolved(run.resolved)
+    stored = ck.load_config(resume_dir)
+    merged = ck.config_from_resolved(stored)
     for a in other:
         key = _override_key(a)
         if key in ("out", "name"):
             continue
         if key in ("method", "task"):
-            want, have = given[key]["name"], {"method": run.config.method.name, "task": run.config.task}[key]
+            want, have = given[key]["name"], (stored.get(key) or {}).get("name")
             if want != have:
                 raise config_mod.ConfigError(f"resume={resume_dir}: {key}={want} but the run's {key} is {have} "
                                              f"(the {key} cannot change on resume)")
             continue
         _set(merged, key, _MISSING if a.startswith("~") else _get(given, key))
-    more, diff = extension_diff(normalize(run.resolved), normalize(config_mod.build(merged).resolved))
-    diff.sort(key=lambda d: not any(d.startswith(k + ":") or d.startswith(k + ".") for k in keys))
+    run = Run(config_mod.build(merged), Path(resume_dir))  # the env and action set: built once
+    old, new = ck.normalize(stored), ck.normalize(run.resolved)
+    more, diff = ck.extension_diff(old, new, added_ok=True)
+    mine = lambda d: any(d.startswith(k + ":") or d.startswith(k + ".") for k in keys)  # noqa: E731
+    diff.sort(key=lambda d: not mine(d))
+    if diff and not mine(diff[0]):  # a difference no override asked for: config.yaml itself
+        raise ck.CheckpointError(f"{Path(resume_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")
     if diff and diff[0].startswith("episodes:"):
         raise config_mod.ConfigError(
-            f"resume={resume_dir}: episodes={given['episodes']} is fewer than the run's {run.loop.episodes}; "
+            f"resume={resume_dir}: episodes={given['episodes']} is fewer than the run's {stored.get('episodes')}; "
             "resume can extend a run (more episodes per learner), not shorten it")
     if diff:
         raise config_mod.ConfigError(
@@ -220,10 +226,12 @@ def resume_run(argv: list[str], resume_dir: str):
             "only progress=, checkpoint.*, time_limit_s=, on_nonfinite=, cpu_devices=, physics_threads= and "
             "distributed.* may change on resume, "
             "and episodes= may grow")
-    if more:
-        run = Run(merged, Path(resume_dir))
-        from ..train.sharding import note
+    from ..train.sharding import note
 
+    added = ck.added_keys(old, new)
+    if added:
+        note(f"warning: {Path(resume_dir) / 'config.yaml'} predates the option(s) {', '.join(added)}; using these defaults")
+    if more:
         note(f"extending {resume_dir} from {more} to {run.loop.episodes} episodes per learner")
     return run, cfg
 
@@ -283,20 +291,21 @@ def check_joined(dist: DistributedConfig) -> None:
             "training command (wfjax-train, scripts/train.py) joins them before JAX starts")
 
 
-def configure(argv: list[str]):
+def configure(argv: list[str], folder: bool = True):
     """(Run, run-time options, checkpoint settings) of a new run's overrides, checked down to the
     memory its carry needs; nothing is compiled or written. Every problem is a one-line ConfigError
-    (the checkpoint settings', device, basis-file and memory errors included)."""
+    (the checkpoint settings', device, basis-file and memory errors included). ``folder`` False: a
+    run without a run folder (``out=`` and ``name=`` unused), which writes nothing."""
     from ..io.checkpoint import CheckpointError
     from .run import Run
 
     try:
         cfg = compose(argv)
         check_joined(DistributedConfig.from_mapping(cfg.get("distributed")))
-        run_dir = run_dir_for(cfg)
         opts = Session.from_mapping(cfg)
+        run_dir = run_dir_for(cfg, opts) if folder else None
         ckpt = checkpoint_config(cfg.get("checkpoint") or {})  # checkpoint=null: every key at its default
-        run = Run(cfg, run_dir)
+        run = Run(config_mod.build(cfg, opts), run_dir)
         run.check_memory()
     except config_mod.ConfigError:
         raise
