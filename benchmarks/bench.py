@@ -26,7 +26,9 @@ from pathlib import Path
 from wfjax.cli.train import compose
 from wfjax.train.devices import configure_from_argv
 from wfjax.envs import TASKS, env_class
-from wfjax.cli.run import Run, machine
+from wfjax.cli.config import build
+from wfjax.cli.run import Run
+from wfjax.train.batch import Batch, machine
 from wfjax.io.runfiles import atomic_write
 
 NAV_METHODS = {"dcob": ["method=dcob"], "wfdcob": ["method=wfdcob"], "wf10": ["method=wf", "method.wires=10"],
@@ -229,7 +231,7 @@ def trainer_rate(overrides: list[str], batch: int, iterations: int, repeats: int
     with tempfile.TemporaryDirectory() as tmp:
         cfg = compose(overrides + [f"seeds={batch}", "episodes=1000", f"chunk={iterations}",
                                    f"out={tmp}", "name=b", "progress=false"])
-        run = Run(cfg, Path(tmp) / "b")
+        run = Batch(build(cfg))  # the learners alone: no run folder
         if with_replay and run.trainer.loop.sync_actions:
             raise ValueError("replay needs the per-step schedule (loop.sync_actions=false)")
         carry = run.init()

@@ -1,5 +1,5 @@
 """Device memory of the training carry per learner (θ, eligibility traces, env state, logs), which
-bounds how many learners fit a card: the carry of a small batch is traced (``Run.carry_shapes``,
+bounds how many learners fit a card: the carry of a small batch is traced (``Batch.carry_shapes``,
 the estimate ``scripts/train.py`` checks against the free memory before allocating) and its arrays
 counted.
 
@@ -10,23 +10,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 from pathlib import Path
 
 import jax
 import numpy as np
 
 from benchmarks.bench import command_line
-from wfjax.cli.train import compose
-from wfjax.cli.run import Run, machine
+import wfjax
+from wfjax.train.batch import machine
 from wfjax.io.runfiles import atomic_write
 
 
 def carry_bytes(overrides: list[str], batch: int) -> dict:
     """Bytes per learner of the whole carry and of its three largest leaves (1000-episode logs)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg = compose(overrides + [f"seeds={batch}", "episodes=1000", f"out={tmp}", "name=m", "progress=false"])
-        carry = Run(cfg, Path(tmp) / "m").carry_shapes(batch)
+    carry = wfjax.batch(*overrides, f"seeds={batch}", "episodes=1000").carry_shapes(batch)  # no run folder
     leaves = [(jax.tree_util.keystr(p), x.size * np.dtype(x.dtype).itemsize / batch)
               for p, x in jax.tree_util.tree_leaves_with_path(carry)]
     top = sorted(leaves, key=lambda t: -t[1])[:3]

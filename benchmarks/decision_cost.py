@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -20,8 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from wfjax.cli.train import compose
-from wfjax.cli.run import Run, machine
+import wfjax
+from wfjax.train.batch import machine
 from wfjax.io.runfiles import atomic_write
 from wfjax.train.trainer import episode_flags
 
@@ -42,10 +41,8 @@ def main() -> None:
     ap.add_argument("--method", default="wfdcob")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        run = Run(compose([f"task={a.task}", f"method={a.method}", "seeds=1", f"out={tmp}", "name=d",
-                           "progress=false"]), Path(tmp) / "d")
-        batch, _ = run.init()
+    run = wfjax.batch(f"task={a.task}", f"method={a.method}", "seeds=1")  # no run folder
+    batch, _ = run.init()
     tr = run.trainer
     L = jax.tree.map(lambda v: v[0], batch.replace(env=None))
     L = L.replace(action=L.action.replace(waiting=jnp.bool_(True)))

@@ -16,14 +16,12 @@ import time
 from pathlib import Path
 
 ONE = """
-import sys, tempfile, time, jax, numpy as np
-from pathlib import Path
-from wfjax.cli.train import compose
-from wfjax.cli.run import Run
+import sys, time, jax, numpy as np
+import wfjax
 B, method = int(sys.argv[1]), sys.argv[2]
-with tempfile.TemporaryDirectory() as tmp:
-    run = Run(compose(["task=jump", f"method={method}", f"seeds={B}", "episodes=1000", "chunk=400", f"out={tmp}",
-                       "name=b", "progress=false", "physics=mujoco", "physics_threads=1"]), Path(tmp) / "b")
+if True:
+    run = wfjax.batch("task=jump", f"method={method}", f"seeds={B}", "episodes=1000", "chunk=400",
+                      "physics=mujoco", "physics_threads=1")
     carry = run.init(); f, _ = run.compile(carry); carry = jax.block_until_ready(f(carry)); best = 1e9
     for _ in range(3):
         s0 = int(np.asarray(carry[0].env_steps).sum()); t = time.process_time()

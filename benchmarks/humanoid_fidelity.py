@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -93,14 +92,13 @@ def run_setting(task: str, overrides: list[str], seeds: int, episodes: int) -> t
     from wfjax.cli.train import compose
     from wfjax.cli.run import Run
 
-    with tempfile.TemporaryDirectory() as tmp:
-        cfg = compose([f"task={task}", "method=dcob", f"seeds={seeds}", f"episodes={episodes}", "learner.tau0=5.0",
-                       "progress=false", "checkpoint.enabled=false", f"out={tmp}", "name=f", *overrides])
-        run = Run(cfg, Path(tmp) / "f")
-        t0 = time.perf_counter()
-        run.train(progress=False)
-        _, rec = run.carry
-        return np.asarray(rec.returns)[:seeds], np.asarray(rec.lengths)[:seeds], time.perf_counter() - t0
+    cfg = compose([f"task={task}", "method=dcob", f"seeds={seeds}", f"episodes={episodes}", "learner.tau0=5.0",
+                   "progress=false", *overrides])
+    run = Run(cfg, None)  # no run folder
+    t0 = time.perf_counter()
+    run.train(progress=False)
+    _, rec = run.carry
+    return np.asarray(rec.returns)[:seeds], np.asarray(rec.lengths)[:seeds], time.perf_counter() - t0
 
 
 def main(argv=None) -> int:

@@ -25,7 +25,8 @@ import numpy as np
 
 from benchmarks.bench import NAV_METHODS
 from wfjax.cli.train import compose
-from wfjax.cli.run import Run, machine
+from wfjax.cli.config import build
+from wfjax.train.batch import Batch, machine
 from wfjax.io.runfiles import atomic_write
 
 _INSTR = re.compile(r"^\s*(?:ROOT\s+)?%?([\w.\-]+) = .*?metadata=\{([^}]*)\}")
@@ -138,7 +139,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         cfg = compose(ov + [f"seeds={a.batch}", "episodes=1000", f"chunk={a.iterations}", f"out={tmp}",
                             "name=p", "progress=false"])
-        run = Run(cfg, Path(tmp) / "p")
+        run = Batch(build(cfg))  # the learners alone: no run folder (tmp holds the trace)
         carry = run.init()
         compiled, compile_s = run.compile(carry)
         sources = hlo_sources(compiled.as_text())

@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from wfjax.cli.train import compose
 from wfjax.cli.run import Run
+from wfjax.cli.train import compose
 
 CASES = {
     "nav_dcob": ["task=nav", "method=dcob", "seeds=6", "episodes=60"],
@@ -35,6 +34,13 @@ CASES = {
 }
 
 
+def returns_table(returns: np.ndarray) -> np.ndarray:
+    """returns.csv as ``np.loadtxt`` reads it: the episode column, then each learner's returns
+    printed ``%.6g`` (how earlier fingerprints were taken, from the run folder's file)."""
+    values = np.vectorize(lambda v: float("%.6g" % v), otypes=[np.float64])(returns.T)
+    return np.column_stack([np.arange(1, values.shape[0] + 1, dtype=np.float64), values])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, required=True)
@@ -46,17 +52,15 @@ def main() -> None:
     a = ap.parse_args()
     cases = CASES if a.cases is None else {k: CASES[k] for k in a.cases.split(",")}
     res = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for name, ov in cases.items():
-            cfg = compose(ov + [f"out={tmp}", f"name={name}", "progress=false", "checkpoint.enabled=false"])
-            run = Run(cfg, Path(tmp) / name)
-            if a.programs is not None:
-                from wfjax.train.programs import ProgramCache
+    for name, ov in cases.items():
+        run = Run(compose(ov + ["progress=false"]), None)  # no run folder: the logs stay in memory
+        if a.programs is not None:
+            from wfjax.train.programs import ProgramCache
 
-                run.programs = ProgramCache(a.programs)
-            run.train(progress=False)
-            res[name] = np.loadtxt(Path(tmp) / name / "returns.csv", delimiter=",", skiprows=1)
-            print(f"{name:12s} {res[name].shape} mean return {res[name][:, 1:].mean():.6f}", flush=True)
+            run.programs = ProgramCache(a.programs)
+        run.train(progress=False)
+        res[name] = returns_table(run.episodes.returns)
+        print(f"{name:12s} {res[name].shape} mean return {res[name][:, 1:].mean():.6f}", flush=True)
     np.savez(a.out, **res)
     if a.compare:
         old = np.load(a.compare)

@@ -209,13 +209,11 @@ def resume_run(argv: list[str], resume_dir: str):
                                              f"(the {key} cannot change on resume)")
             continue
         _set(merged, key, _MISSING if a.startswith("~") else _get(given, key))
-    run = Run(config_mod.build(merged), Path(resume_dir))  # the env and action set: built once
-    old, new = ck.normalize(stored), ck.normalize(run.resolved)
+    config = config_mod.build(merged)  # the env and action set: built once
+    old, new = ck.normalize(stored), ck.normalize(config.resolved)
     more, diff = ck.extension_diff(old, new, added_ok=True)
-    mine = lambda d: any(d.startswith(k + ":") or d.startswith(k + ".") for k in keys)  # noqa: E731
-    diff.sort(key=lambda d: not mine(d))
-    if diff and not mine(diff[0]):  # a difference no override asked for: config.yaml itself
-        raise ck.CheckpointError(f"{Path(resume_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")
+    # (a hand-edited config.yaml that does not resolve to itself differs here too, by its own key)
+    diff.sort(key=lambda d: not any(d.startswith(k + ":") or d.startswith(k + ".") for k in keys))
     if diff and diff[0].startswith("episodes:"):
         raise config_mod.ConfigError(
             f"resume={resume_dir}: episodes={given['episodes']} is fewer than the run's {stored.get('episodes')}; "
@@ -228,6 +226,7 @@ def resume_run(argv: list[str], resume_dir: str):
             "and episodes= may grow")
     from ..train.sharding import note
 
+    run = Run(config, Path(resume_dir))
     added = ck.added_keys(old, new)
     if added:
         note(f"warning: {Path(resume_dir) / 'config.yaml'} predates the option(s) {', '.join(added)}; using these defaults")
