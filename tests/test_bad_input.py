@@ -23,7 +23,9 @@ from wfjax.io import checkpoint as ck
 from wfjax.io import render
 from wfjax.cli.train import compose, train_main
 from wfjax.io.reporting import read_table
+from wfjax.cli.config import build
 from wfjax.cli.run import NonFiniteError, Run
+from wfjax.train.batch import Batch
 from wfjax.io.rundir import RunFolderError, RunLock
 from _shared import shared_once  # noqa: E402
 
@@ -252,14 +254,14 @@ def test_memory_check_uses_the_free_memory(tmp_path, capsys, monkeypatch):
 
 
 def test_carry_estimate_equals_the_allocated_carry():
-    run = Run(compose(["seeds=3", "episodes=7"]), Path("unused"))
+    run = Batch(build(compose(["seeds=3", "episodes=7"])))
     real = sum(x.nbytes for x in jax.tree.leaves(run.init()))
     assert run.carry_bytes() == real == 3 * run.carry_bytes(1)
     spec = importlib.util.spec_from_file_location("carry_memory", REPO / "benchmarks" / "carry_memory.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
     assert bench.carry_bytes(["task=nav", "method=wfdcob"], 2)["bytes_per_learner"] == \
-        Run(compose(["episodes=1000"]), Path("unused")).carry_bytes(1)
+        Batch(build(compose(["episodes=1000"]))).carry_bytes(1)
 
 
 # -- 10. one-line errors (exit 2) -------------------------------------------------------------------

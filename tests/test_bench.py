@@ -12,7 +12,8 @@ from benchmarks.bench import command_line, record_window, replay
 from wfjax.core import basis, ngnet
 from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.cli.train import compose
-from wfjax.cli.run import Run
+from wfjax.cli.config import build
+from wfjax.train.batch import Batch
 
 
 def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
@@ -21,7 +22,7 @@ def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
     cfg = compose(["task=crawl", "method=wfdcob", "seeds=3", "episodes=50", f"bf={bf}", "task.env.max_time=0.1",
                    "loop.decide_fraction=0.34", "loop.decide_passes=1", f"out={tmp_path}", "name=r",
                    "progress=false"])
-    run = Run(cfg, tmp_path / "r")
+    run = Batch(build(cfg))  # the learners alone: no run folder
     carry = run.init()
     T = 70  # 0.1 s episodes = 20 control steps: several resets per learner
     q, moved, reset = window = record_window(run.trainer, carry, T)

@@ -155,7 +155,7 @@ def test_numeric_run_name(tmp_path, capsys):
 
 # -- composition and precedence (no compilation) -------------------------------------------------
 def resolved(args):
-    return Run(compose(args), Path("unused")).resolved
+    return Run(compose(args), None).resolved
 
 
 def test_defaults_and_precedence():
@@ -242,4 +242,4 @@ def test_invalid_types_are_rejected(args):
     from wfjax.cli.config import ConfigError
 
     with pytest.raises(ConfigError):
-        Run(compose(args), Path("unused"))
+        Run(compose(args), None)

@@ -18,6 +18,7 @@ import pytest
 
 import wfjax
 from wfjax.cli.config import ConfigError
+from wfjax.cli.run import NonFiniteError
 from wfjax.cli.train import train_main
 from wfjax.train.batch import Batch
 
@@ -133,3 +134,24 @@ def test_import_wfjax_starts_no_jax():
     p = subprocess.run([sys.executable, "-c", "import sys, wfjax; print('jax' in sys.modules, callable(wfjax.train))"],
                        capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(REPO)))
     assert p.stdout.split() == ["False", "True"], p.stderr
+
+
+NONFINITE = ["method=wf", "seeds=1", "episodes=30", "chunk=20", "sweep.alpha0=[0.7,1e6]", "progress=false"]
+
+
+def test_ragged_logs_are_the_csvs_cells_with_nan_and_zero_where_they_are_empty(tmp_path):
+    """A learner dropped after a non-finite update has fewer episodes: the cells the CSVs leave
+    empty are NaN (returns) and 0 (lengths, outcomes); a stop raises with the result so far."""
+    assert train_main(NONFINITE + ["on_nonfinite=drop", f"out={tmp_path}", "name=r"]) == 0
+    r = wfjax.train(*NONFINITE, "on_nonfinite=drop")
+    for name, got in (("returns", r.returns), ("lengths", r.lengths), ("outcomes", r.outcomes)):
+        table = cells(tmp_path / "r" / f"{name}.csv")
+        assert got.shape == (len(table), 2), name
+        want = [[c if c else ("nan" if name == "returns" else "0") for c in row] for row in table]
+        fmt = "%.6g" if name == "returns" else "%d"
+        assert [[fmt % v for v in row] for row in got] == want, name
+    assert np.isnan(r.returns[:, 1]).any() and not np.isnan(r.returns[:, 0]).any()
+    assert r.summary["diverged_learners"][0]["learner"] == 1
+    with pytest.raises(NonFiniteError, match="has no folder") as e:
+        wfjax.train(*NONFINITE, "on_nonfinite=stop")
+    assert e.value.result.summary["diverged_learners"] == r.summary["diverged_learners"]

@@ -139,8 +139,8 @@ def test_invalid_sweep_is_a_one_line_error(tmp_path, capsys, override, expected)
 
 def test_invalid_sweep_raises_config_error():
     with pytest.raises(ConfigError, match=r"sweep\.lam"):
-        Run(compose(["sweep.lam=[2.0]"]), Path("unused"))
+        Run(compose(["sweep.lam=[2.0]"]), None)
     cfg = compose([])  # a config that did not come through the command line (a hand-edited config.yaml)
     cfg["sweep"]["foo"] = [1, 2]
     with pytest.raises(ConfigError, match=r"sweep\.foo is not sweepable; choose from gamma, lam, alpha0"):
-        Run(cfg, Path("unused"))
+        Run(cfg, None)

@@ -1,9 +1,12 @@
-"""Training driver: builds the batch, checks its memory, compiles the chunk once (ahead of time),
-wires the host loop's hooks (:mod:`wfjax.train.hostloop`: progress, checkpoint cadence, Ctrl-C, time
-limit, the non-finite stop or drop) and writes the run folder (:mod:`wfjax.io.runfiles`), plus, after
-training on the maze:
+"""Training driver: a :class:`wfjax.train.batch.Batch` (the learners, their memory check, the chunk
+compiled once ahead of time) with its run folder: wires the host loop's hooks
+(:mod:`wfjax.train.hostloop`: progress, checkpoint cadence, Ctrl-C, time limit, the non-finite stop
+or drop) and writes the run folder (:mod:`wfjax.io.runfiles`), plus, after training on the maze:
 
     map.png        (maze) walls, wind, BFs and every learner's greedy path after training
+
+A :class:`Run` without a folder (``run_dir=None``: :func:`wfjax.train`'s ``out=None``) trains the same
+way and writes nothing.
 """
 
 from __future__ import annotations
@@ -100,14 +103,15 @@ class Run(Batch):
 
     # -- checkpoints, resume (wfjax.io.checkpoint) ------------------------------------------------------
     @classmethod
-    def from_dir(cls, run_dir) -> "Run":
+    def from_dir(cls, run_dir, session=None) -> "Run":
         """The run of an existing run folder, rebuilt from its ``config.yaml`` (which must resolve to
-        itself again: a hand-edited or foreign config is a one-line CheckpointError)."""
+        itself again: a hand-edited or foreign config is a one-line CheckpointError); ``session``:
+        the command's :class:`wfjax.core.schema.Session` where it has parsed one."""
         from ..io import checkpoint as ck
 
         stored = ck.load_config(run_dir)
         try:
-            run = cls(ck.config_from_resolved(stored), Path(run_dir))
+            run = cls(config_mod.build(ck.config_from_resolved(stored), session), Path(run_dir))
         except (config_mod.ConfigError, ValueError, TypeError, KeyError) as e:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} cannot be rebuilt: {e}") from None
         diff = ck.config_diff(ck.normalize(stored), ck.normalize(run.resolved), added_ok=True)

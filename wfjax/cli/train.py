@@ -191,8 +191,9 @@ def resume_run(argv: list[str], resume_dir: str):
 
     other = [a for a in argv if _top(a) not in RESUME_FREE]
     cfg = compose([a for a in argv if _top(a) in RESUME_FREE and _top(a) != "resume"])
+    session = Session.from_mapping(cfg)  # this command's (run.config.session)
     if not other:
-        return Run.from_dir(resume_dir), cfg
+        return Run.from_dir(resume_dir, session), cfg
     given = compose(other)
     keys = {_override_key(a) for a in other}
     _check_resume_target(Path(resume_dir), given, keys)
@@ -209,7 +210,7 @@ def resume_run(argv: list[str], resume_dir: str):
                                              f"(the {key} cannot change on resume)")
             continue
         _set(merged, key, _MISSING if a.startswith("~") else _get(given, key))
-    config = config_mod.build(merged)  # the env and action set: built once
+    config = config_mod.build(merged, session)  # the env and action set: built once
     old, new = ck.normalize(stored), ck.normalize(config.resolved)
     more, diff = ck.extension_diff(old, new, added_ok=True)
     # (a hand-edited config.yaml that does not resolve to itself differs here too, by its own key)
@@ -324,7 +325,7 @@ def start(argv: list[str], resume: str | None):
         raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
     run, cfg = resume_run(argv, resume)
     check_joined(DistributedConfig.from_mapping(cfg.get("distributed")))
-    opts = Session.from_mapping(cfg)
+    opts = run.config.session
     ckpt = checkpoint_config(cfg.get("checkpoint") or {})
     run.check_memory()
     on_primary(run.lock.acquire, f"lock the run folder {run.dir}")
