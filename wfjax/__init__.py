@@ -7,7 +7,8 @@ loop and roll-outs), :mod:`wfjax.io` (checkpoints, run files, figures, reports) 
 The library face (:mod:`wfjax.cli.library`, docs/library.md), imported on first use so that
 ``import wfjax`` stays cheap: ``wfjax.train(*overrides, out=None)`` trains as ``wfjax-train`` does
 and returns a :class:`~wfjax.cli.library.Result` of arrays (the sub-package :mod:`wfjax.train` is
-that callable too); ``wfjax.spec(...)`` and ``wfjax.batch(...)`` are the layers beneath it."""
+that callable too); ``wfjax.spec(...)`` and ``wfjax.batch(...)`` are the layers beneath it, and
+``wfjax.evaluate(run_dir, ...)`` evaluates a run folder's checkpoint as ``wfjax-evaluate`` does."""
 
 import types as _types
 
@@ -27,7 +28,7 @@ class _CallableLayer(_types.ModuleType):
 
 _train_layer.__class__ = _CallableLayer
 
-_LIBRARY = ("spec", "batch", "Result")
+_LIBRARY = ("spec", "batch", "evaluate", "Result")
 __all__ = ["__version__", "train", *_LIBRARY]
 
 

@@ -125,6 +125,21 @@ def result_of(run) -> Result:
                   config=run.resolved, carry=run.carry, params=params, run_dir=run.dir)
 
 
+def evaluate(run_dir: str | Path, write: bool = True, **options) -> dict:
+    """Evaluate a run folder's checkpoint as ``wfjax-evaluate run=<run_dir>`` does
+    (:func:`wfjax.cli.evaluate.evaluate`; ``options``: its keys, e.g. ``episodes=10``,
+    ``boltzmann=True``, ``step=3``); ``write`` False: nothing is written. In a fresh process the CPU
+    device count is the run's, as the command sets it."""
+    if "jax" not in sys.modules:
+        from ..train.devices import configure_compile_cache, configure_from_argv
+
+        configure_from_argv([f"run={run_dir}"], default=None, run_key="run")
+        configure_compile_cache()
+    from .evaluate import evaluate as evaluate_run
+
+    return evaluate_run(run_dir, write=write, **options)
+
+
 def train(*overrides: str, out: str | Path | None = None, **options) -> Result:
     """Train as ``wfjax-train`` does with the same ``key=value`` overrides (and keyword ones:
     ``train(task="nav", seeds=2)``) and return a :class:`Result`. ``out`` None: nothing is written
