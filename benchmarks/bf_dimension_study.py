@@ -38,7 +38,7 @@ from wfjax.core import basis, ngnet
 from wfjax.cli.make_basis import DATA_DIR
 from wfjax.envs.humanoid_model import JOINT_DIMS, JOINT_HIGH, JOINT_LOW, OBS_DIM
 from wfjax.envs.humanoid import Humanoid
-from wfjax.cli.run import machine
+from wfjax.train.batch import machine
 from wfjax.io.runfiles import atomic_write
 
 GROUPS = {"torso height": [0], "torso quaternion": [1, 2, 3, 4], "joint angles": list(range(5, 10)),

@@ -46,7 +46,7 @@ def main(argv=None) -> int:
                          "cpu_us_per_learner_control_step": round(float(out[1]), 1)})
             print(json.dumps(rows[-1]), flush=True)
     if a.out:
-        from wfjax.cli.run import machine
+        from wfjax.train.batch import machine
         from wfjax.io.runfiles import atomic_write
 
         a.out.parent.mkdir(parents=True, exist_ok=True)

@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     unknown = [n for n in names if n not in SETTINGS]
     if unknown:
         sys.exit(f"error: unknown settings {unknown}; choose from {', '.join(SETTINGS)}")
-    from wfjax.cli.run import machine
+    from wfjax.train.batch import machine
     from wfjax.io.runfiles import atomic_write
 
     path = a.out / f"{a.task}.json"

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 
 from wfjax.train import trainer as training
 from benchmarks.bench import raw_env_rate, trainer_rate
-from wfjax.cli.run import machine
+from wfjax.train.batch import machine
 from wfjax.io.runfiles import atomic_write
 
 

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 
 from benchmarks.bench import command_line
-from wfjax.cli.run import machine
+from wfjax.train.batch import machine
 from wfjax.io.runfiles import atomic_write
 from wfjax.train import trainer as trainer_module
 from wfjax.train.trainer import slot_moves

@@ -24,7 +24,7 @@ from ..io import plotting, runfiles
 from ..io.checkpoint import TrainingInterrupted
 from ..io.rundir import RunLock
 from ..train import hostloop, sharding
-from ..train.batch import Batch, available_memory, gib, host_memory, learner_keys, machine  # noqa: F401 (their old home)
+from ..train.batch import Batch, machine
 from . import config as config_mod
 
 
