@@ -30,7 +30,8 @@ class Result:
     folder's returns.csv, lengths.csv and outcomes.csv (returns float32, as trained; the CSV prints
     them with ``%.6g``). Where learners completed different numbers of episodes (a stop on a
     non-finite update, ``on_nonfinite=drop``) the cells past a learner's own episodes, empty in the
-    CSVs, are NaN (returns) and 0 (lengths, outcomes; 0 is no outcome code). ``summary``: the
+    CSVs, are NaN (returns) and 0 (lengths, outcomes; 0 is no outcome code), and all three have the
+    rows of outcomes.csv (which marks a diverged learner's next episode). ``summary``: the
     content of summary.json; ``learners``: the learner table (learners.csv: learner, setting, seed
     index, hyper-parameters); ``config``: the resolved configuration (config.yaml); ``carry``: the
     final training carry (every learner's state and logs, padding learners included, on the
