@@ -16,14 +16,12 @@ import time
 from pathlib import Path
 
 ONE = """
-import sys, tempfile, time, jax, numpy as np
-from pathlib import Path
-from wfjax.cli.train import compose
-from wfjax.cli.run import Run
+import sys, time, jax, numpy as np
+import wfjax
 B, method = int(sys.argv[1]), sys.argv[2]
-with tempfile.TemporaryDirectory() as tmp:
-    run = Run(compose(["task=jump", f"method={method}", f"seeds={B}", "episodes=1000", "chunk=400", f"out={tmp}",
-                       "name=b", "progress=false", "physics=mujoco", "physics_threads=1"]), Path(tmp) / "b")
+if True:
+    run = wfjax.batch("task=jump", f"method={method}", f"seeds={B}", "episodes=1000", "chunk=400",
+                      "physics=mujoco", "physics_threads=1")
     carry = run.init(); f, _ = run.compile(carry); carry = jax.block_until_ready(f(carry)); best = 1e9
     for _ in range(3):
         s0 = int(np.asarray(carry[0].env_steps).sum()); t = time.process_time()
@@ -48,7 +46,7 @@ def main(argv=None) -> int:
                          "cpu_us_per_learner_control_step": round(float(out[1]), 1)})
             print(json.dumps(rows[-1]), flush=True)
     if a.out:
-        from wfjax.cli.run import machine
+        from wfjax.train.batch import machine
         from wfjax.io.runfiles import atomic_write
 
         a.out.parent.mkdir(parents=True, exist_ok=True)
