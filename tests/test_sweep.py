@@ -144,3 +144,34 @@ def test_invalid_sweep_raises_config_error():
     cfg["sweep"]["foo"] = [1, 2]
     with pytest.raises(ConfigError, match=r"sweep\.foo is not sweepable; choose from gamma, lam, alpha0"):
         Run(cfg, Path("unused"))
+
+
+# -- the per-setting table: intervals over seeds, ties with the best -------------------------------------
+def test_ranked_table_marks_settings_not_distinguishable_from_the_best(tmp_path):
+    """Three settings × 3 seeds, each learner's final window (last 10 % = episodes 10 of 10) set by
+    hand: A = {1.0, 1.2, 1.4} (best), B = {0.9, 1.1, 1.3} (within A's noise: a tie), C = {0.0, 0.01,
+    0.02} (far below). Intervals by hand: A's 95 % t interval is 1.2 ± 4.303·0.2/√3."""
+    finals = {"A": [1.0, 1.2, 1.4], "B": [0.9, 1.1, 1.3], "C": [0.0, 0.01, 0.02]}
+    returns = np.zeros((9, 10))
+    returns[:, -1] = [v for k in "BAC" for v in finals[k]]  # settings in the order B, A, C
+    written = {}
+    rows = sweep.write_outputs(tmp_path, [{"tau0": 0.2}, {"tau0": 0.1}, {"tau0": 0.3}], 3, returns,
+                               np.ones((9, 10), int), np.ones((9, 10), int), lambda p, t: written.update({p.name: t}),
+                               goal=False)
+    by = {r["label"]: r for r in rows}
+    a, b, c = by["tau0=0.1"], by["tau0=0.2"], by["tau0=0.3"]
+    assert (a["rank"], b["rank"], c["rank"]) == (1, 2, 3)
+    assert (a["vs_best"], b["vs_best"], c["vs_best"]) == ("best", "tie", "worse")
+    half = 4.303 * 0.2 / np.sqrt(3)
+    np.testing.assert_allclose(a["final_return_ci95"], [1.2 - half, 1.2 + half], rtol=1e-4)
+    # B − A: −0.1 ± t(4 dof)·√(0.04/3 + 0.04/3) = −0.1 ± 2.776·0.1633
+    np.testing.assert_allclose(b["difference_from_best_welch95"], [-0.1, -0.1 - 2.776 * 0.16330, -0.1 + 2.776 * 0.16330],
+                               rtol=1e-3)
+    assert "fraction_learners_ever_success" not in a  # a task without a goal state: no goal columns
+    md = written["sweep.md"]
+    assert "seeds ever at goal" not in md and "= (not distinguishable)" in md and "Welch" in md
+    lines = sweep.console_table(rows).splitlines()
+    assert [line.split()[:3] for line in lines[1:4]] == [["*", "1", "tau0=0.1"], ["=", "2", "tau0=0.2"],
+                                                          ["3", "tau0=0.3", "0.0100"]]
+    assert any("Welch" in line for line in lines[4:])
+    assert (tmp_path / "curve.png").is_file() and (tmp_path / "sweep_best.png").is_file()

@@ -203,11 +203,16 @@ class Run:
         eps = runfiles.Episodes.select(*logs, episodes=episodes,
                                        counts=None if counts is None else np.asarray(counts)[: self.n],
                                        diverged=None if diverged is None else np.asarray(diverged)[: self.n])
+        goal = self.env.capabilities.goal_state
         if not sharding.is_primary():
-            return runfiles.summarize(eps, summary_extra)
+            return runfiles.summarize(eps, summary_extra, goal)
         c = self.config
-        sweep_of = (self.settings, self.seeds) if len(self.settings) > 1 or c.sweep else None
-        return runfiles.write_logs(self.dir, eps, summary_extra, f"{c.method.name} on {c.task}", sweep_of)
+        return runfiles.write_logs(self.dir, eps, summary_extra, f"{c.method.name} on {c.task}", self.sweep_of, goal)
+
+    @property
+    def sweep_of(self) -> tuple[list[dict], int] | None:
+        """(settings, seeds) of a sweep (:mod:`wfjax.io.sweep`), None for a plain run."""
+        return (self.settings, self.seeds) if len(self.settings) > 1 or self.config.sweep else None
 
     MAP_STEPS = 2000  # control steps of each greedy path in map.png
 
@@ -236,8 +241,9 @@ class Run:
         steps = ep.steps[:, 0]
         paths = [ep.observations[s, 0, : int(steps[s]) + 1] for s in range(self.n)]
         ok = int((ep.outcomes == 2).sum())
-        plotting.nav_map(self.dir / "map.png", self.env, self.aset.net, paths,
-                         f"greedy paths after training ({ok}/{self.n} reach the goal)")
+        title = f"greedy paths after training ({ok}/{self.n} reach the goal)"
+        groups = sweep.path_groups(self.dir, paths, self.seeds) if self.sweep_of else None
+        plotting.nav_map(self.dir / "map.png", self.env, self.aset.net, None if groups else paths, title, groups)
 
     # -- checkpoints, resume (wfjax.io.checkpoint) ------------------------------------------------------
     @classmethod

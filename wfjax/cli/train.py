@@ -371,7 +371,12 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
     print(f"run folder: {run.dir}")
     goal = (f"learners ever reaching the goal {summary['fraction_learners_ever_success']:.2f}, "
             if run.env.capabilities.goal_state else "")
-    print(f"final mean return {summary['final_mean_return']:.4f} (last {summary['final_window']} episodes), "
+    what = "over every setting and seed" if run.sweep_of else "over the learners"
+    print(f"final mean return {summary['final_mean_return']:.4f} {what} (last {summary['final_window']} episodes), "
           f"{goal}compile {summary['compile_s']:.1f} s, train {summary['train_wall_s']:.1f} s, "
           f"{summary['env_steps_per_s']:.3g} env steps/s")
+    if run.sweep_of:
+        from ..io.sweep import print_table
+
+        print_table(run.dir)
     return 0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..envs.base import OUTCOME_INVALID, OUTCOME_SUCCESS
+from ..envs.base import OUTCOME_FAILURE, OUTCOME_INVALID, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
 
 
 def first_all_success(outcomes: np.ndarray) -> int | None:
@@ -34,22 +34,42 @@ def window_table(outcomes: np.ndarray, returns: np.ndarray, window: int) -> list
     return rows
 
 
-def summarize(returns: np.ndarray, lengths: np.ndarray, outcomes: np.ndarray, tail: int | None = None) -> dict:
+def outcome_window_table(outcomes: np.ndarray, returns: np.ndarray, window: int) -> list[dict]:
+    """Per window of episodes, for a task without a goal state: the mean return and the fractions of
+    (learner, episode) pairs ended by the time limit and by a failure state."""
+    rows = []
+    E = outcomes.shape[1]
+    for s in range(0, E, window):
+        o, r = outcomes[:, s:s + window], returns[:, s:s + window]
+        rows.append({"episodes": [s + 1, min(s + window, E)], "mean_return": float(r.mean()),
+                     "timeout_fraction": float((o == OUTCOME_TIMEOUT).mean()),
+                     "failure_fraction": float((o == OUTCOME_FAILURE).mean())})
+    return rows
+
+
+def summarize(returns: np.ndarray, lengths: np.ndarray, outcomes: np.ndarray, tail: int | None = None,
+              goal: bool = True) -> dict:
     """The run summary: converged return (mean over learners of the last ``tail`` episodes, default
-    10% of the run), success statistics and invalid (NaN) episodes."""
+    10% of the run), invalid (NaN) episodes and, for a task with a goal state (``goal``), success
+    statistics (without one: the outcome fractions per window instead)."""
     E = returns.shape[1]
     tail = tail or max(1, E // 10)
     invalid = np.argwhere(outcomes == OUTCOME_INVALID)
-    return {
+    out = {
         "episodes": int(E),
         "learners": int(returns.shape[0]),
         "final_mean_return": float(returns[:, -tail:].mean()),
         "final_return_per_learner": returns[:, -tail:].mean(axis=1).round(6).tolist(),
         "final_window": int(tail),
         "final_mean_length": float(lengths[:, -tail:].mean()),
-        "fraction_learners_ever_success": float((outcomes == OUTCOME_SUCCESS).any(axis=1).mean()),
-        "episodes_until_all_reached_goal_once": all_reached_once(outcomes),
-        "first_episode_all_success": first_all_success(outcomes),
-        "success_by_window": window_table(outcomes, returns, max(1, E // 20)),
-        "invalid_episodes": [{"learner": int(s), "episode": int(e) + 1} for s, e in invalid[:100]],
     }
+    if goal:
+        out.update({
+            "fraction_learners_ever_success": float((outcomes == OUTCOME_SUCCESS).any(axis=1).mean()),
+            "episodes_until_all_reached_goal_once": all_reached_once(outcomes),
+            "first_episode_all_success": first_all_success(outcomes),
+            "success_by_window": window_table(outcomes, returns, max(1, E // 20))})
+    else:
+        out["outcomes_by_window"] = outcome_window_table(outcomes, returns, max(1, E // 20))
+    out["invalid_episodes"] = [{"learner": int(s), "episode": int(e) + 1} for s, e in invalid[:100]]
+    return out

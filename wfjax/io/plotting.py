@@ -61,6 +61,28 @@ def learning_curve(returns: np.ndarray, path, title: str = "", log_x: bool = Tru
     _save(fig, path)
 
 
+def setting_curves(curves: dict[str, np.ndarray], best: str, path, title: str = "", log_x: bool = True):
+    """A sweep's learning curves: every setting's mean return per episode (over its seeds), the
+    ``best`` one in colour and drawn last, the others grey; each labelled in the legend (best first)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    others = [k for k in curves if k != best]
+    for i, label in enumerate(others):
+        mean = curves[label]
+        ax.plot(np.arange(1, len(mean) + 1), mean, lw=0.8, color=str(0.45 + 0.4 * i / max(len(others), 1)),
+                label=label)
+    ax.plot(np.arange(1, len(curves[best]) + 1), curves[best], lw=1.4, color="tab:red", label=f"{best} (best)")
+    if log_x:
+        ax.set_xscale("log")
+    handles, labels = ax.get_legend_handles_labels()
+    order = [len(labels) - 1, *range(len(labels) - 1)]  # the best first, then in the order given (rank)
+    ax.legend([handles[i] for i in order], [labels[i] for i in order], fontsize=7,
+              ncol=1 + len(labels) // 12, loc="best")
+    ax.set(xlabel="episode", ylabel="mean return over seeds", title=title)
+    ax.grid(alpha=0.3)
+    _save(fig, path)
+
+
 def zoom_limits(tails: list[np.ndarray]) -> tuple[float, float]:
     """y-limits of the zoom panel: the curves whose median converged value lies within 10 % of the
     best one (to see small differences, as in Fig. 3), or every curve when no other is that close (a
@@ -105,8 +127,11 @@ def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: flo
     _save(fig, path)
 
 
-def nav_map(path, env, net=None, paths: list[np.ndarray] | None = None, title: str = "navigation map"):
-    """Fig. 2: walls, wind rings, start, goal, BF ellipses (1σ) and greedy paths."""
+def nav_map(path, env, net=None, paths: list[np.ndarray] | None = None, title: str = "navigation map",
+            groups: list[tuple[str, list[np.ndarray]]] | None = None):
+    """Fig. 2: walls, wind rings, start, goal, BF ellipses (1σ) and greedy paths; ``groups`` (a
+    sweep's settings, best first: (label, paths)) draws the first group's paths in colour, the
+    others grey, one legend entry per group."""
     plt = pyplot()
     from matplotlib.patches import Circle, Ellipse
 
@@ -130,5 +155,14 @@ def nav_map(path, env, net=None, paths: list[np.ndarray] | None = None, title: s
     ax.plot(*env.start, "o", color="tab:orange", ms=7, label="start")
     for p in paths or []:
         ax.plot(p[:, 0], p[:, 1], lw=0.8, alpha=0.7)
+    for g, (label, group) in reversed(list(enumerate(groups or []))):  # the best drawn last, on top
+        for j, p in enumerate(group):
+            ax.plot(p[:, 0], p[:, 1], lw=1.0 if g == 0 else 0.6, alpha=0.9 if g == 0 else 0.5,
+                    color="tab:red" if g == 0 else str(0.3 + 0.5 * g / len(groups)), label=(f"{label} (best)" if g == 0 else label) if j == 0 else None)
+    if groups:
+        handles, labels = ax.get_legend_handles_labels()
+        order = sorted(range(len(labels)), key=lambda i: not labels[i].endswith("(best)"))
+        ax.legend([handles[i] for i in order], [labels[i] for i in order], fontsize=6, loc="lower left",
+                  ncol=1 + len(groups) // 10)
     ax.set(xlim=(-1.2, 1.2), ylim=(-1.2, 1.2), aspect="equal", title=title, xlabel="x1", ylabel="x2")
     _save(fig, path)

@@ -133,6 +133,15 @@ def final_window(returns: np.ndarray, episodes: int, fraction: float = 0.1) -> n
     return np.asarray(returns, np.float64)[:, episodes - k:episodes].mean(axis=1)
 
 
+def mean_ci(a: np.ndarray) -> tuple[float, float, float]:
+    """(mean, low, high): the mean of ``a`` and its 95 % Student-t interval (n − 1 degrees of freedom;
+    the mean itself for fewer than two values)."""
+    a = np.asarray(a, np.float64)
+    n = len(a)
+    half = _t975(n - 1) * a.std(ddof=1) / np.sqrt(n) if n > 1 else 0.0
+    return float(a.mean()), float(a.mean() - half), float(a.mean() + half)
+
+
 def welch(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
     """(mean(a) − mean(b), low, high): the difference of means with its 95 % Welch interval."""
     va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
@@ -156,14 +165,13 @@ def claims_table(root, specs: list[str], reference: str = "DCOB") -> str:
              f"| method | final-window return, mean [95 % CI] | difference from {reference} [95 % Welch CI] | verdict |",
              "|---|---|---|---|"]
     for k, f in finals.items():
-        n = len(f)
-        half = _t975(n - 1) * f.std(ddof=1) / np.sqrt(n) if n > 1 else 0.0
+        m, mlo, mhi = mean_ci(f)
         if k == reference:
-            lines.append(f"| {k} | {f.mean():.3f} [{f.mean() - half:.3f}, {f.mean() + half:.3f}] | — | — |")
+            lines.append(f"| {k} | {m:.3f} [{mlo:.3f}, {mhi:.3f}] | — | — |")
             continue
         d, lo, hi = welch(f, ref)
         verdict = "lower" if hi < 0 else "higher" if lo > 0 else "not distinguishable"
-        lines.append(f"| {k} | {f.mean():.3f} [{f.mean() - half:.3f}, {f.mean() + half:.3f}] | "
+        lines.append(f"| {k} | {m:.3f} [{mlo:.3f}, {mhi:.3f}] | "
                      f"{d:+.3f} [{lo:+.3f}, {hi:+.3f}] | {verdict} |")
     return "\n".join(lines) + "\n"
 

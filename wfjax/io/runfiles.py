@@ -8,7 +8,8 @@ new one, never half of one):
     lengths.csv    per-episode lengths (control steps)
     outcomes.csv   per-episode outcome codes (1 timeout, 2 success, 3 failure, 4 invalid, 5 diverged)
     summary.json   summary statistics, timings and throughput
-    curve.png      learning curve (mean over the learners that did not diverge)
+    curve.png      learning curve (mean over the learners that did not diverge; a sweep's: one curve per
+                   setting, the best in colour)
     sweep.*        (sweeps) per-setting summaries, ranked table and best curves (:mod:`wfjax.io.sweep`)
 
 The functions here take arrays and plain values (no run object): :mod:`wfjax.cli.run` decides what to
@@ -104,28 +105,31 @@ class Episodes:
         return self.returns[:, :n], self.lengths[:, :n], self.outcomes[:, :n]
 
 
-def write_logs(run_dir: Path, eps: Episodes, summary_extra: dict, title: str, sweep_of=None) -> dict:
+def write_logs(run_dir: Path, eps: Episodes, summary_extra: dict, title: str, sweep_of=None,
+               goal: bool = True) -> dict:
     """returns/lengths/outcomes.csv, summary.json (:func:`wfjax.io.metrics.summarize` of the episodes
-    every kept learner completed, then ``summary_extra``), curve.png titled ``title`` and, with
-    ``sweep_of`` = (settings, seeds), the sweep outputs. Returns the summary."""
+    every kept learner completed, then ``summary_extra``; goal statistics only where the task has a
+    goal state, ``goal``), curve.png titled ``title`` and, with ``sweep_of`` = (settings, seeds), the
+    sweep outputs (whose curve.png has one curve per setting). Returns the summary."""
     write_table(run_dir / "returns.csv", eps.returns, "%.6g", eps.shown)
     write_table(run_dir / "lengths.csv", eps.lengths, "%d", eps.shown)
     write_table(run_dir / "outcomes.csv", eps.outcome_table, "%d", eps.marked)
     returns, lengths, outcomes = eps.common()
     keep = eps.keep
     if sweep_of is not None:
-        sweep.write_outputs(run_dir, *sweep_of, returns, lengths, outcomes, atomic_write, keep=keep)
-    summary = summarize(eps, summary_extra)
+        sweep.write_outputs(run_dir, *sweep_of, returns, lengths, outcomes, atomic_write, keep=keep, goal=goal)
+    summary = summarize(eps, summary_extra, goal)
     atomic_write(run_dir / "summary.json", json.dumps(summary, indent=1, default=float))
-    plotting.learning_curve(returns[keep], run_dir / "curve.png", f"{title} ({int(keep.sum())} learners)")
+    if sweep_of is None:
+        plotting.learning_curve(returns[keep], run_dir / "curve.png", f"{title} ({int(keep.sum())} learners)")
     return summary
 
 
-def summarize(eps: Episodes, summary_extra: dict) -> dict:
+def summarize(eps: Episodes, summary_extra: dict, goal: bool = True) -> dict:
     """summary.json's content (see :func:`write_logs`), written nowhere."""
     returns, lengths, outcomes = eps.common()
     keep = eps.keep
-    summary = metrics.summarize(returns[keep], lengths[keep], outcomes[keep])
+    summary = metrics.summarize(returns[keep], lengths[keep], outcomes[keep], goal=goal)
     if eps.ragged:
         summary["episodes_completed_per_learner"] = [int(c) for c in eps.shown]
     summary.update(summary_extra)
