@@ -19,7 +19,7 @@ from wfjax.cli.config import CONFIG_DIR, ConfigError, choices
 
 TOP = (schema.RunConfig, schema.Session)
 SECTIONS = {"learner": schema.LearnerConfig, "loop": schema.LoopConfig, "checkpoint": schema.CheckpointConfig,
-            "distributed": schema.DistributedConfig}
+            "distributed": schema.DistributedConfig, "log": schema.LogConfig}
 NOT_FROM_YAML = {"learner": ("grad_clip", "trace_max"), "loop": ("episodes",)}  # set from other sections
 
 

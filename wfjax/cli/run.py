@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..core.learner import SWEEPABLE, Hyper
-from ..core.schema import CheckpointConfig, checkpoint_config
+from ..core.schema import CheckpointConfig, LogConfig, checkpoint_config
 from ..io import plotting, runfiles, sweep
 from ..io.checkpoint import TrainingInterrupted
 from ..io.rundir import RunLock
@@ -328,7 +328,8 @@ class Run:
 
     def train(self, progress: bool = True, carry=None, on_chunk=None,
               checkpoint: CheckpointConfig | Mapping | None = None,
-              resume: bool = False, time_limit: float | None = None, on_nonfinite: str = "stop") -> dict:
+              resume: bool = False, time_limit: float | None = None, on_nonfinite: str = "stop",
+              log: LogConfig | Mapping | None = None) -> dict:
         """Train to the end; returns the summary. ``on_chunk(carry, chunks_done)`` is called after
         every chunk (``chunks_done`` counts from the start of the run, resumed or not).
 
@@ -349,11 +350,19 @@ class Run:
         frozen, its outcome marked "diverged", the others train on). Either way the logs keep every
         learner's completed episodes.
 
+        ``log`` (a :class:`wfjax.core.schema.LogConfig` or a mapping of its keys): plain progress
+        lines when stderr is not a terminal, TensorBoard event files (:mod:`wfjax.io.tensorboard`).
+
         The run folder is locked (``<run dir>/.lock``) while training; a second process training
         into it gets a one-line :class:`wfjax.io.rundir.RunFolderError`."""
         if on_nonfinite not in ("stop", "drop"):
             raise ValueError(f"on_nonfinite must be stop or drop, got {on_nonfinite!r}")
-        opts = TrainOptions(progress, on_chunk, checkpoint_config(checkpoint), resume, time_limit, on_nonfinite)
+        log = LogConfig.from_mapping(log) if isinstance(log, Mapping) else log
+        if log is not None and log.tensorboard:
+            from ..io.tensorboard import require
+
+            require()  # before anything is compiled
+        opts = TrainOptions(progress, on_chunk, checkpoint_config(checkpoint), resume, time_limit, on_nonfinite, log)
         self.lock.acquire()
         try:
             return self._train(opts, carry)
@@ -404,6 +413,39 @@ class Run:
 
             self._pick = jax.jit(sharding.per_shard(pick, self.mesh))
         return sharding.to_host(self._pick((carry[1].returns, carry[0].episode)))[: self.n]
+
+    def _episode_window(self, carry, lo: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(returns, lengths, outcomes) of episodes ``lo .. lo + width − 1`` (0-based) of every real
+        learner, sliced on the devices (compiled once per ``width``): ``width`` columns reach the host."""
+        if getattr(self, "_window", (None,))[0] != width:
+            def window(tables, start):
+                return tuple(jax.lax.dynamic_slice_in_dim(a, start, width, axis=1) for a in tables)
+
+            self._window = (width, jax.jit(window))
+        rec = carry[1]
+        host = sharding.to_host(self._window[1]((rec.returns, rec.lengths, rec.outcomes), lo))
+        return tuple(a[: self.n] for a in host)
+
+    def _live_log(self, carry):
+        """The ``log.tensorboard`` hook (:class:`wfjax.io.tensorboard.LiveLog`): the run's learners in
+        the run folder and, for a sweep, each setting's in ``settings/<setting>/``."""
+        from ..envs.base import OUTCOME_FAILURE, OUTCOME_INVALID, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
+        from ..io import tensorboard
+
+        table = self.learner_table()
+        tau0, rate, floor = (np.asarray([r[k] for r in table], np.float32) for k in ("tau0", "tau_decay", "tau_min"))
+        # τ0·exp(−δτ·N_eps), floored (eq. 18; wfjax.core.learner.decayed), on the host
+        taus = lambda ep: np.maximum(tau0 * np.exp(-rate * np.asarray(ep, np.float32)), np.minimum(floor, tau0))  # noqa: E731
+        groups = [("", np.arange(self.n))]
+        if self.sweep_of:
+            groups += [(f"settings/{tensorboard.setting_folder(sweep.label(st))}",
+                        np.arange(i * self.seeds, (i + 1) * self.seeds)) for i, st in enumerate(self.settings)]
+        codes = ((OUTCOME_SUCCESS,) if self.env.capabilities.goal_state else ()) + \
+            (OUTCOME_FAILURE, OUTCOME_TIMEOUT, OUTCOME_INVALID)
+        counters = lambda c: (self._counters(c[0])[0], self._live(c[0]), self._counters(c[0])[2].sum())  # noqa: E731
+        return tensorboard.LiveLog(self.dir, self.loop.episodes, min(self.chunk, 256), counters,
+                                   lambda c, lo: self._episode_window(c, lo, min(self.chunk, 256, self.loop.episodes)),
+                                   taus, groups, codes, carry, write=sharding.is_primary())
 
     def _progress_stats(self, carry) -> tuple[int, int, float]:
         """(episodes of the slowest learner, total env steps, mean return of every learner's latest episode)."""
@@ -469,10 +511,13 @@ class Run:
             dropped = lambda c: set(np.flatnonzero(~self._live(c[0])).tolist())  # noqa: E731
             hooks.append(hostloop.DropNotice(dropped, lambda c, new: self._diverged(c[0], new)[0], state.carry,
                                              warn=sharding.note))
+        log = opts.log or LogConfig()
         if opts.progress:
             desc = f"{self.config.method.name}/{self.config.task}"
             hooks.append(hostloop.Progress(self.loop.episodes, desc, self._progress_stats, state.carry,
-                                           show=sharding.is_primary()))
+                                           show=sharding.is_primary(), plain_every_s=log.progress_every_s))
+        if log.tensorboard:
+            hooks.append(self._live_log(state.carry))
         if saver is not None:
             hooks.append(hostloop.CheckpointCadence(saver, opts.every_episodes, opts.every_chunks, self.loop.episodes,
                                                     lambda c: self._slowest(c[0]), self._slowest(state.carry[0]),
@@ -541,6 +586,7 @@ class TrainOptions:
     resume: bool
     time_limit: float | None
     on_nonfinite: str
+    log: LogConfig | None = None  # live metrics (None: the schema's defaults)
 
     @property
     def keep(self) -> int | None:

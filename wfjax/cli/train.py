@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from . import config as config_mod
-from ..core.schema import DistributedConfig, Session, checkpoint_config
+from ..core.schema import DistributedConfig, LogConfig, Session, checkpoint_config
 
 
 # the key that takes a run folder, per command (a folder given bare is pointed to it)
@@ -56,7 +56,7 @@ def compose(argv: list[str], config_name: str = "config") -> dict:
 
 
 # the sections of a composed training config: a mapping of keys (or null: every key at its default)
-SECTIONS = ("learner", "loop", "checkpoint", "distributed", "sweep", "task.env", "task.bf", "task.per_method")
+SECTIONS = ("learner", "loop", "checkpoint", "distributed", "log", "sweep", "task.env", "task.bf", "task.per_method")
 
 
 def check_shape(cfg: dict, overrides: list[str], config_name: str = "config") -> None:
@@ -132,7 +132,7 @@ def run_dir_for(cfg: dict) -> Path:
 
 # the only overrides that may change on resume (run-time settings, not part of the run's config.yaml)
 RESUME_FREE = ("progress", "checkpoint", "resume", "time_limit_s", "cpu_devices", "on_nonfinite", "overwrite",
-               "physics_threads", "distributed")
+               "physics_threads", "distributed", "log")
 
 
 def _override_key(arg: str) -> str:
@@ -217,7 +217,7 @@ def resume_run(argv: list[str], resume_dir: str):
     if diff:
         raise config_mod.ConfigError(
             f"resume={resume_dir}: the override differs from the run's config.yaml ({diff[0]}, run vs given); "
-            "only progress=, checkpoint.*, time_limit_s=, on_nonfinite=, cpu_devices=, physics_threads= and "
+            "only progress=, checkpoint.*, log.*, time_limit_s=, on_nonfinite=, cpu_devices=, physics_threads= and "
             "distributed.* may change on resume, "
             "and episodes= may grow")
     if more:
@@ -323,6 +323,22 @@ def start(argv: list[str], resume: str | None):
     return run, opts, ckpt
 
 
+def log_config(argv: list[str]) -> LogConfig:
+    """The ``log.*`` settings of the overrides (composed only where one is given: config.yaml holds the
+    schema's defaults); with ``log.tensorboard=true`` its writer library must be installed (one-line
+    ConfigError otherwise)."""
+    given = [a for a in argv if _top(a) == "log"]
+    log = LogConfig.from_mapping(compose(given).get("log")) if given else LogConfig()
+    if log.tensorboard:
+        from ..io.tensorboard import require
+
+        try:
+            require()
+        except ImportError as e:
+            raise config_mod.ConfigError(str(e)) from None
+    return log
+
+
 def train_main(argv: list[str] | None = None, programs: str | None = None) -> int:
     """Train as ``wfjax-train`` does (exit code 0, 2, 3 or 130); ``programs``: a folder of exported
     chunk programs to reuse and fill (:mod:`wfjax.train.programs`; the command passes
@@ -337,6 +353,7 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
         from .run import NonFiniteError
 
         check_gl_env()
+        log = log_config(argv)
         run, opts, ckpt = start(argv, resume)
         if programs is not None:
             from ..train.programs import ProgramCache
@@ -347,7 +364,7 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
         return 2
     try:
         summary = run.train(progress=opts.progress, checkpoint=ckpt, resume=resume is not None,
-                            time_limit=opts.time_limit_s, on_nonfinite=opts.on_nonfinite)
+                            time_limit=opts.time_limit_s, on_nonfinite=opts.on_nonfinite, log=log)
     except NonFiniteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3

@@ -55,6 +55,9 @@ checkpoint:        # orbax checkpoints of the whole carry in <run dir>/checkpoin
   every_chunks: null   # or every M chunks (0/null: off)
   keep: 3              # keep the last K checkpoints (null: all); a final one and one on Ctrl-C are always written
   min_interval_s: 30   # a due periodic checkpoint waits until S seconds after the last one (0: never waits)
+log:               # live metrics (may change on resume; docs/live_metrics.md)
+  tensorboard: false     # TensorBoard event files in the run folder at every chunk boundary (needs wfjax[tensorboard])
+  progress_every_s: 10   # when stderr is not a terminal: one plain progress line every S seconds (0: every chunk)
 resume: null       # a run folder: continue it from its latest checkpoint (its config.yaml is used; see README)
 overwrite: false   # an existing run folder <out>/<name> is refused (use resume= or another name=); true: clear it first
 on_nonfinite: stop # a learner's non-finite update: stop the run (exit 3), or drop that learner and train the others on

@@ -458,6 +458,23 @@ def checkpoint_config(checkpoint: CheckpointConfig | Mapping | None) -> Checkpoi
     return checkpoint if checkpoint is not None and checkpoint.enabled else None
 
 
+# -- live metrics (run-time settings; docs/live_metrics.md) -----------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class LogConfig(Section):
+    """What a training run shows and logs while it trains (may change on resume)."""
+
+    section: ClassVar[str] = "log"
+    tensorboard: bool = opt(False, as_bool)  # TensorBoard event files in the run folder at every chunk boundary
+    progress_every_s: float = opt(10.0, _min_interval)  # stderr not a terminal: a plain progress line every S s
+
+    @classmethod
+    def from_mapping(cls, block: Mapping | None):
+        unknown = sorted(set(block or {}) - set(cls.keys()))
+        if unknown:
+            raise ConfigError(f"unknown log setting {unknown[0]!r}; choose from {', '.join(cls.keys())}")
+        return super().from_mapping(block)
+
+
 # -- evaluation (scripts/evaluate.py) ----------------------------------------------------------------
 def _at_least(lo: int, null_ok: bool = False, hi: int = INT32_MAX):
     def conv(key: str, v):

@@ -126,26 +126,64 @@ class CheckpointCadence(Hook):
 
 class Progress(Hook):
     """A tqdm bar of the episodes done by the slowest learner, with env steps/s and the mean
-    recent return; ``stats(carry)`` = (episodes, total env steps, mean recent return). ``show``
-    false: the stats are still taken (with several processes a collective) but nothing is shown."""
+    recent return; ``stats(carry)`` = (episodes, total env steps, mean recent return). Its fields
+    are explained once, in a line before the first update. When ``stream`` (stderr) is not a
+    terminal (a log file, a pipe), one plain line every ``plain_every_s`` seconds (0: every chunk)
+    and one at the end replace the bar's carriage-return updates. ``show`` false: the stats are
+    still taken (with several processes a collective) but nothing is shown."""
 
     def __init__(self, total: int, desc: str, stats: Callable[[Any], tuple[int, int, float]], carry,
-                 show: bool = True):
-        from tqdm import tqdm
-
-        self.stats = stats
+                 show: bool = True, plain_every_s: float = 10.0, stream=None,
+                 clock: Callable[[], float] = time.monotonic):
+        self.stats, self.total, self.desc, self.show = stats, total, desc, show
+        self.stream = sys.stderr if stream is None else stream
+        self.plain = show and not _is_terminal(self.stream)
+        self.every, self.clock = plain_every_s, clock
         self.done, self.steps0, _ = stats(carry)
-        self.bar = tqdm(total=total, initial=self.done, desc=desc, unit="ep", dynamic_ncols=True, disable=not show)
+        self.t0 = self.last = clock()
+        self.line = None  # the last plain line's numbers not printed yet
+        if show:
+            print(f"{desc}: ep = episodes done by the slowest learner (of {total}); steps_s = control steps per "
+                  "second, all learners together; ret = mean return of the last finished episode per learner",
+                  file=self.stream, flush=True)
+        self.bar = None
+        if not self.plain:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=self.done, desc=desc, unit="ep", dynamic_ncols=True,
+                            disable=not show, file=self.stream)
 
     def after_chunk(self, state: LoopState) -> None:
         done, steps, recent = self.stats(state.carry)
-        self.bar.update(done - self.done)
-        self.done = done
         rate = (steps - self.steps0) / max(state.elapsed(), 1e-9)
-        self.bar.set_postfix(steps_s=f"{rate:.3g}", ret=f"{recent:.3g}")
+        if self.bar is not None:
+            self.bar.update(done - self.done)
+            self.bar.set_postfix(steps_s=f"{rate:.3g}", ret=f"{recent:.3g}")
+        self.done = done
+        if self.plain:
+            self.line = (done, rate, recent)
+            now = self.clock()
+            if now - self.last >= self.every:
+                self._print(now)
+
+    def _print(self, now: float) -> None:
+        done, rate, recent = self.line
+        print(f"{self.desc}: ep {done}/{self.total} ({100 * done / max(self.total, 1):.0f}%), "
+              f"{now - self.t0:.0f} s, steps_s {rate:.3g}, ret {recent:.3g}", file=self.stream, flush=True)
+        self.last, self.line = now, None
 
     def close(self) -> None:
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()
+        if self.plain and self.line is not None:
+            self._print(self.clock())
+
+
+def _is_terminal(stream) -> bool:
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):  # no isatty, or closed
+        return False
 
 
 class OnChunk(Hook):
