@@ -50,3 +50,40 @@ def test_no_module_branches_on_a_task_name_or_probes_the_env():
     hits = [f"{p.relative_to(REPO)}:{i}: {line.strip()}" for p in files
             for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
     assert not hits, hits
+
+
+# -- per-task metrics follow the capabilities (issue 36) ---------------------------------------------
+def test_tasks_without_a_goal_get_no_goal_statistics(tmp_path):
+    """A run's summary.json and its evaluation table have goal/success columns only for a task with
+    a goal state: the logs of a crawl run (written from hand-made episode tables, nothing trained)."""
+    import json
+    from types import SimpleNamespace
+
+    from wfjax.cli.evaluate import format_table
+    from wfjax.cli.run import Run
+    from wfjax.cli.train import compose
+    from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_TIMEOUT
+
+    run = Run(compose(["task=crawl", "seeds=2", "episodes=4", f"out={tmp_path}", "name=c"]), tmp_path / "c")
+    assert not run.env.capabilities.goal_state
+    returns = np.array([[1.0, 2.0, 3.0, 4.0], [0.5, 0.5, 0.5, 0.5]], np.float32)
+    outcomes = np.array([[OUTCOME_FAILURE] * 4, [OUTCOME_TIMEOUT, OUTCOME_FAILURE, OUTCOME_TIMEOUT, OUTCOME_TIMEOUT]])
+    run.dir.mkdir(parents=True)
+    rec = SimpleNamespace(returns=returns, lengths=np.full((2, 4), 10), outcomes=outcomes)
+    summary = run.write_logs(rec, {})
+    on_disk = json.loads((run.dir / "summary.json").read_text())
+    for s in (summary, on_disk):
+        assert not [k for k in s if "success" in k or "goal" in k], sorted(s)
+        # windows of max(1, 4 // 20) = 1 episode: the fractions of the two learners per episode
+        w = s["outcomes_by_window"]
+        assert [r["failure_fraction"] for r in w] == [0.5, 1.0, 0.5, 0.5]
+        assert [r["timeout_fraction"] for r in w] == [0.5, 0.0, 0.5, 0.5]
+    assert on_disk["final_mean_return"] == pytest.approx((4.0 + 0.5) / 2)
+    row = {"learner": 0, "setting": 0, "seed_index": 0, "episodes_trained": 4, "mean_return": 1.0, "std_return": 0.0,
+           "failure_rate": 1.0, "mean_length": 10.0}
+    result = {"method": "wfdcob", "task": "crawl", "step": 1, "checkpoint_reason": "final", "eval_episodes": 1,
+              "goal_state": False, "episodes_trained": [4],
+              "policies": {"greedy": {"per_learner": [row], "identical_episodes": False,
+                                      "overall": {"mean_return": 1.0, "std_of_learner_means": 0.0, "mean_length": 10.0}}}}
+    text = format_table(result)
+    assert "success" not in text and "mean ret" in text and "deterministic" not in text

@@ -253,3 +253,43 @@ def test_render_humanoid_frames_video_and_strip(tmp_path):
     assert strip.stat().st_size > 1000
     with pytest.raises(render.RenderError, match="qpos must have shape"):
         render.render_frames(model, qpos[:, :3])
+
+
+# -- checkpoints by episode (issue 36) --------------------------------------------------------------
+def test_checkpoints_are_listed_and_picked_by_episode(nav_run, capsys):
+    """The listing gives each step's episodes (its meta's episodes_min/max); episode=N evaluates the
+    first checkpoint whose slowest learner had done at least N episodes."""
+    ckpts = nav_run.checkpoints(create=False)
+    steps = ckpts.steps()
+    held = {s: ckpts.read_meta(s)["episodes_min"] for s in steps}
+    assert len(steps) >= 2 and sorted(held.values()) == list(held.values())
+    rows = ev.list_checkpoints(nav_run.dir)
+    assert [(r["step"], r["episodes_min"]) for r in rows] == list(held.items())
+    assert ev.main([f"run={nav_run.dir}", "list_checkpoints=true"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    listed = [line.split()[:2] for line in out[2:]]
+    assert [int(s) for s, _ in listed] == steps
+    assert [int(e.split("-")[0]) for _, e in listed] == list(held.values())
+    first, last = steps[0], steps[-1]
+    assert ev.step_for_episode(nav_run.dir, held[first]) == first
+    assert ev.step_for_episode(nav_run.dir, held[first] + 1) == steps[1]
+    assert ev.step_for_episode(nav_run.dir, 0) == first
+    res = ev.evaluate(nav_run.dir, episode=held[last], episodes=2, max_steps=2000, pictures=False, write=False)
+    assert res["step"] == last and min(res["episodes_trained"]) >= held[last]
+    with pytest.raises(ev.EvaluationError, match=rf"episode={held[last] + 1}: no checkpoint .* {held[last]} \(step {last}\)"):
+        ev.step_for_episode(nav_run.dir, held[last] + 1)
+    assert ev.main([f"run={nav_run.dir}", "episode=1", f"step={first}"]) == 2
+    assert "give one of them" in capsys.readouterr().err
+
+
+def test_greedy_evaluation_says_it_is_deterministic(nav_run):
+    res = ev.evaluate(nav_run.dir, episodes=2, max_steps=2000, pictures=False, write=False, boltzmann=True)
+    assert res["policies"]["greedy"]["identical_episodes"] is True  # a deterministic start and a greedy policy
+    text = ev.format_table(res)
+    greedy_head = next(line for line in text.splitlines() if line.startswith("greedy policy"))
+    assert "deterministic" in greedy_head and "std is 0" in greedy_head
+    b = res["policies"]["boltzmann"]
+    assert b["identical_episodes"] == all(len(set(r["returns"])) == 1 for r in b["per_learner"])
+    assert "success" in text  # the maze has a goal state: a success column
+    one = ev.evaluate(nav_run.dir, episodes=1, max_steps=2000, pictures=False, write=False)
+    assert one["policies"]["greedy"]["identical_episodes"] is False  # one episode: nothing to compare

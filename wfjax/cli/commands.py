@@ -19,8 +19,9 @@ TRAIN_DOC = """Train DCOB / WF-DCOB / wire-fitting learners: ``wfjax-train metho
 (or ``python scripts/train.py ...``). Overrides are hydra-style ``key=value`` (see wfjax/configs/).
 Writes a run folder under ``out`` (runs/)."""
 
-EVALUATE_DOC = """Evaluate a run's checkpoint: ``wfjax-evaluate run=<run dir> [step=<chunk>|latest]
-[episodes=10] [boltzmann=true] [video=<learner>]`` (see wfjax/cli/evaluate.py)."""
+EVALUATE_DOC = """Evaluate a run's checkpoint: ``wfjax-evaluate run=<run dir> [step=<chunk>|latest | episode=N]
+[episodes=10] [boltzmann=true] [video=<learner>]``; ``list_checkpoints=true`` lists the checkpoints with
+the episodes each holds (see wfjax/cli/evaluate.py)."""
 
 PLOT_DOC = """Overlay learning curves of run folders (Fig. 3 / Fig. 5 style).
 

@@ -503,6 +503,8 @@ class EvalConfig(Section):
 
     run: str | None = opt(None, _run_dir)  # the run folder (required)
     step: int | str = opt("latest", _step)  # checkpoint step, or latest
+    episode: int | None = opt(None, _at_least(0, null_ok=True))  # or: the first checkpoint at or after this episode
+    list_checkpoints: bool = opt(False, as_bool)  # print the checkpoints with the episodes they hold, and exit
     episodes: int = opt(10, _at_least(1))  # evaluation episodes per learner
     boltzmann: bool = opt(False, as_bool)  # also the Boltzmann policy at each learner's τ
     seed: int = opt(0, _at_least(0, hi=SEED_MAX))  # a 32-bit PRNG seed
@@ -514,6 +516,9 @@ class EvalConfig(Section):
 
     def check(self) -> None:
         _check(self.video_format in ("gif", "mp4"), f"video_format must be gif or mp4, got {self.video_format!r}")
+        _check(self.step == "latest" or self.episode is None,
+               f"step={self.step} and episode={self.episode}: give one of them (episode= picks the first checkpoint "
+               "at or after that episode)")
 
 
 # -- several processes (jax.distributed) -------------------------------------------------------------
