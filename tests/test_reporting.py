@@ -99,3 +99,29 @@ def test_zoom_limits_keep_the_close_curves_or_else_all():
     assert 0.9 < lo < 0.95 and 1.0 < hi < 1.01
     lo, hi = plotting.zoom_limits([flat(320.0), flat(190.0), flat(110.0)])  # none close to the best: all
     assert lo < 110.0 and hi > 320.0 and hi - lo < 1.2 * 210.0
+
+
+def test_plot_warns_about_curves_that_do_not_match_and_says_where_it_wrote(tmp_path, capsys, monkeypatch):
+    """A 4-episode 2-learner maze run, a 6-episode 3-learner crawl sweep of 3 settings: the command
+    names each difference, says what a sweep's curve is, and prints the absolute path it wrote."""
+    from wfjax.cli.commands import plot
+
+    _run(tmp_path, "a", [(0, 1)] * 4)
+    (tmp_path / "a" / "config.yaml").write_text("method: {name: dcob}\ntask: {name: nav}\n")
+    _run(tmp_path, "b", [(0, 1)] * 6)
+    (tmp_path / "b" / "returns.csv").write_text("episode,learner0,learner1,learner2\n" +
+                                                "".join(f"{e},0,1,2\n" for e in range(1, 7)))
+    (tmp_path / "b" / "config.yaml").write_text("method: {name: wfdcob}\ntask: {name: crawl}\n"
+                                                "sweep: {alpha0: [0.1, 0.2, 0.3], tau0: null}\n")
+    monkeypatch.chdir(tmp_path)
+    assert plot([str(tmp_path / "a"), str(tmp_path / "b") + ":B", "--out", "fig.png", "--zoom-from", "-1"]) == 0
+    out, err = capsys.readouterr()
+    warnings = err.splitlines()
+    assert warnings == ["warning: the runs differ in episodes: dcob 4, B 6",
+                        "warning: the runs differ in task: dcob nav, B crawl",
+                        "warning: the runs differ in learners: dcob 2, B 3",
+                        "warning: B is a sweep of 3 settings (alpha0): its curve is the mean over all of them "
+                        "(its curve.png and sweep.md show each setting)"]
+    assert out.strip() == f"wrote {(tmp_path / 'fig.png').resolve()}" and (tmp_path / "fig.png").is_file()
+    assert plot([str(tmp_path / "a"), str(tmp_path / "a") + ":again", "--out", str(tmp_path / "same.png")]) == 0
+    assert capsys.readouterr().err == ""  # matching runs: no warning

@@ -128,11 +128,16 @@ def plot(argv: list[str] | None = None) -> int:
         print(f"error: {bad}", file=sys.stderr)
         return 2
     try:
-        overlay_runs(a.runs, a.out, a.title, None if a.zoom_from < 0 else a.zoom_from, not a.linear_x,
-                     ci=a.ci, smooth=a.smooth)
+        warnings = overlay_runs(a.runs, a.out, a.title, None if a.zoom_from < 0 else a.zoom_from, not a.linear_x,
+                                ci=a.ci, smooth=a.smooth)
     except (OSError, ValueError) as e:  # missing runs, unwritable --out
         print(f"error: {e}", file=sys.stderr)
         return 2
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    from pathlib import Path
+
+    print(f"wrote {Path(a.out).resolve()}")
     return 0
 
 

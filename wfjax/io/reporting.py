@@ -59,16 +59,39 @@ def ci_band(returns: np.ndarray, window: int = 1) -> tuple[np.ndarray, np.ndarra
     return mean, mean - half, mean + half
 
 
+def mismatches(runs: dict[str, dict]) -> list[str]:
+    """What makes the curves of ``runs`` (label → :func:`load_run`) unlike each other: different
+    episode counts, tasks or learner counts, and sweeps (whose one curve pools their settings)."""
+    def differ(what: str, value) -> list[str]:
+        vals = {k: value(r) for k, r in runs.items()}
+        if len(set(vals.values())) < 2:
+            return []
+        return [f"the runs differ in {what}: " + ", ".join(f"{k} {v}" for k, v in vals.items())]
+
+    out = differ("episodes", lambda r: r["returns"].shape[1])
+    out += differ("task", lambda r: (r["config"].get("task") or {}).get("name"))
+    out += differ("learners", lambda r: r["returns"].shape[0])
+    for k, r in runs.items():
+        sweep = {key: v for key, v in (r["config"].get("sweep") or {}).items() if v}
+        if sweep:
+            n = int(np.prod([len(v) for v in sweep.values()]))
+            out.append(f"{k} is a sweep of {n} settings ({', '.join(sweep)}): its curve is the mean over all of them "
+                       f"(its curve.png and sweep.md show each setting)")
+    return out
+
+
 def overlay_runs(specs: list[str], out, title: str = "", zoom_from: float | None = 0.5, log_x: bool = True,
-                 ci: bool = False, smooth: int = 1):
+                 ci: bool = False, smooth: int = 1) -> list[str]:
     """Overlay the mean-return curves of ``RUN_DIR[:LABEL]`` specs into ``out``; with ``ci`` each curve
-    gets its 95 % confidence band over learners, curves averaged over ``smooth`` episodes first."""
-    curves, bands = {}, {}
+    gets its 95 % confidence band over learners, curves averaged over ``smooth`` episodes first.
+    Returns the warnings of :func:`mismatches`."""
+    curves, bands, runs = {}, {}, {}
     for spec in specs:
         path, _, label = spec.partition(":")
         run = load_run(path)
         m = run["config"]["method"]
         label = label or (m["name"] if m["name"] != "wf" else f"WF-{m['wires']}")
+        runs[label] = run
         r = run["returns"]
         if ci or smooth > 1:
             curves[label], lo, hi = ci_band(r[:, ~np.isnan(r).any(axis=0)], smooth)
@@ -76,6 +99,7 @@ def overlay_runs(specs: list[str], out, title: str = "", zoom_from: float | None
         else:
             curves[label] = np.nanmean(r, axis=0) if np.isnan(r).any() else r.mean(axis=0)
     plotting.overlay(curves, out, title, zoom_from, log_x, bands=bands if ci else None)
+    return mismatches(runs)
 
 
 def table(root, specs: list[str]) -> str:
