@@ -110,6 +110,7 @@ class Run:
         self.lock = RunLock(self.dir, held_elsewhere=not sharding.is_primary())
         self._read = None  # the last carry's counters on the host (:meth:`_counters`)
         self._pick = None  # the compiled pick of :meth:`_latest_returns`
+        self._window = None  # (width, the compiled slice of :meth:`_episode_window`)
         self.programs = None  # a ProgramCache for the chunk (:meth:`compile`); the training command sets one
 
     def carry_shapes(self, n: int | None = None, episodes: int | None = None):
@@ -417,7 +418,7 @@ class Run:
     def _episode_window(self, carry, lo: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(returns, lengths, outcomes) of episodes ``lo .. lo + width − 1`` (0-based) of every real
         learner, sliced on the devices (compiled once per ``width``): ``width`` columns reach the host."""
-        if getattr(self, "_window", (None,))[0] != width:
+        if self._window is None or self._window[0] != width:
             def window(tables, start):
                 return tuple(jax.lax.dynamic_slice_in_dim(a, start, width, axis=1) for a in tables)
 
@@ -443,9 +444,10 @@ class Run:
         codes = ((OUTCOME_SUCCESS,) if self.env.capabilities.goal_state else ()) + \
             (OUTCOME_FAILURE, OUTCOME_TIMEOUT, OUTCOME_INVALID)
         counters = lambda c: (self._counters(c[0])[0], self._live(c[0]), self._counters(c[0])[2].sum())  # noqa: E731
-        return tensorboard.LiveLog(self.dir, self.loop.episodes, min(self.chunk, 256), counters,
-                                   lambda c, lo: self._episode_window(c, lo, min(self.chunk, 256, self.loop.episodes)),
-                                   taus, groups, codes, carry, write=sharding.is_primary())
+        width = min(self.chunk, 256, self.loop.episodes)  # a chunk of N iterations ends at most N episodes
+        return tensorboard.LiveLog(self.dir, self.loop.episodes, width, counters,
+                                   lambda c, lo: self._episode_window(c, lo, width), taus, groups, codes, carry,
+                                   write=sharding.is_primary())
 
     def _progress_stats(self, carry) -> tuple[int, int, float]:
         """(episodes of the slowest learner, total env steps, mean return of every learner's latest episode)."""
