@@ -117,7 +117,9 @@ def test_plain_progress_every_n_seconds():
 
 
 def test_tensorboard_without_tensorboardx_is_a_one_line_error(tmp_path, capsys, monkeypatch):
-    monkeypatch.setitem(sys.modules, "tensorboardX", None)  # import fails
+    for name in ["tensorboardX", "tensorboardX.proto", "tensorboardX.record_writer",
+                 *[m for m in sys.modules if m.startswith("tensorboardX.")]]:
+        monkeypatch.setitem(sys.modules, name, None)  # importing it fails
     assert train_main(["log.tensorboard=true", "progress=false", f"out={tmp_path}", "name=r"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "error: log.tensorboard=true needs tensorboardX: pip install 'wfjax[tensorboard]' " \

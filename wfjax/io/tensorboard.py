@@ -1,5 +1,6 @@
 """Live metrics of a training run as TensorBoard event files (``log.tensorboard=true``;
-docs/live_metrics.md), written with tensorboardX (the optional extra ``wfjax[tensorboard]``).
+docs/live_metrics.md), written with tensorboardX's event protocol buffers and record checksum (the
+optional extra ``wfjax[tensorboard]``), synchronously (:class:`EventFile`).
 
 At every chunk boundary the episodes that every learner has completed since the last boundary are
 logged, one step per episode (the x-axis is the episode, as in ``returns.csv`` and ``curve.png``):
@@ -35,21 +36,67 @@ MISSING = "log.tensorboard=true needs tensorboardX: pip install 'wfjax[tensorboa
 
 
 def require():
-    """tensorboardX's ``SummaryWriter`` (an ImportError with the one-line :data:`MISSING` without it)."""
+    """tensorboardX's event protocol buffers and record checksum (an ImportError with the one-line
+    :data:`MISSING` without it)."""
     try:
-        from tensorboardX import SummaryWriter
+        from tensorboardX.proto import event_pb2, summary_pb2
+        from tensorboardX.record_writer import masked_crc32c
     except ImportError:
         raise ImportError(MISSING) from None
-    return SummaryWriter
+    return event_pb2, summary_pb2, masked_crc32c
+
+
+class EventFile:
+    """One ``events.out.tfevents.*`` file written synchronously (tensorboardX's protocol buffers and
+    TFRecord checksum; its ``SummaryWriter`` hands every event to a background process through a
+    queue of ten, which costs more than the chunk's reads here). ``flush`` makes what was added
+    visible to TensorBoard; ``close`` also syncs it to disk. ``purge_step``: TensorBoard hides what
+    earlier files logged from that step on (a resumed run)."""
+
+    def __init__(self, folder: Path, purge_step: int | None = None):
+        import socket
+
+        self.pb, self.summary_pb, self.crc = require()
+        folder.mkdir(parents=True, exist_ok=True)
+        # TensorBoard reads every file whose name holds "tfevents"; the microseconds keep a resumed
+        # session's file apart from the last one's, and name order is time order
+        self.path = folder / f"events.out.tfevents.{time.time():.6f}.{socket.gethostname()}.wfjax"
+        self.file = open(self.path, "wb")
+        self._write(self.pb.Event(wall_time=time.time(), file_version="brain.Event:2"))
+        if purge_step is not None:
+            self._write(self.pb.Event(wall_time=time.time(), step=purge_step,
+                                      session_log=self.pb.SessionLog(status=self.pb.SessionLog.START)))
+
+    def _write(self, event) -> None:
+        data = event.SerializeToString()
+        header = len(data).to_bytes(8, "little")
+        self.file.write(header + self.crc(header).to_bytes(4, "little") + data + self.crc(data).to_bytes(4, "little"))
+
+    def add(self, step: int, scalars: dict[str, float], wall_time: float | None = None) -> None:
+        """One event at ``step`` holding every tag → value of ``scalars``."""
+        values = [self.summary_pb.Summary.Value(tag=k, simple_value=float(v)) for k, v in scalars.items()]
+        self._write(self.pb.Event(wall_time=time.time() if wall_time is None else wall_time, step=int(step),
+                                  summary=self.summary_pb.Summary(value=values)))
+
+    def flush(self) -> None:
+        self.file.flush()
+
+    def close(self) -> None:
+        import os
+
+        self.file.flush()
+        os.fsync(self.file.fileno())
+        self.file.close()
 
 
 def episode_scalars(returns: np.ndarray, lengths: np.ndarray, outcomes: np.ndarray,
-                    outcome_codes: Sequence[int]) -> dict[str, float]:
-    """The per-episode tags of one episode over a group of learners (1-D arrays, one value per learner)."""
-    out = {"return/mean": float(np.mean(returns)), "return/min": float(np.min(returns)),
-           "return/max": float(np.max(returns)), "length/mean": float(np.mean(lengths))}
+                    outcome_codes: Sequence[int]) -> dict[str, np.ndarray]:
+    """The per-episode tags over a group of learners: (learners, episodes) arrays in, one value per
+    episode (column) out."""
+    out = {"return/mean": returns.mean(0), "return/min": returns.min(0), "return/max": returns.max(0),
+           "length/mean": lengths.mean(0)}
     for c in outcome_codes:
-        out[f"outcome/{OUTCOME_NAMES[c]}"] = float(np.mean(outcomes == c))
+        out[f"outcome/{OUTCOME_NAMES[c]}"] = (outcomes == c).mean(0)
     return out
 
 
@@ -76,71 +123,71 @@ class LiveLog:
         self.groups, self.codes, self.clock = groups, tuple(outcome_codes), clock
         ep, live, steps = counters(carry)
         self.next = self._slowest(ep, live)  # 0-based index of the next episode to log
+        window(carry, 0)  # compiles the read before the loop's clock starts
         self.last = (self.clock(), int(ep.sum()), int(steps))
-        self.writers = None
+        self.files = None
         if write:
-            writer = require()
-            # purge_step: on resume, drop what an earlier session logged past the checkpoint resumed from
-            self.writers = [writer(str(Path(run_dir) / sub), purge_step=self.next + 1 if self.next else None,
-                                   flush_secs=3600) for sub, _ in groups]
+            # on resume, TensorBoard drops what an earlier session logged past the checkpoint resumed from
+            self.files = [EventFile(Path(run_dir) / sub, self.next + 1 if self.next else None) for sub, _ in groups]
 
     @staticmethod
     def _slowest(ep: np.ndarray, live: np.ndarray) -> int:
         return int(ep[live].min() if live.any() else ep.min())
 
-    def _add(self, scalars: dict[str, float], step: int, g: int) -> None:
-        if self.writers is not None:
-            for tag, v in scalars.items():
-                self.writers[g].add_scalar(tag, v, step)
-
     def after_chunk(self, state) -> None:
         ep, live, steps = self.counters(state.carry)
         done = min(self._slowest(ep, live), self.episodes)
+        now = time.time()
         while self.next < done:
             lo = min(self.next, self.episodes - self.width)
-            r, ln, oc = self.window(state.carry, lo)
             hi = min(done, lo + self.width)
-            for e in range(self.next, hi):
-                for g, (_, idx) in enumerate(self.groups):
-                    idx = idx[live[idx]]
-                    if len(idx):
-                        self._add(episode_scalars(r[idx, e - lo], ln[idx, e - lo], oc[idx, e - lo], self.codes), e + 1, g)
+            r, ln, oc = (a[:, self.next - lo:hi - lo] for a in self.window(state.carry, lo))
+            for g, (_, idx) in enumerate(self.groups):
+                idx = idx[live[idx]]
+                if len(idx) and self.files is not None:
+                    cols = episode_scalars(r[idx], ln[idx], oc[idx], self.codes)
+                    for j, e in enumerate(range(self.next, hi)):
+                        self.files[g].add(e + 1, {k: v[j] for k, v in cols.items()}, now)
             self.next = hi
-        now, total_ep, total_steps = self.clock(), int(ep.sum()), int(steps)
-        dt = max(now - self.last[0], 1e-9)
-        self._add({"speed/episodes_per_s": (total_ep - self.last[1]) / dt,
-                   "speed/control_steps_per_s": (total_steps - self.last[2]) / dt}, done, 0)
-        self.last = (now, total_ep, total_steps)
+        if self.files is None:
+            return
+        t, total_ep, total_steps = self.clock(), int(ep.sum()), int(steps)
+        dt = max(t - self.last[0], 1e-9)
+        self.files[0].add(done, {"speed/episodes_per_s": (total_ep - self.last[1]) / dt,
+                                 "speed/control_steps_per_s": (total_steps - self.last[2]) / dt}, now)
+        self.last = (t, total_ep, total_steps)
         tau = self.taus(ep)
         for g, (_, idx) in enumerate(self.groups):
             idx = idx[live[idx]]
             if len(idx):
-                self._add({"temperature/mean": float(tau[idx].mean()), "temperature/min": float(tau[idx].min()),
-                           "temperature/max": float(tau[idx].max())}, done, g)
-        if self.writers is not None:
-            for w in self.writers:
-                w.flush()
+                self.files[g].add(done, {"temperature/mean": tau[idx].mean(), "temperature/min": tau[idx].min(),
+                                         "temperature/max": tau[idx].max()}, now)
+            self.files[g].flush()
 
     def close(self) -> None:
-        if self.writers is not None:
-            for w in self.writers:
-                w.close()
-            self.writers = None
+        if self.files is not None:
+            for f in self.files:
+                f.close()
+            self.files = None
 
 
 def read_scalars(path) -> dict[str, dict[int, float]]:
     """tag → {step: value} of the scalar events of every ``events.out.tfevents.*`` file directly in
-    ``path`` (the TFRecord framing read by hand: length, its CRC, the record, its CRC), later files
-    and later events overriding earlier ones."""
-    from tensorboardX.proto import event_pb2
-
+    ``path``, later files and later events overriding earlier ones. The TFRecord framing is read by
+    hand (length, its masked CRC-32C, the record, its masked CRC-32C) and both checksums are checked
+    (a ValueError naming the file and offset otherwise)."""
+    event_pb2, _, crc = require()
     out: dict[str, dict[int, float]] = {}
     for f in sorted(Path(path).glob("events.out.tfevents.*")):
         data, pos = f.read_bytes(), 0
         while pos + 12 <= len(data):
-            n = int.from_bytes(data[pos:pos + 8], "little")
-            ev = event_pb2.Event.FromString(data[pos + 12:pos + 12 + n])
-            pos += 12 + n + 4
+            header, n = data[pos:pos + 8], int.from_bytes(data[pos:pos + 8], "little")
+            record = data[pos + 12:pos + 12 + n]
+            if crc(header) != int.from_bytes(data[pos + 8:pos + 12], "little") or \
+                    crc(record) != int.from_bytes(data[pos + 12 + n:pos + 16 + n], "little"):
+                raise ValueError(f"{f}: bad TFRecord checksum at byte {pos}")
+            ev = event_pb2.Event.FromString(record)
+            pos += 16 + n
             for v in ev.summary.value:
                 out.setdefault(v.tag, {})[int(ev.step)] = float(v.simple_value)
     return out
