@@ -132,8 +132,9 @@ def test_rollouts_batch_the_single_episode(nav_run):
     (["run=/nonexistent/run"], "does not exist"),
     (["run=X", "episodes=0"], "episodes must be >= 1"),
     (["run=X", "boltzmann=maybe"], "true or false"),
-    (["run=X", "colour=red"], "unknown option 'colour'; valid keys at top level: boltzmann, episodes, fps, "
-                              "max_steps, pictures, run, seed, step, video, video_format"),
+    (["run=X", "colour=red"], "unknown option 'colour'; valid keys at top level: boltzmann, episode, episodes, fps, "
+                              "list_checkpoints, max_steps, pictures, run, seed, step, video, video_format"),
+    (["run=X", "episode=-1"], "episode must be >= 0, got -1"),
     (["run=X", "episodes"], "arguments must be key=value overrides, got 'episodes'"),
     (["run=X", "video_format=avi"], "video_format must be gif or mp4, got 'avi'"),
     (["run=X", "step=-1"], "step must be >= 0, got -1"),
