@@ -19,8 +19,8 @@ from typing import Callable, Mapping
 import jax
 import numpy as np
 
-from ..core.schema import CheckpointConfig, checkpoint_config
-from ..io import plotting, runfiles
+from ..core.schema import CheckpointConfig, LogConfig, checkpoint_config
+from ..io import plotting, runfiles, sweep
 from ..io.checkpoint import TrainingInterrupted
 from ..io.rundir import RunLock
 from ..train import hostloop, sharding
@@ -62,6 +62,7 @@ class Run(Batch):
         self.lock = NoLock() if self.dir is None else RunLock(self.dir, held_elsewhere=not sharding.is_primary())
         self.episodes = None  # the logs of the last :meth:`train` (:class:`wfjax.io.runfiles.Episodes`)
         self.summary = None  # and its summary (summary.json's content)
+        self._window = None  # (width, the compiled slice of :meth:`_episode_window`)
 
     def write_start(self):
         if self.dir is not None and sharding.is_primary():  # several processes: process 0 writes the run folder
@@ -80,11 +81,16 @@ class Run(Batch):
                                        counts=None if counts is None else np.asarray(counts)[: self.n],
                                        diverged=None if diverged is None else np.asarray(diverged)[: self.n])
         self.episodes = eps
+        goal = self.env.capabilities.goal_state
         if self.dir is None or not sharding.is_primary():
-            return runfiles.summarize(eps, summary_extra)
+            return runfiles.summarize(eps, summary_extra, goal)
         c = self.config
-        sweep_of = (self.settings, self.seeds) if len(self.settings) > 1 or c.sweep else None
-        return runfiles.write_logs(self.dir, eps, summary_extra, f"{c.method.name} on {c.task}", sweep_of)
+        return runfiles.write_logs(self.dir, eps, summary_extra, f"{c.method.name} on {c.task}", self.sweep_of, goal)
+
+    @property
+    def sweep_of(self) -> tuple[list[dict], int] | None:
+        """(settings, seeds) of a sweep (:mod:`wfjax.io.sweep`), None for a plain run."""
+        return (self.settings, self.seeds) if len(self.settings) > 1 or self.config.sweep else None
 
     def nav_figure(self, params, compiled=None):
         """map.png: every learner's greedy path from its own start (keys: :meth:`map_keys`);
@@ -98,8 +104,9 @@ class Run(Batch):
         steps = ep.steps[:, 0]
         paths = [ep.observations[s, 0, : int(steps[s]) + 1] for s in range(self.n)]
         ok = int((ep.outcomes == 2).sum())
-        plotting.nav_map(self.dir / "map.png", self.env, self.aset.net, paths,
-                         f"greedy paths after training ({ok}/{self.n} reach the goal)")
+        title = f"greedy paths after training ({ok}/{self.n} reach the goal)"
+        groups = sweep.path_groups(self.dir, paths, self.seeds) if self.sweep_of else None
+        plotting.nav_map(self.dir / "map.png", self.env, self.aset.net, None if groups else paths, title, groups)
 
     # -- checkpoints, resume (wfjax.io.checkpoint) ------------------------------------------------------
     @classmethod
@@ -161,7 +168,8 @@ class Run(Batch):
 
     def train(self, progress: bool = True, carry=None, on_chunk=None,
               checkpoint: CheckpointConfig | Mapping | None = None,
-              resume: bool = False, time_limit: float | None = None, on_nonfinite: str = "stop") -> dict:
+              resume: bool = False, time_limit: float | None = None, on_nonfinite: str = "stop",
+              log: LogConfig | Mapping | None = None) -> dict:
         """Train to the end; returns the summary. ``on_chunk(carry, chunks_done)`` is called after
         every chunk (``chunks_done`` counts from the start of the run, resumed or not).
 
@@ -182,18 +190,60 @@ class Run(Batch):
         frozen, its outcome marked "diverged", the others train on). Either way the logs keep every
         learner's completed episodes.
 
+        ``log`` (a :class:`wfjax.core.schema.LogConfig` or a mapping of its keys): plain progress
+        lines when stderr is not a terminal, TensorBoard event files (:mod:`wfjax.io.tensorboard`).
+
         The run folder is locked (``<run dir>/.lock``) while training; a second process training
         into it gets a one-line :class:`wfjax.io.rundir.RunFolderError`."""
         if on_nonfinite not in ("stop", "drop"):
             raise ValueError(f"on_nonfinite must be stop or drop, got {on_nonfinite!r}")
         if self.dir is None and (checkpoint is not None or resume):
             raise ValueError("checkpoint= and resume= need a run folder: this run has none (run_dir=None)")
-        opts = TrainOptions(progress, on_chunk, checkpoint_config(checkpoint), resume, time_limit, on_nonfinite)
+        log = LogConfig.from_mapping(log) if isinstance(log, Mapping) else log
+        if log is not None and log.tensorboard:
+            from ..io.tensorboard import require
+
+            require()  # before anything is compiled
+        opts = TrainOptions(progress, on_chunk, checkpoint_config(checkpoint), resume, time_limit, on_nonfinite, log)
         self.lock.acquire()
         try:
             return self._train(opts, carry)
         finally:
             self.lock.release()
+
+    def _episode_window(self, carry, lo: int, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(returns, lengths, outcomes) of episodes ``lo .. lo + width − 1`` (0-based) of every real
+        learner, sliced on the devices (compiled once per ``width``): ``width`` columns reach the host."""
+        if self._window is None or self._window[0] != width:
+            def window(tables, start):
+                return tuple(jax.lax.dynamic_slice_in_dim(a, start, width, axis=1) for a in tables)
+
+            self._window = (width, jax.jit(window))
+        rec = carry[1]
+        host = sharding.to_host(self._window[1]((rec.returns, rec.lengths, rec.outcomes), lo))
+        return tuple(a[: self.n] for a in host)
+
+    def _live_log(self, carry):
+        """The ``log.tensorboard`` hook (:class:`wfjax.io.tensorboard.LiveLog`): the run's learners in
+        the run folder and, for a sweep, each setting's in ``settings/<setting>/``."""
+        from ..envs.base import OUTCOME_FAILURE, OUTCOME_INVALID, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
+        from ..io import tensorboard
+
+        table = self.learner_table()
+        tau0, rate, floor = (np.asarray([r[k] for r in table], np.float32) for k in ("tau0", "tau_decay", "tau_min"))
+        # τ0·exp(−δτ·N_eps), floored (eq. 18; wfjax.core.learner.decayed), on the host
+        taus = lambda ep: np.maximum(tau0 * np.exp(-rate * np.asarray(ep, np.float32)), np.minimum(floor, tau0))  # noqa: E731
+        groups = [("", np.arange(self.n))]
+        if self.sweep_of:
+            groups += [(f"settings/{tensorboard.setting_folder(sweep.label(st))}",
+                        np.arange(i * self.seeds, (i + 1) * self.seeds)) for i, st in enumerate(self.settings)]
+        codes = ((OUTCOME_SUCCESS,) if self.env.capabilities.goal_state else ()) + \
+            (OUTCOME_FAILURE, OUTCOME_TIMEOUT, OUTCOME_INVALID)
+        counters = lambda c: (self._counters(c[0])[0], self._live(c[0]), self._counters(c[0])[2].sum())  # noqa: E731
+        width = min(self.chunk, 256, self.loop.episodes)  # a chunk of N iterations ends at most N episodes
+        return tensorboard.LiveLog(self.dir, self.loop.episodes, width, counters,
+                                   lambda c, lo: self._episode_window(c, lo, width), taus, groups, codes, carry,
+                                   write=sharding.is_primary())
 
     def _train(self, opts: TrainOptions, carry) -> dict:
         from ..io.checkpoint import clean_tmp
@@ -255,10 +305,13 @@ class Run(Batch):
             dropped = lambda c: set(np.flatnonzero(~self._live(c[0])).tolist())  # noqa: E731
             hooks.append(hostloop.DropNotice(dropped, lambda c, new: self._diverged(c[0], new)[0], state.carry,
                                              warn=sharding.note))
+        log = opts.log or LogConfig()
         if opts.progress:
             desc = f"{self.config.method.name}/{self.config.task}"
             hooks.append(hostloop.Progress(self.loop.episodes, desc, self._progress_stats, state.carry,
-                                           show=sharding.is_primary()))
+                                           show=sharding.is_primary(), plain_every_s=log.progress_every_s))
+        if log.tensorboard:
+            hooks.append(self._live_log(state.carry))
         if saver is not None:
             hooks.append(hostloop.CheckpointCadence(saver, opts.every_episodes, opts.every_chunks, self.loop.episodes,
                                                     lambda c: self._slowest(c[0]), self._slowest(state.carry[0]),
@@ -329,6 +382,7 @@ class TrainOptions:
     resume: bool
     time_limit: float | None
     on_nonfinite: str
+    log: LogConfig | None = None  # live metrics (None: the schema's defaults)
 
     @property
     def keep(self) -> int | None:

@@ -458,6 +458,23 @@ def checkpoint_config(checkpoint: CheckpointConfig | Mapping | None) -> Checkpoi
     return checkpoint if checkpoint is not None and checkpoint.enabled else None
 
 
+# -- live metrics (run-time settings; docs/live_metrics.md) -----------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class LogConfig(Section):
+    """What a training run shows and logs while it trains (may change on resume)."""
+
+    section: ClassVar[str] = "log"
+    tensorboard: bool = opt(False, as_bool)  # TensorBoard event files in the run folder at every chunk boundary
+    progress_every_s: float = opt(10.0, _min_interval)  # stderr not a terminal: a plain progress line every S s
+
+    @classmethod
+    def from_mapping(cls, block: Mapping | None):
+        unknown = sorted(set(block or {}) - set(cls.keys()))
+        if unknown:
+            raise ConfigError(f"unknown log setting {unknown[0]!r}; choose from {', '.join(cls.keys())}")
+        return super().from_mapping(block)
+
+
 # -- evaluation (scripts/evaluate.py) ----------------------------------------------------------------
 def _at_least(lo: int, null_ok: bool = False, hi: int = INT32_MAX):
     def conv(key: str, v):
@@ -486,6 +503,8 @@ class EvalConfig(Section):
 
     run: str | None = opt(None, _run_dir)  # the run folder (required)
     step: int | str = opt("latest", _step)  # checkpoint step, or latest
+    episode: int | None = opt(None, _at_least(0, null_ok=True))  # or: the first checkpoint at or after this episode
+    list_checkpoints: bool = opt(False, as_bool)  # print the checkpoints with the episodes they hold, and exit
     episodes: int = opt(10, _at_least(1))  # evaluation episodes per learner
     boltzmann: bool = opt(False, as_bool)  # also the Boltzmann policy at each learner's τ
     seed: int = opt(0, _at_least(0, hi=SEED_MAX))  # a 32-bit PRNG seed
@@ -497,6 +516,9 @@ class EvalConfig(Section):
 
     def check(self) -> None:
         _check(self.video_format in ("gif", "mp4"), f"video_format must be gif or mp4, got {self.video_format!r}")
+        _check(self.step == "latest" or self.episode is None,
+               f"step={self.step} and episode={self.episode}: give one of them (episode= picks the first checkpoint "
+               "at or after that episode)")
 
 
 # -- several processes (jax.distributed) -------------------------------------------------------------
