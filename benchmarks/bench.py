@@ -130,7 +130,7 @@ def record_window(trainer, carry, iterations: int):
     import jax.numpy as jnp
 
     from wfjax.core.batching import microbatched
-    from wfjax.train.trainer import Carry
+    from wfjax.train.state import Carry
 
     env = trainer.env
 

@@ -3,7 +3,7 @@ own ``Trainer._decide_some`` (the numbers behind issue 12's "decision cost" note
 results/README.md).
 
 * ``gather``: the trainer's passes with the slots moved by one gather / scatter per leaf (the
-  default before the unrolled row copies of ``wfjax.train.trainer.slot_moves``, and still the way
+  default before the unrolled row copies of ``wfjax.train.schedules.slot_moves``, and still the way
   above ``UNROLLED_SLOTS`` slots).
 
 * ``sequential``: the waiting learners decide one at a time in one ``while_loop``, each reading its
@@ -36,8 +36,10 @@ import jax.numpy as jnp
 from benchmarks.bench import command_line, trainer_rate
 from wfjax.cli.run import machine
 from wfjax.io.runfiles import atomic_write
-from wfjax.train import trainer as trainer_module
-from wfjax.train.trainer import Carry, Passes, Trainer, episode_flags
+from wfjax.train import schedules
+from wfjax.train.schedules import Passes
+from wfjax.train.state import Carry, episode_flags
+from wfjax.train.trainer import Trainer
 
 DEFAULT = Trainer._decide_some
 
@@ -93,8 +95,8 @@ def switch(self: Trainer, batch, rec) -> Carry:
     return Carry(out.batch, out.records)
 
 
-# variant: (the decision phase, trainer.UNROLLED_SLOTS while it runs)
-UNROLLED = trainer_module.UNROLLED_SLOTS
+# variant: (the decision phase, schedules.UNROLLED_SLOTS while it runs)
+UNROLLED = schedules.UNROLLED_SLOTS
 VARIANTS = {"default": (DEFAULT, UNROLLED), "gather": (DEFAULT, 0), "sequential": (sequential, UNROLLED),
             "switch": (switch, UNROLLED)}
 
@@ -116,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         for r in range(a.rounds):
             for m in a.methods.split(","):
                 for v in a.variants.split(","):
-                    Trainer._decide_some, trainer_module.UNROLLED_SLOTS = VARIANTS[v]
+                    Trainer._decide_some, schedules.UNROLLED_SLOTS = VARIANTS[v]
                     t = trainer_rate([f"task={a.task}", f"method={m}", "physics=mujoco"], a.batch, a.iterations,
                                      a.repeats)
                     row = {"round": r, "method": m, "variant": v, "control_steps_per_s": t["control_steps_per_s"],
@@ -124,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                     rows.append(row)
                     print(json.dumps(row), flush=True)
     finally:
-        Trainer._decide_some, trainer_module.UNROLLED_SLOTS = DEFAULT, UNROLLED
+        Trainer._decide_some, schedules.UNROLLED_SLOTS = DEFAULT, UNROLLED
     if a.out is not None:
         a.out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(a.out, json.dumps({"command": command_line(), "machine": machine(), "task": a.task,

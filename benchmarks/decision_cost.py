@@ -23,7 +23,7 @@ import numpy as np
 from wfjax.cli.train import compose
 from wfjax.cli.run import Run, machine
 from wfjax.io.runfiles import atomic_write
-from wfjax.train.trainer import episode_flags
+from wfjax.train.state import episode_flags
 
 
 def ms_per_call(f, *args, n: int = 200) -> float:

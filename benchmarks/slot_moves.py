@@ -7,7 +7,7 @@ the trace, Q again) and written back; 200 passes in one compiled scan, the state
 move the slots:
 
 * ``gather``: one gather / scatter per array (``a[idx]``, ``a.at[idx].set``; the trainer before
-  ``wfjax.train.trainer.slot_moves``);
+  ``wfjax.train.schedules.slot_moves``);
 * ``unrolled``: the trainer's ``slot_moves`` (for rows this large and up to ``UNROLLED_SLOTS`` slots:
   G ``dynamic_slice`` row copies concatenated, G ``dynamic_update_slice`` back);
 * ``loop``: the same row copies in two ``fori_loop`` s;
@@ -33,8 +33,8 @@ import jax.numpy as jnp
 from benchmarks.bench import command_line
 from wfjax.cli.run import machine
 from wfjax.io.runfiles import atomic_write
-from wfjax.train import trainer as trainer_module
-from wfjax.train.trainer import slot_moves
+from wfjax.train import schedules
+from wfjax.train.schedules import slot_moves
 
 PASSES = 200
 
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args(argv)
     if a.unrolled_slots is not None:
-        trainer_module.UNROLLED_SLOTS = a.unrolled_slots
+        schedules.UNROLLED_SLOTS = a.unrolled_slots
     A, F = (int(v) for v in a.shape.split(","))
     k1, k2 = jax.random.split(jax.random.PRNGKey(0))
     theta0 = jax.random.normal(k1, (a.batch, A, F), jnp.float32)
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.out is not None:
         a.out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(a.out, json.dumps({"command": command_line(), "machine": machine(), "batch": a.batch,
-                                        "slots": a.slots, "unrolled_slots": trainer_module.UNROLLED_SLOTS, "shape": [A, F], "passes": PASSES, "rows": rows,
+                                        "slots": a.slots, "unrolled_slots": schedules.UNROLLED_SLOTS, "shape": [A, F], "passes": PASSES, "rows": rows,
                                         "date": time.strftime("%Y-%m-%d %H:%M:%S")}, indent=1))
     return 0
 

@@ -22,7 +22,7 @@ from wfjax.core import ngnet
 from wfjax.io import checkpoint as ck
 from wfjax.cli.train import compose, train_main
 from wfjax.cli.run import Run
-from wfjax.train.trainer import Carry
+from wfjax.train.state import Carry
 from _shared import shared_once  # noqa: E402
 
 
@@ -496,8 +496,8 @@ def _at(tree, path):
 def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_path):
     """A committed Fig. 5 checkpoint (written with the flat 21-field learner state) restores into
     the nested state: every stored field, read back raw by its stored name, is the field that
-    ``training.STORED`` maps it to; the learners then train on and their greedy policy evaluates."""
-    from wfjax.train import trainer as training
+    ``ck.STORED`` maps it to; the learners then train on and their greedy policy evaluates."""
+    from wfjax.train import state, trainer as training
     from wfjax.train.rollout import rollouts
 
     if not (COMMITTED / "checkpoints").is_dir():
@@ -512,12 +512,12 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     shutil.copytree(COMMITTED / "checkpoints", run_dir / "checkpoints")
     run = Run.from_dir(run_dir)
     carry, meta, step = run.restore()
-    assert isinstance(carry, training.Carry) and isinstance(carry.learners, training.LearnerState)
+    assert isinstance(carry, state.Carry) and isinstance(carry.learners, state.LearnerState)
     ckpts = run.checkpoints(keep=None, create=False)
     raw = ckpts.manager.restore(step, args=ckpts.ocp.args.Composite(state=ckpts.ocp.args.StandardRestore()))["state"]
-    assert set(raw) == {"0", "1"} and set(raw["0"]) == set(training.STORED)
+    assert set(raw) == {"0", "1"} and set(raw["0"]) == set(ck.STORED)
     n = run.n  # the run's learners; a process with more CPU devices pads the batch after them
-    for name, (part, field) in training.STORED.items():
+    for name, (part, field) in ck.STORED.items():
         got = getattr(carry.learners, part) if field is None else getattr(getattr(carry.learners, part), field)
         for path, leaf in jax.tree_util.tree_flatten_with_path(got)[0]:
             if leaf.size:
@@ -554,14 +554,12 @@ FORMAT1_FIELDS = ("params", "trace", "hyper", "key", "env", "x", "phi", "choice"
 def test_stored_layout_maps_every_field_once(tmp_path):
     """The nested state and the stored flat layout map one to one: every leaf once, the names of
     format 1, and back to the same state; a carry saved and restored by orbax comes back equal."""
-    from wfjax.train import trainer as training
-
     run = make_run(tmp_path, "lay", ["method=wfdcob"])
     carry = run.init()
-    flat = training.stored(carry.learners)
+    flat = ck.stored(carry.learners)
     assert tuple(flat) == FORMAT1_FIELDS
     assert len(jax.tree.leaves(flat)) == len(jax.tree.leaves(carry.learners))
-    back = training.from_stored(flat)
+    back = ck.from_stored(flat)
     assert jax.tree.structure(back) == jax.tree.structure(carry.learners)
     assert all(a is b for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(carry.learners)))
     named = ck.to_named(carry)

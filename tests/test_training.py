@@ -25,7 +25,7 @@ from wfjax.core import ngnet
 from wfjax.cli.train import compose
 from wfjax.envs.base import OUTCOME_FAILURE, OUTCOME_SUCCESS, OUTCOME_TIMEOUT
 from wfjax.cli.run import NonFiniteError, Run
-from wfjax.train.trainer import UNROLLED_ROW_BYTES, UNROLLED_SLOTS, slot_moves
+from wfjax.train.schedules import UNROLLED_ROW_BYTES, UNROLLED_SLOTS, slot_moves
 from _shared import shared_once  # noqa: E402
 
 

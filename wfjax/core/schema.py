@@ -361,7 +361,7 @@ class RunConfig(Section):
     seeds: int = opt(25, as_int)  # learners trained together (vmapped) in one compiled loop
     seed: int = opt(0, as_int)  # master seed; learner s uses fold_in(PRNGKey(seed), s)
     episodes: int = opt(1000, as_int)  # episodes per learner
-    chunk: int = opt(500, as_int)  # scan iterations per compiled chunk
+    chunk: int = opt(500, as_int)  # loop iterations per compiled chunk at most (it stops once every learner is done)
     bf: str | None = opt(None, _bf)  # basis functions: None = the task's set, or a .dat file
     devices: int | None = opt(None, as_opt_int)  # shard the learner axis over this many devices (None: all)
     pad: bool = opt(True, as_bool)  # pad the batch to a multiple of the device count
@@ -375,7 +375,9 @@ class RunConfig(Section):
         _check(self.episodes >= 1, f"episodes must be >= 1, got {self.episodes}")
         _check(self.episodes <= INT32_MAX, f"episodes must be at most {INT32_MAX} (int32 episode counters), "
                                            f"got {self.episodes}")
-        _check(self.chunk >= 1, f"chunk must be >= 1, got {self.chunk}")
+        _check(1 <= self.chunk <= INT32_MAX, f"chunk must be 1 to {INT32_MAX} (iterations of one compiled chunk, an "
+                                             f"int32 counter; a chunk stops early once every learner is done), "
+                                             f"got {self.chunk}")
         _check(self.devices is None or self.devices >= 1, f"devices must be >= 1 or null, got {self.devices}")
         _check(self.physics in PHYSICS, f"physics must be one of {', '.join(PHYSICS)}, got {self.physics!r}")
         _check(self.physics_threads is None or self.physics_threads >= 1,

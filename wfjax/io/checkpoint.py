@@ -7,7 +7,7 @@ chunk boundary (the step number is the number of chunks done since the start of 
                                 traces, hyper-parameters, environment state, RNG keys, counters and
                                 the per-episode return / length / outcome buffers (StandardSave of
                                 the carry as nested dicts by field name, ``0/params/theta``: the
-                                learner state flat by the names of ``training.STORED``, whatever
+                                learner state flat by the names of :data:`STORED`, whatever
                                 its grouping in memory; leaves of size zero, which orbax cannot
                                 store, are rebuilt from the target)
     checkpoints/<step>/meta/    JSON: the resolved config, its hash, chunks and episodes done, why
@@ -37,10 +37,41 @@ import numpy as np
 import yaml
 
 from ..core import ngnet
-from ..train.trainer import Carry, LearnerState, from_stored, stored
+from ..train.state import Agent, Action, Carry, Choice, Episode, LearnerState
 
 FORMAT = 1
 COMMIT_FILE = "commit_success.txt"
+
+# The on-disk layout of a learner's state (format 1): flat by these field names, the carry as the
+# pair (learners, records) (``0/params/theta``, ``1/returns``). Stored name -> (part, field) of
+# :class:`wfjax.train.state.LearnerState`.
+STORED: dict[str, tuple[str, str | None]] = {
+    "params": ("agent", "params"), "trace": ("agent", "trace"), "hyper": ("agent", "hyper"),
+    "key": ("agent", "key"), "env": ("env", None), "x": ("x", None), "phi": ("choice", "phi"),
+    "choice": ("choice", "i"), "u": ("choice", "u"), "q_sel": ("choice", "q"), "v_sel": ("choice", "v"),
+    "g_dq": ("choice", "g_dq"), "g_rest": ("choice", "g_rest"), "exe": ("action", "exe"), "R": ("action", "R"),
+    "waiting": ("action", "waiting"), "ep_over": ("ep", "over"), "episode": ("ep", "n"),
+    "ep_return": ("ep", "ret"), "ep_steps": ("ep", "steps"), "bad_episode": ("ep", "bad"),
+    "env_steps": ("ep", "env_steps")}
+PARTS = {"agent": Agent, "choice": Choice, "action": Action, "ep": Episode}
+
+
+def stored(L: LearnerState) -> dict:
+    """``L`` in the stored layout (:data:`STORED`)."""
+    return {name: getattr(L, part) if field is None else getattr(getattr(L, part), field)
+            for name, (part, field) in STORED.items()}
+
+
+def from_stored(flat: dict) -> LearnerState:
+    """Inverse of :func:`stored`."""
+    parts: dict = {part: {} for part in PARTS}
+    top = {}
+    for name, (part, field) in STORED.items():
+        if field is None:
+            top[part] = flat[name]
+        else:
+            parts[part][field] = flat[name]
+    return LearnerState(**{p: PARTS[p](**v) for p, v in parts.items()}, **top)
 
 
 class CheckpointError(RuntimeError):
@@ -231,7 +262,7 @@ def _layout_node(t) -> bool:
 
 def to_layout(tree):
     """``tree`` in the on-disk layout: every learner state flat by its stored names
-    (:func:`wfjax.train.trainer.stored`), every carry a plain pair (learners, records)."""
+    (:func:`stored`), every carry a plain pair (learners, records)."""
     def f(t):
         if isinstance(t, Carry):
             return stored(t.learners), t.records

@@ -13,7 +13,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..core.batching import chunk_size, microbatched
-from .trainer import Action, Episode, LearnerState, Trainer
+from .state import Action, Episode, LearnerState
+from .trainer import Trainer
 
 
 class Episodes(NamedTuple):
