@@ -343,3 +343,31 @@ def test_slot_moves_take_and_put_the_rows_of_the_slots(G, row):
     expect = a.copy()
     expect[idx] = v
     np.testing.assert_array_equal(np.asarray(put(a, idx, v)), expect)
+
+
+@pytest.mark.parametrize("sync", [True, False])
+def test_a_chunk_stops_once_every_learner_is_done(sync):
+    """A chunk is a loop bounded by its iterations that stops as soon as no learner is active: with
+    the largest count it ends after n iterations, n - 1 leave a learner active, and its carry equals
+    that of n + 5 plain iterations (``lax.scan`` of ``Trainer.iteration``): a finished learner (and a
+    padding one) is a fixed point, so stopping early changes nothing."""
+    from wfjax.cli import config as config_mod
+    from wfjax.train.trainer import CHUNK_MAX, Trainer, bounded_loop
+
+    c = config_mod.build(compose(["method=wfdcob", "seeds=3", "episodes=3", f"loop.sync_actions={str(sync).lower()}"]))
+    tr = Trainer(c.env, c.aset, c.learner, c.loop)
+    carry = jax.vmap(tr.init_learner, in_axes=(0, None, 0))(jax.random.split(jax.random.PRNGKey(1), 4), None,
+                                                            np.array([False, False, False, True]))
+    loop = jax.jit(lambda c, k: bounded_loop(tr.iteration, tr.busy, c, k))
+    full, n = loop(carry, CHUNK_MAX)
+    n = int(n)
+    assert 3 <= n < 100_000 and not tr.busy(full)
+    assert np.asarray(full.learners.episode).tolist() == [3, 3, 3, 3]
+    part, m = loop(carry, n - 1)
+    assert int(m) == n - 1 and tr.busy(part)
+    plain = jax.jit(lambda c: jax.lax.scan(lambda c, _: (tr.iteration(c), None), c, None, length=n + 5)[0])(carry)
+    assert jax.tree.structure(full) == jax.tree.structure(plain)
+    for a, b in zip(jax.tree.leaves(full), jax.tree.leaves(plain)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="1 to 2147483647"):
+        tr.run_chunk(carry, CHUNK_MAX + 1)

@@ -29,17 +29,16 @@ from .state import Action, Agent, Carry, Choice, Decision, Episode, LearnerState
 CHUNK_MAX = INT32_MAX  # iterations of one chunk at most (the loop counter is an int32)
 
 
-def bounded_loop(step, busy, carry, iterations: int):
-    """``step`` applied to ``carry`` up to ``iterations`` times, stopping as soon as ``busy(carry)``
-    is false (checked before every step): one ``lax.while_loop`` with an int32 counter."""
-    if not 1 <= iterations <= CHUNK_MAX:
-        raise ValueError(f"a chunk runs 1 to {CHUNK_MAX} iterations, got {iterations}")
-
+def bounded_loop(step, busy, carry, iterations):
+    """``step`` applied to ``carry`` up to ``iterations`` (an int32, may be traced) times, stopping
+    as soon as ``busy(carry)`` is false (checked before every step): one ``lax.while_loop`` with an
+    int32 counter. Returns (the carry, the steps taken)."""
     def more(c):
         i, carry = c
         return (i < iterations) & busy(carry)
 
-    return jax.lax.while_loop(more, lambda c: (c[0] + 1, step(c[1])), (jnp.int32(0), carry))[1]
+    n, carry = jax.lax.while_loop(more, lambda c: (c[0] + 1, step(c[1])), (jnp.int32(0), carry))
+    return carry, n
 
 
 class Trainer:
@@ -136,6 +135,9 @@ class Trainer:
         micro-batches of learners where ``loop.microbatch`` asks for them (see
         :mod:`wfjax.core.batching`; each micro-batch stops on its own; each learner's results do
         not change)."""
+        if not 1 <= iterations <= CHUNK_MAX:
+            raise ValueError(f"a chunk runs 1 to {CHUNK_MAX} iterations, got {iterations}")
+
         def chunk(batch, rec):
-            return bounded_loop(self.iteration, self.busy, Carry(batch, rec), iterations)
+            return bounded_loop(self.iteration, self.busy, Carry(batch, rec), iterations)[0]
         return microbatched(chunk, self.loop.microbatch)(*carry)
