@@ -168,7 +168,8 @@ def main() -> None:
                                               "learner_control_steps": steps})
 
 
-LEARNING = {"trainer.py", "semimdp.py", "schedules.py", "state.py", "learner.py", "wirefit.py", "ngnet.py", "action_sets.py", "trajectory.py"}
+LEARNING = {"trainer.py", "semimdp.py", "schedules.py", "state.py", "learner.py", "wirefit.py", "ngnet.py",
+            "action_sets.py", "trajectory.py"}
 ENV = {"humanoid.py", "humanoid_model.py", "nav.py"}
 
 
