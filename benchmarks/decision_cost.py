@@ -22,7 +22,7 @@ import numpy as np
 import wfjax
 from wfjax.train.batch import machine
 from wfjax.io.runfiles import atomic_write
-from wfjax.train.trainer import episode_flags
+from wfjax.train.state import episode_flags
 
 
 def ms_per_call(f, *args, n: int = 200) -> float:

@@ -22,7 +22,7 @@ from wfjax.core import ngnet
 from wfjax.io import checkpoint as ck
 from wfjax.cli.train import compose, train_main
 from wfjax.cli.run import Run
-from wfjax.train.trainer import Carry
+from wfjax.train.state import Carry
 from _shared import shared_once  # noqa: E402
 
 
@@ -496,10 +496,10 @@ def _at(tree, path):
 def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_path):
     """A committed Fig. 5 checkpoint (written with the flat 21-field learner state and the humanoid
     state of the "flags" layout) restores into the nested state: every stored field, read back raw
-    by its stored name, is the field that ``training.STORED`` maps it to, the jump's task state the
+    by its stored name, is the field that ``ck.STORED`` maps it to, the jump's task state the
     stored head_hit / limb_hit, its reward-term sums 0; the learners then train on and their greedy
     policy evaluates."""
-    from wfjax.train import trainer as training
+    from wfjax.train import state, trainer as training
     from wfjax.train.rollout import rollouts
 
     if not (COMMITTED / "checkpoints").is_dir():
@@ -514,12 +514,12 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
     shutil.copytree(COMMITTED / "checkpoints", run_dir / "checkpoints")
     run = Run.from_dir(run_dir)
     carry, meta, step = run.restore()
-    assert isinstance(carry, training.Carry) and isinstance(carry.learners, training.LearnerState)
+    assert isinstance(carry, state.Carry) and isinstance(carry.learners, state.LearnerState)
     ckpts = run.checkpoints(keep=None, create=False)
     raw = ckpts.manager.restore(step, args=ckpts.ocp.args.Composite(state=ckpts.ocp.args.StandardRestore()))["state"]
-    assert set(raw) == {"0", "1"} and set(raw["0"]) == set(training.STORED)
+    assert set(raw) == {"0", "1"} and set(raw["0"]) == set(ck.STORED)
     n = run.n  # the run's learners; a process with more CPU devices pads the batch after them
-    for name, (part, field) in training.STORED.items():
+    for name, (part, field) in ck.STORED.items():
         got = getattr(carry.learners, part) if field is None else getattr(getattr(carry.learners, part), field)
         if name == "env":  # the fields stored by name; the task flags and term sums below
             got = {f.name: getattr(got, f.name) for f in dataclasses.fields(got) if f.name not in ("task", "terms")}
@@ -642,14 +642,12 @@ FORMAT1_FIELDS = ("params", "trace", "hyper", "key", "env", "x", "phi", "choice"
 def test_stored_layout_maps_every_field_once(tmp_path):
     """The nested state and the stored flat layout map one to one: every leaf once, the names of
     format 1, and back to the same state; a carry saved and restored by orbax comes back equal."""
-    from wfjax.train import trainer as training
-
     run = make_run(tmp_path, "lay", ["method=wfdcob"])
     carry = run.init()
-    flat = training.stored(carry.learners)
+    flat = ck.stored(carry.learners)
     assert tuple(flat) == FORMAT1_FIELDS
     assert len(jax.tree.leaves(flat)) == len(jax.tree.leaves(carry.learners))
-    back = training.from_stored(flat)
+    back = ck.from_stored(flat)
     assert jax.tree.structure(back) == jax.tree.structure(carry.learners)
     assert all(a is b for a, b in zip(jax.tree.leaves(back), jax.tree.leaves(carry.learners)))
     named = ck.to_named(carry)
