@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from wfjax.cli.train import configure
 from wfjax.cli.config import ConfigError
 
-# every key of wfjax/configs/config.yaml and of the nav task / method files reachable by an override
+# every key of configs/config.yaml and of the nav task / method files reachable by an override
 KEYS = ["seeds", "seed", "episodes", "chunk", "name", "progress", "time_limit_s", "bf", "devices", "cpu_devices",
         "pad", "overwrite", "on_nonfinite", "method", "task",
         *(f"learner.{k}" for k in ("gamma", "lam", "alpha0", "alpha_decay", "alpha_min", "tau0", "tau_decay", "tau_min")),

@@ -78,7 +78,7 @@ def _airborne(env, state, vx=0.0, vy=0.0, dz=0.05):
 
 
 def test_model_loads_in_mujoco_and_mjx():
-    m = hm.load_mj_model(hm.PhysicsConfig(dt=DT))
+    m = hm.load_mj_model(hm.PhysicsConfig(physics_dt=DT))
     assert (m.nbody, m.njnt, m.nu, m.nq, m.nv) == (19, 18, 17, 24, 23)
     mm = mjx.put_model(m)
     d = mjx.make_data(mm)
@@ -87,7 +87,7 @@ def test_model_loads_in_mujoco_and_mjx():
 
 
 def test_total_mass_and_standing_geometry():
-    m = hm.load_mj_model(hm.PhysicsConfig(dt=DT))
+    m = hm.load_mj_model(hm.PhysicsConfig(physics_dt=DT))
     assert math.isclose(float(m.body_mass.sum()), 1.2, rel_tol=1e-6)
     assert math.isclose(float(m.body_mass[1]), 0.356253, rel_tol=1e-4)
     d = mujoco.MjData(m)
@@ -100,7 +100,7 @@ def test_total_mass_and_standing_geometry():
 
 def test_sign_convention_positive_shoulder_swings_arm_forward_and_up():
     """+J1 target: the left forearm moves to +x and up (ref. §1.4), knees flex with negative angles."""
-    m = hm.load_mj_model(hm.PhysicsConfig(dt=DT))
+    m = hm.load_mj_model(hm.PhysicsConfig(physics_dt=DT))
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)
     x0 = d.xipos[m.body("L4").id].copy()

@@ -21,16 +21,21 @@ def python(code: str, **env) -> subprocess.CompletedProcess:
                           env=dict(os.environ, **env))
 
 
-def test_configs_are_package_data():
+def test_configs_are_at_the_top_of_the_checkout_and_package_data_of_the_wheel():
+    """configs/ is what a checkout composes; pyproject.toml maps it into the wheel as wfjax/configs
+    (.ci/wheel_check trains from an installed wheel), and lists every package."""
     from wfjax.cli import config
 
-    pkg = REPO / "wfjax"
-    assert config.CONFIG_DIR == pkg / "configs" and (config.CONFIG_DIR / "config.yaml").is_file()
-    patterns = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["wfjax"]
-    yamls = {p.relative_to(pkg) for p in config.CONFIG_DIR.rglob("*.yaml")}
-    covered = {p.relative_to(pkg) for pat in patterns for p in pkg.glob(pat)}
+    assert config.CONFIG_DIR == REPO / "configs" and (config.CONFIG_DIR / "config.yaml").is_file()
+    assert not (REPO / "wfjax" / "configs").exists()
+    tool = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert tool["package-dir"] == {"wfjax.configs": "configs"}
+    patterns = tool["package-data"]["wfjax.configs"]
+    yamls = set(config.CONFIG_DIR.rglob("*.yaml"))
+    covered = {p for pat in patterns for p in config.CONFIG_DIR.glob(pat)}
     assert yamls and yamls <= covered, yamls - covered
-    assert not (REPO / "configs").exists()
+    packages = {"wfjax", *(f"wfjax.{p.name}" for p in (REPO / "wfjax").iterdir() if (p / "__init__.py").exists())}
+    assert set(tool["packages"]) == packages | {"wfjax.configs", "wfjax.assets", "wfjax.data"}
 
 
 LAYERS = ["core", "envs", "train", "io", "cli"]  # each imports only those before it (core and envs: only themselves)
@@ -75,10 +80,7 @@ def test_console_commands_point_at_functions():
 
 
 def test_benchmarks_are_a_package_of_the_checkout_not_of_the_wheel():
-    from setuptools import find_packages
-
-    include = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]["find"]["include"]
-    packages = find_packages(REPO, include=include)
+    packages = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
     assert "wfjax.envs" in packages and not [p for p in packages if p.startswith("benchmarks")]
     modules = sorted(p.stem for p in (REPO / "benchmarks").glob("*.py") if p.stem != "__init__")
     assert "bench" in modules and "results_fingerprint" in modules and not (REPO / "wfjax" / "bench.py").exists()

@@ -74,14 +74,6 @@ def test_bad_physics_values_are_one_line_errors(override, words):
     assert "\n" not in str(info.value)
 
 
-def test_the_config_and_the_env_allow_the_same_physics_values():
-    """The list is written twice (envs import no other layer of wfjax); the two copies must agree."""
-    from wfjax.core import schema
-    from wfjax.envs import humanoid_physics
-
-    assert schema.PHYSICS == humanoid_physics.PHYSICS
-
-
 def test_physics_auto_is_c_mujoco_on_the_cpu():
     c = build(compose(["task=crawl", "seeds=1"]))
     env = c.env

@@ -1,7 +1,8 @@
-"""One source for every default (issue 15, item 5): the YAML files under wfjax/configs/ hold the keys
-hydra needs, with exactly the defaults of wfjax.core.schema; a YAML null is allowed only where a task file
-sets the value; task files set only what differs from the defaults; every section checks its values
-with one-line errors in ``__post_init__``."""
+"""One definition of every option (issues 15 and 35): the dataclasses of wfjax.core.schema hold each
+option's default, conversion, allowed values and help; the YAML files under configs/ hold no default
+(hydra learns the keys from configs generated from the schema, wfjax.cli.options); task files set only
+what differs from the defaults; every section checks its values with one-line errors in
+``__post_init__``."""
 
 from __future__ import annotations
 
@@ -16,18 +17,15 @@ from hypothesis import strategies as st
 
 from wfjax.core import schema
 from wfjax.cli.config import CONFIG_DIR, ConfigError, choices
-
-TOP = (schema.RunConfig, schema.Session)
-SECTIONS = {"learner": schema.LearnerConfig, "loop": schema.LoopConfig, "checkpoint": schema.CheckpointConfig,
-            "distributed": schema.DistributedConfig}
-NOT_FROM_YAML = {"learner": ("grad_clip", "trace_max"), "loop": ("episodes",)}  # set from other sections
+from wfjax.cli.train import compose
+from wfjax.envs.options import TASK_OPTIONS, defaults as env_defaults
 
 
 def load(name: str) -> dict:
     return yaml.safe_load((CONFIG_DIR / f"{name}.yaml").read_text())
 
 
-TASKS = {t: load(f"task/{t}") for t in choices("task")}
+TASKS = {t: compose([f"task={t}"])["task"] for t in choices("task")}  # each task's block, shared parts included
 
 
 def default(cls, key):
@@ -43,60 +41,16 @@ def same(a, b) -> bool:
     return a == b or (isinstance(a, float) and isinstance(b, float) and math.isinf(a) and a == b)
 
 
-def task_sets(where: str, key: str, method: str | None = None) -> list[str]:
-    """Tasks whose file sets ``key`` of section ``where`` (top, learner, loop or method)."""
-    out = []
-    for name, t in TASKS.items():
-        per = (t.get("per_method") or {})
-        blocks = {"top": [t], "loop": [t], "learner": [t.get("learner") or {}, *per.values()],
-                  "method": [per.get(method) or {}]}[where]
-        if any(b.get(key) is not None for b in blocks):
-            out.append(name)
-    return out
-
-
-def check_block(block: dict, cls, where: str, method: str | None = None, ignore=()) -> None:
-    """Every key of ``cls`` is in ``block`` with its default (null: only where a task sets it)."""
-    missing = set(cls.keys()) - set(block) - set(ignore)
-    assert not missing, f"{where}: keys of {cls.__name__} missing in the YAML: {sorted(missing)}"
-    for key in cls.keys():
-        if key in ignore:
-            continue
-        value, want = block[key], default(cls, key)
-        if value is None and want is not None:
-            assert task_sets(where, key, method), f"{where}.{key}: null in the YAML, but no task sets it " \
-                                                  f"(the default is {want!r})"
-        else:
-            assert same(value, want), f"{where}.{key}: YAML {value!r} != {cls.__name__} default {want!r}"
-
-
-def test_config_yaml_holds_the_schema_defaults():
-    cfg = load("config")
-    top = {k: v for k, v in cfg.items() if k not in ("defaults", "sweep", *SECTIONS)}
-    keys = {k for cls in TOP for k in cls.keys()}
-    assert set(top) == keys, f"top-level keys: YAML only {sorted(set(top) - keys)}, schema only {sorted(keys - set(top))}"
-    for cls in TOP:
-        check_block({k: top[k] for k in cls.keys()}, cls, "top")
-    for name, cls in SECTIONS.items():
-        ignore = NOT_FROM_YAML.get(name, ())
-        assert set(cfg[name]) == set(cls.keys()) - set(ignore), name
-        check_block(cfg[name], cls, name, ignore=ignore)
-    assert tuple(cfg["sweep"]) == schema.LearnerConfig.SWEEPABLE and all(v is None for v in cfg["sweep"].values())
-
-
-@pytest.mark.parametrize("method", choices("method"))
-def test_method_yaml_holds_the_schema_defaults(method):
-    block = load(f"method/{method}")
-    cls = schema.METHODS[block.pop("name")]
-    assert cls.name == method and set(block) == set(cls.keys()), sorted(set(block) ^ set(cls.keys()))
-    check_block(block, cls, "method", method)
-
-
-def test_evaluate_yaml_holds_the_schema_defaults():
-    block = load("evaluate")
-    assert set(block) == set(schema.EvalConfig.keys())
-    for key, value in block.items():
-        assert same(value, default(schema.EvalConfig, key)), key
+def test_the_yaml_files_hold_no_option_defaults():
+    """config.yaml, evaluate.yaml and the method files name the generated key configs and hold no
+    option (a value there would be a second definition); a task file's env block, if any, no env default."""
+    for name in ["config", "evaluate", *(f"method/{m}" for m in choices("method"))]:
+        assert set(load(name)) == {"defaults"}, (name, sorted(load(name)))
+    for path in sorted((CONFIG_DIR / "task").glob("*.yaml")):
+        block = yaml.safe_load(path.read_text())
+        for key, value in (block.get("env") or {}).items():
+            cls = TASK_OPTIONS["crawl"] if path.stem == "_humanoid" else TASK_OPTIONS[block["name"]]
+            assert not same(value, env_defaults(cls).get(key, object())), f"{path.name}: env.{key} repeats the default"
 
 
 @pytest.mark.parametrize("task", list(TASKS))
@@ -117,11 +71,20 @@ def test_task_files_only_override(task):
             assert not same(value, default(owner, key)), f"{task}.per_method.{method}.{key} repeats the default"
 
 
-def test_the_old_triple_defaults_are_one():
-    """decide_fraction and tau0 used to have 3 and 4 defaults; the YAML keeps the keys only."""
-    assert schema.LoopConfig(episodes=1).decide_fraction == 0.125 == load("config")["loop"]["decide_fraction"]
-    assert load("config")["learner"]["tau0"] is None and schema.LearnerConfig().tau0 == 0.03
-    assert "tau0" not in (TASKS["nav"].get("learner") or {})
+def test_a_task_value_wins_over_the_default_and_the_command_line_over_both():
+    """The composed config holds null for a layered option, so a value added to a task file takes effect
+    (formerly config.yaml's copy of the default shadowed it)."""
+    from wfjax.cli.options import sections
+
+    cfg = compose(["task=crawl", "method=dcob"])
+    assert cfg["learner"]["gamma"] is None and cfg["method"]["intervals"] is None
+    cfg["task"]["learner"]["gamma"] = 0.95
+    s = sections(cfg)
+    assert (s.learner.gamma, s.learner.tau0, s.learner.tau_decay) == (0.95, 5.0, 0.004)
+    assert s.method.intervals == (0.075, 0.1, 0.2) and s.method.abbreviate_distance == "state"
+    s = sections(compose(["task=crawl", "method=dcob", "learner.tau0=1", "method.intervals=[0.5]"]))
+    assert (s.learner.tau0, s.method.intervals, s.run.seeds) == (1.0, (0.5,), 10)
+    assert sections(compose(["task=nav"])).learner.tau0 == schema.LearnerConfig().tau0 == 0.03
 
 
 F32 = "a finite float32 number (0, or 1.2e-38 to 3.4e+38 in magnitude)"
@@ -132,7 +95,6 @@ F32 = "a finite float32 number (0, or 1.2e-38 to 3.4e+38 in magnitude)"
     (schema.LoopConfig, dict(episodes=1, microbatch="some"), "loop.microbatch must be an integer, got 'some'"),
     (schema.LoopConfig, dict(episodes=1, microbatch=-2), "loop.microbatch must be >= 0 (0: off) or auto, got -2"),
     (schema.RunConfig, dict(seeds=0), "seeds must be >= 1, got 0"),
-    (schema.RunConfig, dict(physics="gpu"), "physics must be one of auto, mujoco, mjx, got 'gpu'"),
     (schema.RunConfig, dict(bf=1), "bf must be a path to a .dat file or null, got 1"),
     (schema.LearnerConfig, dict(gamma="abc"), "learner.gamma must be a number, got 'abc'"),
     (schema.LearnerConfig, dict(grad_clip=[1]), "method.grad_clip must be a number, got [1]"),

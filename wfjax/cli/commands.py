@@ -15,13 +15,6 @@ import contextlib
 import gc
 import sys
 
-TRAIN_DOC = """Train DCOB / WF-DCOB / wire-fitting learners: ``wfjax-train method=wfdcob task=nav``
-(or ``python scripts/train.py ...``). Overrides are hydra-style ``key=value`` (see wfjax/configs/).
-Writes a run folder under ``out`` (runs/)."""
-
-EVALUATE_DOC = """Evaluate a run's checkpoint: ``wfjax-evaluate run=<run dir> [step=<chunk>|latest]
-[episodes=10] [boltzmann=true] [video=<learner>]`` (see wfjax/cli/evaluate.py)."""
-
 PLOT_DOC = """Overlay learning curves of run folders (Fig. 3 / Fig. 5 style).
 
     wfjax-plot --out results/nav/fig3.png --title "navigation" \\
@@ -66,19 +59,38 @@ def _argv(argv: list[str] | None) -> list[str]:
     return sys.argv[1:] if argv is None else list(argv)
 
 
-def _help(argv: list[str], doc: str) -> bool:
-    """Print ``doc`` for ``-h``/``--help`` (the key=value commands have no argparse)."""
-    if any(a in ("-h", "--help") for a in argv):
-        print(doc)
-        return True
-    return False
+def _help(argv: list[str], command: str) -> int | None:
+    """``-h``/``--help`` (every option with its default or, with overrides such as ``task=jump
+    method=wfdcob``, the value it resolves to, and its meaning) and ``--cfg`` / ``--cfg job`` (the
+    resolved config) of a key=value command (:mod:`wfjax.cli.options`; no JAX): the exit code, or
+    None for neither."""
+    flags = [a for a in argv if a.startswith("-")]
+    if not flags:
+        return None
+    rest = [a for a in argv if not a.startswith("-") and a not in ("job", "all")]
+    from ..core.schema import ConfigError
+    from . import options
+
+    try:
+        if any(a in ("-h", "--help") for a in flags):
+            print(options.help_text(command, rest))
+        elif any(a in ("--cfg", "--cfg=job", "-c") for a in flags):
+            print(options.cfg_text(command, rest))
+        else:
+            print(f"error: unknown flag {flags[0]!r}; use --help, --cfg or key=value overrides", file=sys.stderr)
+            return 2
+    except Exception as e:  # noqa: BLE001 - a bad override: hydra's or the schema's error, in one line
+        text = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        print(f"error: {text}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def train(argv: list[str] | None = None) -> int:
     """``wfjax-train key=value ...``: exit code 0, 2 (bad input), 3 (non-finite stop) or 130 (Ctrl-C)."""
     own, argv = argv is None, _argv(argv)
-    if _help(argv, TRAIN_DOC):
-        return 0
+    if (code := _help(argv, "train")) is not None:
+        return code
     with process_gc(own):
         from ..train.devices import (configure_compile_cache, configure_from_argv, distributed_from_argv,
                                      join_processes, program_cache_dir)
@@ -95,8 +107,8 @@ def train(argv: list[str] | None = None) -> int:
 def evaluate(argv: list[str] | None = None) -> int:
     """``wfjax-evaluate run=<run dir> ...``: a per-seed table and ``evaluation.json``."""
     own, argv = argv is None, _argv(argv)
-    if _help(argv, EVALUATE_DOC):
-        return 0
+    if (code := _help(argv, "evaluate")) is not None:
+        return code
     with process_gc(own):
         from ..train.devices import configure_compile_cache, configure_from_argv
 

@@ -1,4 +1,4 @@
-"""From a composed config (``wfjax/configs/``) to a typed :class:`Config`: the validated sections of
+"""From a composed config (``configs/``) to a typed :class:`Config`: the validated sections of
 :mod:`wfjax.core.schema` (the only defaults) and the env and action set they build.
 
 Precedence for every value: the command line / config file when not null, else the task's
@@ -18,44 +18,35 @@ import numpy as np
 from ..core import ngnet
 from ..core.action_sets import ACTION_SETS
 from ..core.batching import auto_cap
-from ..core.schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool,
-                           as_f32, as_float, as_int32, as_list, as_str, method_config)
+from ..core.schema import (ConfigError, LearnerConfig, MethodConfig, LoopConfig, RunConfig, Session, as_bool,
+                           as_f32, as_float, as_int32, as_list, as_str)
 from ..envs import TASKS, build_env
-
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"  # wfjax/configs, package data (also in a wheel)
+from ..envs.options import TASK_OPTIONS, option_fields
+from .options import CONFIG_DIR, choices, sections
 
 __all__ = ["CONFIG_DIR", "Config", "ConfigError", "build", "choices", "make_env", "make_basis"]
-
-
-def choices(group: str) -> list[str]:
-    return sorted(p.stem for p in (CONFIG_DIR / group).glob("*.yaml"))
-
-
-HUMANOID_ENV = {"gains": str, "physics_dt": float, "iterations": int, "ls_iterations": int, "self_collision": bool,
-                "armature": float, "max_time": float, "friction": float, "contact_timeconst": float,
-                "contact_dampratio": float, "noslip_iterations": int, "cone": str,
-                "collide_all": bool}
-
-
-NAV_ENV = {"start": "point", "goal": "point", "goal_radius": float, "max_power": float, "wind1": float,
-           "wind2": float, "step_cost": float, "exit_penalty": float, "goal_reward": float, "max_time": float,
-           "walls": bool}
-
-ENV_OPTIONS = {"nav": NAV_ENV, "crawl": HUMANOID_ENV, "jump": HUMANOID_ENV}  # task -> task.env keys and types
 
 
 def _as_point(key: str, v) -> tuple[float, float]:
     return tuple(as_f32(key, x) for x in as_list(key, v, 2))
 
 
+# an env option's conversion by its annotation (numbers: finite float32 or int32), null passing through
+_CONV = {"float": as_f32, "int": as_int32, "bool": as_bool, "str": as_str, "tuple[float, float]": _as_point}
+
+
+def env_option_types(task: str) -> dict[str, str]:
+    """``task.env`` key -> its type (the annotation of its field in the env's options dataclass,
+    :mod:`wfjax.envs.options`)."""
+    return {f.name: str(f.type).removesuffix(" | None") for f in option_fields(TASK_OPTIONS[task])}
+
+
 def _env_options(opts: dict, types: dict) -> dict:
-    """task.env of a task, each value checked for its type (numbers: finite float32 or int32; one-line
-    errors naming the key)."""
+    """task.env of a task, each value checked for its type (one-line errors naming the key)."""
     unknown = sorted(set(opts) - set(types))
     if unknown:
         raise ConfigError(f"unknown task.env key {unknown[0]!r}; valid keys: {', '.join(types)}")
-    conv = {float: as_f32, int: as_int32, bool: as_bool, str: as_str, "point": _as_point}
-    return {k: None if v is None else conv[types[k]](f"task.env.{k}", v) for k, v in opts.items()}
+    return {k: None if v is None else _CONV[types[k]](f"task.env.{k}", v) for k, v in opts.items()}
 
 
 def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
@@ -64,7 +55,7 @@ def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
     name = task["name"]
     if not isinstance(name, str) or name not in TASKS:
         raise ConfigError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
-    kwargs = _env_options(dict(task.get("env") or {}), ENV_OPTIONS[name])  # null passes through: "the MJCF's value" / "task default"
+    kwargs = _env_options(dict(task.get("env") or {}), env_option_types(name))  # null passes through: "the MJCF's value" / "task default"
     try:
         return build_env(name, physics, physics_threads, **kwargs)
     except (TypeError, ValueError) as e:
@@ -150,14 +141,7 @@ def build(cfg: dict) -> Config:
     """Validate a composed config (plain dict) into a :class:`Config`. Each value is the first that
     is not null of: the command line / config file, the task's ``per_method`` entry, the task's own
     section, the default of :mod:`wfjax.core.schema`."""
-    method, task = dict(cfg["method"]), dict(cfg["task"])
-    per = dict((task.get("per_method") or {}).get(method.get("name")) or {})
-    run = RunConfig.layered(cfg, {k: task.get(k) for k in ("seeds", "episodes", "chunk")})
-    session = Session.from_mapping(cfg)
-    mcfg = method_config(method.get("name"), method, per)
-    learner = LearnerConfig.layered(cfg.get("learner"), per, task.get("learner"), grad_clip=mcfg.grad_clip,
-                                    trace_max=mcfg.trace_max)
-    loop = LoopConfig.layered(cfg.get("loop"), {"sync_actions": task.get("sync_actions")}, episodes=run.episodes)
+    run, session, mcfg, learner, loop, task = sections(cfg)  # wfjax.cli.options.sections: the precedence
     env = make_env(task, run.physics, run.physics_threads or 0)
     if loop.microbatch == "auto":  # the env's cpu_microbatch on the CPU backend (wfjax.core.batching), else off
         loop = dataclasses.replace(loop, microbatch=auto_cap(env))

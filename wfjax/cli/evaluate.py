@@ -31,7 +31,7 @@ class EvaluationError(CheckpointError):
 
 def parse_args(argv: list[str]) -> EvalConfig:
     """``key=value`` arguments of ``scripts/evaluate.py`` (see the module docstring), in the grammar
-    of the training overrides (wfjax/configs/evaluate.yaml), checked by :class:`EvalConfig`."""
+    of the training overrides (configs/evaluate.yaml), checked by :class:`EvalConfig`."""
     from .train import compose
     from .config import ConfigError
 

@@ -1,5 +1,5 @@
 """Command-line entry points (``scripts/train.py``): hydra-style ``key=value`` overrides composed
-with hydra's compose API over ``wfjax/configs/``; every configuration error is one line, before any
+with hydra's compose API over ``configs/`` (:mod:`wfjax.cli.options`); every configuration error is one line, before any
 compilation."""
 
 from __future__ import annotations
@@ -23,28 +23,23 @@ def parse_overrides(argv: list[str], config_name: str = "config") -> list[str]:
         if "=" not in arg or arg.startswith("="):
             hint = f" (a folder: {FOLDER_KEY[config_name]}={arg}?)" if Path(arg).is_dir() else ""
             raise config_mod.ConfigError(f"arguments must be key=value overrides, got {arg!r}{hint}")
-        key, value = arg.split("=", 1)
-        key = key.lstrip("+~")
-        if key in ("method", "task"):
-            options = config_mod.choices(key)
-            if value not in options:
-                raise config_mod.ConfigError(f"unknown {key} {value!r}; choose one of {', '.join(options)}")
+    from .options import check_choices
+
+    check_choices(argv)
     return list(argv)
 
 
 def compose(argv: list[str], config_name: str = "config") -> dict:
-    """Compose ``wfjax/configs/<config_name>.yaml`` (config: training, evaluate: scripts/evaluate.py)
+    """Compose ``configs/<config_name>.yaml`` (config: training, evaluate: scripts/evaluate.py)
     with the overrides into a plain dict: one ``key=value`` grammar for every script."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
     from hydra.errors import HydraException
-    from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
+
+    from .options import hydra_compose
 
     overrides = parse_overrides(argv, config_name)
     try:
-        with initialize_config_dir(config_dir=str(config_mod.CONFIG_DIR), version_base="1.3"):
-            cfg = OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=overrides), resolve=True)
+        cfg = hydra_compose(config_name, overrides)
     except (HydraException, OmegaConfBaseException) as e:
         first = str(e).strip().splitlines()[0]
         m = re.match(r"Could not override '([^']+)'", first)
@@ -76,13 +71,9 @@ def check_shape(cfg: dict, overrides: list[str], config_name: str = "config") ->
 
 def _base_config(overrides: list[str], config_name: str = "config") -> dict:
     """The composed config of the group choices (method=, task=) among ``overrides`` alone."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from omegaconf import OmegaConf
+    from .options import hydra_compose
 
-    groups = [o for o in overrides if o.split("=", 1)[0] in ("method", "task")]
-    with initialize_config_dir(config_dir=str(config_mod.CONFIG_DIR), version_base="1.3"):
-        return OmegaConf.to_container(hydra_compose(config_name=config_name, overrides=groups))
+    return hydra_compose(config_name, [o for o in overrides if o.split("=", 1)[0] in ("method", "task")])
 
 
 def _key_paths(node: dict, prefix: str = "") -> list[str]:

@@ -13,6 +13,7 @@ received while the action ran and γ is applied once per action.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import chex
 import jax
@@ -23,8 +24,8 @@ from .schema import LearnerConfig
 
 @chex.dataclass
 class Hyper:
-    """The sweepable hyper-parameters of one learner, as (traced) scalars: a batch of learners can
-    carry a grid of settings and train in one compiled loop."""
+    """The sweepable hyper-parameters of one learner (``LearnerConfig.SWEEPABLE``), as (traced)
+    scalars: a batch of learners can carry a grid of settings and train in one compiled loop."""
 
     gamma: jax.Array
     lam: jax.Array
@@ -36,7 +37,17 @@ class Hyper:
     tau_min: jax.Array
 
 
-SWEEPABLE = tuple(Hyper.__dataclass_fields__)
+SWEEPABLE = LearnerConfig.SWEEPABLE  # Hyper's fields (tests/test_options.py keeps them equal)
+
+
+class Discount(NamedTuple):
+    """What eq. 1 needs of a learner besides its step size: γ and λ (scalars, possibly traced per
+    learner) and the static replacing-trace clip (inf: accumulating traces). A
+    :class:`~wfjax.core.schema.LearnerConfig` has the same three attributes."""
+
+    gamma: Any
+    lam: Any
+    trace_max: float = math.inf
 
 
 def hyper(cfg: LearnerConfig, **overrides) -> Hyper:
@@ -67,10 +78,12 @@ def clip_scale(norm, max_norm: float):
     return jnp.where(norm < max_norm, 1.0, max_norm / norm)
 
 
-def q_lambda_update(params, trace, grad, q_sa, v_s, reward, v_next, alpha, cfg: LearnerConfig, apply=True):
+def q_lambda_update(params, trace, grad, q_sa, v_s, reward, v_next, alpha, cfg: Discount | LearnerConfig,
+                    apply=True):
     """One Peng's Q(λ) step (eq. 1b-1e). Returns (params, trace, e'_n).
 
-    ``cfg`` supplies gamma, lam (scalars, possibly traced) and the static trace_max.
+    ``cfg`` (a :class:`Discount`, or a LearnerConfig) supplies gamma, lam (scalars, possibly traced)
+    and the static trace_max.
     ``grad`` = ∇_θ Q(x_n, u_n) (already clipped), ``q_sa`` = Q(x_n, u_n), ``v_s`` = V(x_n),
     ``v_next`` = V(x_{n+1}) (0 at a terminal state). With ``trace_max`` finite the trace is a
     replacing trace (elementwise upper clip). Where ``apply`` is false, params and trace come back

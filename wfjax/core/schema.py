@@ -1,18 +1,19 @@
-"""Every configuration default, once: typed, frozen dataclasses, one per config section, each value
-converted and checked in ``__post_init__`` (a one-line :class:`ConfigError` naming the key).
+"""Every configuration option, once: typed, frozen dataclasses, one per config section, each field an
+option (:func:`opt`: default, conversion, allowed values, one-line help), each value converted and
+checked in ``__post_init__`` (a one-line :class:`ConfigError` naming the key).
 
-The YAML files in ``wfjax/configs/`` repeat these defaults only so that hydra knows the keys
-(``key=value`` overrides, "valid keys" messages); ``tests/test_schema.py`` fails when a YAML value
-differs from its default here. A YAML ``null`` means "not set at this level": the value comes from
-the task file (``per_method``, then the task's own section) when it sets one, else from here. The
-task files set only what differs from these defaults, which are the paper's maze values (§V).
+The YAML files in ``configs/`` hold no defaults: hydra learns the keys from configs that
+:mod:`wfjax.cli.options` generates from these classes, where a layered option (run, learner, loop,
+method) is null, meaning "not set at this level": the value comes from the task file (``per_method``,
+then the task's own section) when it sets one, else from here. The task files set only what differs
+from these defaults, which are the paper's maze values (§V). ``--help`` and docs/configuration.md
+are generated from the same fields.
 
 This module imports nothing from wfjax: the learner, the training loop and the action sets build on it.
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 from collections.abc import Mapping
@@ -108,10 +109,15 @@ def _check(ok: bool, message: str) -> None:
         raise ConfigError(message)
 
 
-def opt(default: Any = dataclasses.MISSING, conv=_same, key: str | None = None):
-    """A field with its default (none: required), the conversion of a given value and (when it is
-    not ``<section>.<name>``) the key error messages name."""
-    return dataclasses.field(default=default, metadata={"conv": conv, "key": key})
+def opt(default: Any = dataclasses.MISSING, conv=_same, key: str | None = None, *, help: str,
+        choices: tuple | None = None, sweep: bool = False):
+    """An option: a field with its default (none: required), the conversion of a given value, (when
+    it is not ``<section>.<name>``) the key error messages name, its one-line ``help``, the values
+    it allows when they are a closed set (``choices``, checked by the section) and whether a sweep
+    may vary it. ``--help`` and docs/configuration.md are generated from these
+    (:mod:`wfjax.cli.options`)."""
+    return dataclasses.field(default=default, metadata={"conv": conv, "key": key, "help": help, "choices": choices,
+                                                        "sweep": sweep})
 
 
 class Section:
@@ -124,7 +130,11 @@ class Section:
         for f in dataclasses.fields(self):
             conv = f.metadata.get("conv", _same)
             key = f.metadata.get("key") or (f"{self.section}.{f.name}" if self.section else f.name)
-            object.__setattr__(self, f.name, conv(key, getattr(self, f.name)))
+            value = conv(key, getattr(self, f.name))
+            allowed = f.metadata.get("choices")
+            if allowed is not None and value not in allowed:
+                raise ConfigError(f"{key} must be {alternatives(allowed)}, got {value!r}")
+            object.__setattr__(self, f.name, value)
         self.check()
 
     def check(self) -> None:
@@ -158,6 +168,14 @@ class Section:
         return {k: _plain(getattr(self, k)) for k in self.keys()}
 
 
+def alternatives(values) -> str:
+    """``a or b``, ``one of a, b, c``; ``a, b or null`` where null is allowed."""
+    names = [("null" if v is None else str(v)) for v in values]
+    if len(names) == 2 or None in values:
+        return f"{', '.join(names[:-1])} or {names[-1]}"
+    return f"one of {', '.join(names)}"
+
+
 def _plain(v):
     return [_plain(x) for x in v] if isinstance(v, (tuple, list)) else v
 
@@ -169,19 +187,21 @@ class LearnerConfig(Section):
     the maze's values of §V; ``grad_clip`` and ``trace_max`` come from the method section."""
 
     section: ClassVar[str] = "learner"
-    gamma: float = opt(0.9, as_f32)
-    lam: float = opt(0.9, as_f32)
-    alpha0: float = opt(0.7, as_f32)
-    alpha_decay: float = opt(0.002, as_f32)
-    alpha_min: float = opt(0.0, as_f32)
-    tau0: float = opt(0.03, as_f32)
-    tau_decay: float = opt(0.001, as_f32)
-    tau_min: float = opt(1e-30, as_f32)
-    grad_clip: float = opt(math.inf, as_f32_or_inf, "method.grad_clip")  # C_maxgrad of eq. (17); inf = off
-    trace_max: float = opt(math.inf, as_f32_or_inf, "method.trace_max")  # replacing-trace clip (DCOB: 1.0); inf = accumulating
+    gamma: float = opt(0.9, as_f32, help="discount factor γ per action (eq. 1)", sweep=True)
+    lam: float = opt(0.9, as_f32, help="trace decay λ of Peng's Q(λ) (eq. 1e)", sweep=True)
+    alpha0: float = opt(0.7, as_f32, help="initial step size α0; α = α0·exp(−alpha_decay·N_eps)", sweep=True)
+    alpha_decay: float = opt(0.002, as_f32, help="decay rate of the step size per episode", sweep=True)
+    alpha_min: float = opt(0.0, as_f32, help="floor of the step size", sweep=True)
+    tau0: float = opt(0.03, as_f32, help="initial Boltzmann temperature τ0 (eq. 18); τ = τ0·exp(−tau_decay·N_eps)",
+                      sweep=True)
+    tau_decay: float = opt(0.001, as_f32, help="decay rate of the temperature per episode", sweep=True)
+    tau_min: float = opt(1e-30, as_f32, help="floor of the temperature", sweep=True)
+    grad_clip: float = opt(math.inf, as_f32_or_inf, "method.grad_clip",
+                           help="C_maxgrad of eq. 17 (from the method section; inf: off)")
+    trace_max: float = opt(math.inf, as_f32_or_inf, "method.trace_max",
+                           help="replacing-trace clip (from the method section; inf: accumulating)")
 
-    SWEEPABLE: ClassVar[tuple[str, ...]] = ("gamma", "lam", "alpha0", "alpha_decay", "alpha_min", "tau0",
-                                             "tau_decay", "tau_min")
+    SWEEPABLE: ClassVar[tuple[str, ...]]  # the fields with sweep=True (set below the class)
 
     def check(self) -> None:
         _check(0.0 <= self.gamma < 1.0, f"gamma must be in [0, 1), got {self.gamma}")
@@ -191,17 +211,12 @@ class LearnerConfig(Section):
         for name in ("alpha_decay", "tau_decay", "alpha_min", "tau_min"):
             _check(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
 
-    def traced(self, **values) -> "LearnerConfig":
-        """A copy holding the compiled loop's per-learner values (tracers of a checked
-        LearnerConfig or sweep), which are neither converted nor checked again."""
-        new = copy.copy(self)
-        for k, v in values.items():
-            object.__setattr__(new, k, v)
-        return new
-
     def schedule(self) -> dict[str, float]:
         """The sweepable values (eq. 1 and the α/τ schedules), as in a run's config.yaml."""
         return {k: getattr(self, k) for k in self.SWEEPABLE}
+
+
+LearnerConfig.SWEEPABLE = tuple(f.name for f in dataclasses.fields(LearnerConfig) if f.metadata["sweep"])
 
 
 # -- the training loop ------------------------------------------------------------------------------
@@ -217,14 +232,14 @@ def _microbatch(key: str, v):
 @dataclasses.dataclass(frozen=True)
 class LoopConfig(Section):
     section: ClassVar[str] = "loop"
-    episodes: int = opt(conv=as_int, key="episodes")  # RunConfig.episodes
-    sync_actions: bool = opt(True, as_bool)  # every learner decides at once (nav); humanoid: false
-    finish_action: bool = opt(False, as_bool)  # reference: keep running the action after the episode ends
-    bootstrap_terminal: bool = opt(False, as_bool)  # reference: bootstrap from V(x') at terminal states too
-    select_before_update: bool = opt(False, as_bool)  # reference: choose the next action with the pre-update θ
-    decide_fraction: float = opt(0.125, as_float)  # per-step schedule: decision slots per pass, a fraction of the batch
-    decide_passes: int = opt(0, as_int)  # per-step schedule: passes of decision slots per control step (0: all due)
-    microbatch: int | str = opt("auto", _microbatch)  # learners in consecutive chunks of at most this many (0: one batch)
+    episodes: int = opt(conv=as_int, key="episodes", help="episodes per learner (the top-level episodes=)")
+    sync_actions: bool = opt(True, as_bool, help="every learner decides at once (task default: nav true, humanoid false)")
+    finish_action: bool = opt(False, as_bool, help="reference: keep running the action after the episode ends")
+    bootstrap_terminal: bool = opt(False, as_bool, help="reference: bootstrap from V(x') at terminal states too")
+    select_before_update: bool = opt(False, as_bool, help="reference: choose the next action with the pre-update parameters")
+    decide_fraction: float = opt(0.125, as_float, help="per-step schedule: decision slots per pass, as a fraction of the learners")
+    decide_passes: int = opt(0, as_int, help="per-step schedule: passes of slots per control step (0: until none waits)")
+    microbatch: int | str = opt("auto", _microbatch, help="learners run in consecutive chunks of at most this many (0: off; auto: 32 for the MJX humanoid on the CPU, else off)")
 
     def check(self) -> None:
         _check(0 < self.decide_fraction <= 1, f"loop.decide_fraction must be in (0, 1], got {self.decide_fraction}")
@@ -237,6 +252,7 @@ class LoopConfig(Section):
 
 # -- methods (action sets) ---------------------------------------------------------------------------
 NORMS = ("l2", "max")
+DN_FLOORS = ("eig", "std", "none")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -244,15 +260,11 @@ class TrajectoryConfig(Section):
     """Options of the trajectory methods (DCOB, WF-DCOB): the cubic of eqs. 9-10 and its abbreviation."""
 
     section: ClassVar[str] = "method"
-    norm: str = opt("l2")  # norm of the abbreviation distance and d_n (l2 = paper; max = reference maze)
-    dn_floor: str = opt("eig")  # footnote 1: eig = max eigenvalue of Σ^Q (paper), std = its sqrt (reference)
-    abbreviate: bool = opt(True, as_bool)
-    hold_first: bool = opt(False, as_bool)  # the first command of each action is the current position (reference)
+    norm: str = opt("l2", help="norm of the abbreviation distance and d_n (l2: paper; max: reference maze)", choices=NORMS)
+    dn_floor: str = opt("eig", help="footnote 1: eig = max eigenvalue of Σ^Q (paper), std = its sqrt (reference), none", choices=DN_FLOORS)
+    abbreviate: bool = opt(True, as_bool, help="abbreviate an action when the state is near the target (§III-B)")
+    hold_first: bool = opt(False, as_bool, help="the first command of each action is the current position (reference trajectory generator)")
 
-    def check(self) -> None:
-        _check(self.norm in NORMS, f"method.norm must be l2 or max, got {self.norm!r}")
-        _check(self.dn_floor in ("eig", "std", "none"),
-               f"method.dn_floor must be eig, std or none, got {self.dn_floor!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -260,17 +272,15 @@ class DCOBConfig(TrajectoryConfig):
     """DCOB (§III-B): discrete actions (BF k, interval factor g_ℓ)."""
 
     name: ClassVar[str] = "dcob"
-    intervals: tuple[float, ...] = opt((0.3,), as_floats)  # interval factors g_ℓ
-    abbreviate_distance: str = opt("joints")  # ||C_p(μ_k) − C_p(x)|| (paper) or ||μ_k − x|| ("state", reference crawl)
-    grad_clip: float = opt(math.inf, as_f32_or_inf)  # C_maxgrad of eq. 17 (off for the linear DCOB)
-    trace_max: float = opt(1.0, as_f32_or_inf)  # replacing trace (inf: accumulating)
+    intervals: tuple[float, ...] = opt((0.3,), as_floats, help="interval factors g_ℓ (task default: humanoid [0.075, 0.1, 0.2])")
+    abbreviate_distance: str = opt("joints", help="joints: ||C_p(μ_k) − C_p(x)|| (paper), state: ||μ_k − x|| (reference crawl; task default there)", choices=("joints", "state"))
+    grad_clip: float = opt(math.inf, as_f32_or_inf, help="C_maxgrad of eq. 17 (inf: off, the linear DCOB)")
+    trace_max: float = opt(1.0, as_f32_or_inf, help="replacing trace, clipped elementwise (inf: accumulating traces)")
 
     def check(self) -> None:
         super().check()
         _check(bool(self.intervals) and min(self.intervals) > 0,
                f"method.intervals must be a non-empty list of positive factors, got {list(self.intervals)}")
-        _check(self.abbreviate_distance in ("joints", "state"),
-               f"method.abbreviate_distance must be joints or state, got {self.abbreviate_distance!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -278,24 +288,20 @@ class WFDCOBConfig(TrajectoryConfig):
     """WF-DCOB (§III-C, D): |K||I_R| wires tied to the BFs, U_i = (g_i, q_trg_i), eqs. 13-15."""
 
     name: ClassVar[str] = "wfdcob"
-    interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges)  # I_R
-    Fn: float = opt(1.0, as_f32)  # eq. 13
-    C: float = opt(1e-3, as_f32)  # smoothing factor of eq. 3
-    eps: float = opt(1e-4, as_f32)  # ε of eq. 2
-    interval_unit_from: str = opt("centre")  # centre: T_f = g·δC_p(x, μ_k) (paper); target: g·|q_trg − C_p x|_∞
-    project_norm: str | None = opt(None)  # norm of the eq. 13 ball (None: norm); the reference always uses l2
-    grad_clip: float = opt(1.0, as_f32_or_inf)  # C_maxgrad of eq. 17
-    trace_max: float = opt(math.inf, as_f32_or_inf)  # accumulating traces
+    interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges, help="I_R, the interval ranges (task default: humanoid [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]])")
+    Fn: float = opt(1.0, as_f32, help="radius factor of the eq. 13 ball")
+    C: float = opt(1e-3, as_f32, help="smoothing factor of eq. 3")
+    eps: float = opt(1e-4, as_f32, help="ε of eq. 2")
+    interval_unit_from: str = opt("centre", help="centre: T_f = g·δC_p(x, μ_k) (paper); target: g·|q_trg − C_p x|_∞ (reference)", choices=("centre", "target"))
+    project_norm: str | None = opt(None, help="norm of the eq. 13 ball (null: method.norm); the reference always uses l2", choices=(*NORMS, None))
+    grad_clip: float = opt(1.0, as_f32_or_inf, help="C_maxgrad of eq. 17 (inf: off)")
+    trace_max: float = opt(math.inf, as_f32_or_inf, help="replacing-trace clip (inf: accumulating traces)")
 
     def check(self) -> None:
         super().check()
         _check(bool(self.interval_ranges), "method.interval_ranges must not be empty")
         for a, b in self.interval_ranges:
             _check(0 < a <= b, f"method.interval_ranges: each range needs 0 < start <= end, got ({a}, {b})")
-        _check(self.interval_unit_from in ("centre", "target"),
-               f"method.interval_unit_from must be centre or target, got {self.interval_unit_from!r}")
-        _check(self.project_norm in (None, *NORMS),
-               f"method.project_norm must be l2, max or null (= method.norm), got {self.project_norm!r}")
         _check(self.Fn > 0, f"method.Fn must be > 0, got {self.Fn}")
         _wire_fitting_checks(self)
 
@@ -306,14 +312,14 @@ class WFConfig(Section):
 
     section: ClassVar[str] = "method"
     name: ClassVar[str] = "wf"
-    wires: int = opt(20, as_int)
-    u_range: float = opt(0.03, as_f32)  # half-width of the control box U_i is drawn from
-    T_wf: float = opt(0.1, as_f32)
-    C: float = opt(1e-3, as_f32)
-    eps: float = opt(1e-4, as_f32)
-    normalized: bool = opt(True, as_bool)  # wire controls in box-normalised units [-1, 1]
-    grad_clip: float = opt(1.0, as_f32_or_inf)
-    trace_max: float = opt(math.inf, as_f32_or_inf)
+    wires: int = opt(20, as_int, help="number of wires (task default: humanoid 50)")
+    u_range: float = opt(0.03, as_f32, help="half-width of the control box U_i is drawn from (task default: humanoid 0.261799)")
+    T_wf: float = opt(0.1, as_f32, help="time an action is applied [s]")
+    C: float = opt(1e-3, as_f32, help="smoothing factor of eq. 3")
+    eps: float = opt(1e-4, as_f32, help="ε of eq. 2")
+    normalized: bool = opt(True, as_bool, help="wire controls in box-normalised units [-1, 1] (false: raw control units)")
+    grad_clip: float = opt(1.0, as_f32_or_inf, help="C_maxgrad of eq. 17 (inf: off)")
+    trace_max: float = opt(math.inf, as_f32_or_inf, help="replacing-trace clip (inf: accumulating traces)")
 
     def check(self) -> None:
         _check(self.wires >= 1, f"method.wires must be >= 1, got {self.wires}")
@@ -340,7 +346,6 @@ def method_config(name, *layers: Mapping | None) -> MethodConfig:
 
 
 # -- run options (the batch, devices, physics) ------------------------------------------------------
-PHYSICS = ("auto", "mujoco", "mjx")  # also in envs.humanoid_physics (envs import no other layer; a test keeps them equal)
 
 
 def _cpu_devices(key: str, v):
@@ -358,15 +363,15 @@ def _bf(key: str, v):
 class RunConfig(Section):
     """Top-level options of a run's batch: learners, episodes, compiled chunk, devices, physics."""
 
-    seeds: int = opt(25, as_int)  # learners trained together (vmapped) in one compiled loop
-    seed: int = opt(0, as_int)  # master seed; learner s uses fold_in(PRNGKey(seed), s)
-    episodes: int = opt(1000, as_int)  # episodes per learner
-    chunk: int = opt(500, as_int)  # scan iterations per compiled chunk
-    bf: str | None = opt(None, _bf)  # basis functions: None = the task's set, or a .dat file
-    devices: int | None = opt(None, as_opt_int)  # shard the learner axis over this many devices (None: all)
-    pad: bool = opt(True, as_bool)  # pad the batch to a multiple of the device count
-    physics: str = opt("auto")  # humanoid physics engine: auto (C MuJoCo on the CPU backend, else MJX), mujoco, mjx
-    physics_threads: int | None = opt(None, as_opt_int)  # C MuJoCo threads per CPU device (None: cores / the run's CPU devices)
+    seeds: int = opt(25, as_int, help="learners trained together (vmapped) in one compiled loop (task default: humanoid 10)")
+    seed: int = opt(0, as_int, help="master seed; learner s uses fold_in(PRNGKey(seed), s)")
+    episodes: int = opt(1000, as_int, help="episodes per learner (task default: crawl 200, jump 300)")
+    chunk: int = opt(500, as_int, help="scan iterations per compiled chunk; progress, checkpoints and time_limit_s act between chunks (task default: humanoid 2000)")
+    bf: str | None = opt(None, _bf, help="basis functions: a path to a .dat file (null: the task's set)")
+    devices: int | None = opt(None, as_opt_int, help="shard the learner axis over this many local devices (null: all)")
+    pad: bool = opt(True, as_bool, help="pad the batch to a multiple of the device count (false: refuse uneven batches)")
+    physics: str = opt("auto", help="humanoid physics engine (auto: C MuJoCo when JAX's backend is the CPU, else MJX)")
+    physics_threads: int | None = opt(None, as_opt_int, help="C MuJoCo worker threads per CPU device (null: the cores / the run's CPU devices); results do not depend on it")
 
     def check(self) -> None:
         _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
@@ -377,7 +382,6 @@ class RunConfig(Section):
                                            f"got {self.episodes}")
         _check(self.chunk >= 1, f"chunk must be >= 1, got {self.chunk}")
         _check(self.devices is None or self.devices >= 1, f"devices must be >= 1 or null, got {self.devices}")
-        _check(self.physics in PHYSICS, f"physics must be one of {', '.join(PHYSICS)}, got {self.physics!r}")
         _check(self.physics_threads is None or self.physics_threads >= 1,
                f"physics_threads must be >= 1 (null: the cores shared among the run's CPU devices), got {self.physics_threads}")
 
@@ -398,17 +402,15 @@ def _time_limit(key: str, v):
 class Session(Section):
     """Where a run goes and how this invocation trains it (not part of the run's config)."""
 
-    out: str = opt("runs", lambda k, v: str(v or "runs"))  # parent folder of run folders
-    name: Any = opt(None)  # run folder name (None: <task>-<method>-<timestamp>)
-    progress: bool = opt(True, as_bool)  # tqdm progress bar
-    time_limit_s: float | None = opt(None, _time_limit)  # stop at the first chunk boundary after this
-    resume: str | None = opt(None)  # a run folder to continue from its latest checkpoint
-    overwrite: bool = opt(False, as_bool)  # clear an existing run folder first
-    on_nonfinite: str = opt("stop")  # a non-finite update: stop the run, or drop that learner
-    cpu_devices: int | str | None = opt("auto", _cpu_devices)  # XLA CPU devices (auto: the core count; wfjax.train.devices)
+    out: str = opt("runs", lambda k, v: str(v or "runs"), help="parent folder of run folders")
+    name: Any = opt(None, help="run folder name (null: <task>-<method>-<timestamp>)")
+    progress: bool = opt(True, as_bool, help="progress bar while training")
+    time_limit_s: float | None = opt(None, _time_limit, help="stop at the first chunk boundary after this many seconds (null: no limit)")
+    resume: str | None = opt(None, help="a run folder: continue it from its latest checkpoint (its config.yaml is used)")
+    overwrite: bool = opt(False, as_bool, help="clear an existing run folder <out>/<name> first (false: refuse it)")
+    on_nonfinite: str = opt("stop", help="a learner's non-finite update: stop the run (exit 3), or drop that learner and train the others on", choices=NONFINITE)
+    cpu_devices: int | str | None = opt("auto", _cpu_devices, help="split the CPU into this many XLA devices (auto: the core count; null: XLA's one device); resume reuses the run's")
 
-    def check(self) -> None:
-        _check(self.on_nonfinite in NONFINITE, f"on_nonfinite must be stop or drop, got {self.on_nonfinite!r}")
 
 
 # -- checkpoints ------------------------------------------------------------------------------------
@@ -435,11 +437,11 @@ class CheckpointConfig(Section):
     """Orbax checkpoints of the whole carry in <run dir>/checkpoints, at chunk boundaries."""
 
     section: ClassVar[str] = "checkpoint"
-    enabled: bool = opt(True, as_bool)
-    every_episodes: int = opt(250, _every)  # when the slowest learner passes another multiple of N (0/None: off)
-    every_chunks: int = opt(None, _every)  # or every M chunks (0/None: off)
-    keep: int | None = opt(3, _keep)  # the last K checkpoints (None: all)
-    min_interval_s: float = opt(30.0, _min_interval)  # a due periodic one waits until this long after the last
+    enabled: bool = opt(True, as_bool, help="write checkpoints (a final one and one on Ctrl-C are always written when enabled)")
+    every_episodes: int = opt(250, _every, help="save when the slowest learner has passed another multiple of N episodes (0/null: off)")
+    every_chunks: int = opt(None, _every, help="or every M chunks (0/null: off)")
+    keep: int | None = opt(3, _keep, help="keep the last K checkpoints (null: all)")
+    min_interval_s: float = opt(30.0, _min_interval, help="a due periodic checkpoint waits until S seconds after the last one (0: never waits)")
 
     @classmethod
     def from_mapping(cls, block: Mapping | None):
@@ -484,19 +486,17 @@ def _run_dir(key: str, v):
 class EvalConfig(Section):
     """``scripts/evaluate.py`` options (see wfjax.cli.evaluate)."""
 
-    run: str | None = opt(None, _run_dir)  # the run folder (required)
-    step: int | str = opt("latest", _step)  # checkpoint step, or latest
-    episodes: int = opt(10, _at_least(1))  # evaluation episodes per learner
-    boltzmann: bool = opt(False, as_bool)  # also the Boltzmann policy at each learner's τ
-    seed: int = opt(0, _at_least(0, hi=SEED_MAX))  # a 32-bit PRNG seed
-    max_steps: int | None = opt(None, _at_least(1, null_ok=True))  # None: the env's episode length
-    video: int | None = opt(None, _at_least(0, null_ok=True))  # humanoid: a video of this learner
-    video_format: str = opt("gif")
-    fps: int = opt(50, _at_least(1))
-    pictures: bool = opt(True, as_bool)  # the maze's eval-map.png
+    run: str | None = opt(None, _run_dir, help="the run folder to evaluate (required)")
+    step: int | str = opt("latest", _step, help="checkpoint step, or latest (the latest readable one)")
+    episodes: int = opt(10, _at_least(1), help="evaluation episodes per learner")
+    boltzmann: bool = opt(False, as_bool, help="also the Boltzmann policy at each learner's temperature (eq. 18)")
+    seed: int = opt(0, _at_least(0, hi=SEED_MAX), help="evaluation seed (32-bit)")
+    max_steps: int | None = opt(None, _at_least(1, null_ok=True), help="control steps per episode (null: the env's episode length)")
+    video: int | None = opt(None, _at_least(0, null_ok=True), help="humanoid: a video and frame strip of this learner's greedy episode")
+    video_format: str = opt("gif", help="video file format", choices=("gif", "mp4"))
+    fps: int = opt(50, _at_least(1), help="video frames per second")
+    pictures: bool = opt(True, as_bool, help="maze: eval-map.png with every learner's greedy path")
 
-    def check(self) -> None:
-        _check(self.video_format in ("gif", "mp4"), f"video_format must be gif or mp4, got {self.video_format!r}")
 
 
 # -- several processes (jax.distributed) -------------------------------------------------------------
@@ -514,9 +514,9 @@ class DistributedConfig(Section):
     ``$SLURM_PROCID``)."""
 
     section: ClassVar[str] = "distributed"
-    coordinator: str | None = opt(None, _coordinator)
-    processes: int | None = opt(None, _at_least(1, null_ok=True))
-    process_id: int | None = opt(None, _at_least(0, null_ok=True))
+    coordinator: str | None = opt(None, _coordinator, help="HOST:PORT of process 0 (null: this process alone)")
+    processes: int | None = opt(None, _at_least(1, null_ok=True), help="with HOST:PORT: the number of processes (cpu_devices= is then per process)")
+    process_id: int | None = opt(None, _at_least(0, null_ok=True), help="with HOST:PORT: this process's index, 0 .. processes - 1")
 
     @property
     def enabled(self) -> bool:

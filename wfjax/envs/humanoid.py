@@ -30,6 +30,7 @@ import numpy as np
 
 from wfjax.envs import humanoid_model as hm
 from wfjax.envs import humanoid_physics as hp
+from wfjax.envs.options import HumanoidOptions
 from wfjax.envs.base import (
     Capabilities,
     OUTCOME_FAILURE,
@@ -77,19 +78,9 @@ class Humanoid:
 
     Args:
       task: "crawl" or "jump" (ref. §3.1, §4.1).
-      gains: "reference" (K_p 2.5, K_d 0.08, 1.029 N·m; ref. §1.1; the default, decided by the fidelity
-        study results/humanoid_fidelity) or "paper" (5.0, 1.6, 2.06; paper §VI).
-      physics_dt: MuJoCo step [s]; must divide 5 ms (study: results/humanoid_physics_step/).
-      iterations, ls_iterations: Newton solver iteration counts.
-      self_collision: keep the MJCF's self-collision pair list.
-      max_time: episode time limit [s] (default: 20 s crawl, 5 s jump).
-      armature: rotor inertia added to every hinge [kg·m²] (reference: 0; default 1e-4, see the study).
-      friction, contact_timeconst, contact_dampratio: sliding friction and solref of every contact
-        (None: the MJCF's 2, 0.005 s, 1); noslip_iterations: MuJoCo's no-slip solver (0: off); cone: friction
-        cone, "pyramidal" (MJCF) or "elliptic" (needed for a large friction: a pyramid of slope μ ≫ 1
-        barely holds the robot up and it sinks through the floor);
-        collide_all: every non-jointed link pair collides (ODE, ref. §1.6) instead of the MJCF's
-        pair list (crawl fidelity study, results/humanoid_fidelity).
+      **options: the task.env options of :class:`~wfjax.envs.options.HumanoidOptions` (gains,
+        physics_dt, solver iterations, contact options, max_time: each with its default and meaning
+        there; docs/configuration.md lists them).
       physics: "auto" (C MuJoCo on the CPU backend, MJX otherwise), "mujoco" or "mjx".
       physics_threads: C MuJoCo worker threads (0: the usable cores shared among JAX's CPU devices,
         :func:`~wfjax.envs.humanoid_physics.default_threads`, which :meth:`share_cores` refits to
@@ -102,43 +93,16 @@ class Humanoid:
     control_dt: float = hm.CONTROL_DT
     capabilities: ClassVar[Capabilities] = Capabilities(renders_video=True, physics_engine=True)
 
-    def __init__(
-        self,
-        task: str = "crawl",
-        gains: str = "reference",
-        physics_dt: float = 0.001,
-        iterations: int = 4,
-        ls_iterations: int = 6,
-        self_collision: bool = True,
-        armature: float = 1e-4,
-        max_time: float | None = None,
-        friction: float | None = 100.0,
-        contact_timeconst: float | None = None,
-        contact_dampratio: float | None = None,
-        noslip_iterations: int = 0,
-        cone: str = "elliptic",
-        collide_all: bool = False,
-        physics: str = "auto",
-        physics_threads: int = 0,
-    ):
+    Options: ClassVar[type] = HumanoidOptions  # the task.env options (wfjax.envs.options)
+
+    def __init__(self, task: str = "crawl", physics: str = "auto", physics_threads: int = 0, **options):
         if task not in TASKS:
             raise ValueError(f"task must be one of {TASKS}, got {task!r}")
         self.task = task
         self.name = f"humanoid_{task}"
-        self.config = hm.PhysicsConfig(
-            dt=float(physics_dt),
-            gains=gains,
-            iterations=iterations,
-            ls_iterations=ls_iterations,
-            self_collision=self_collision,
-            armature=armature,
-            friction=friction,
-            contact_timeconst=contact_timeconst,
-            contact_dampratio=contact_dampratio,
-            noslip_iterations=noslip_iterations,
-            cone=cone,
-            collide_all=collide_all,
-        )
+        opts = HumanoidOptions(**options)  # an unknown keyword is a TypeError naming it
+        self.config = opts.physics()
+        max_time = opts.max_time
         self.n_sub = self.config.n_sub
         self.dt = self.config.dt
         if max_time is None:

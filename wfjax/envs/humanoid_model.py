@@ -8,7 +8,6 @@ environment class in :mod:`wfjax.envs.humanoid` composes them.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from importlib import resources
 
@@ -17,11 +16,12 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from wfjax.envs.options import CONTROL_DT, PhysicsConfig  # noqa: F401 (defined there, light; re-exported)
+
 N_LINKS = 18  # L0..L17 (ref. §1.2); body id = link index + 1 (body 0 is the world)
 N_JOINTS = 17  # J0..J16 (ref. §1.3); actuator k drives joint Jk
 Q_DIM = 5
 OBS_DIM = 21
-CONTROL_DT = 0.005  # ref. §1.6: control cycle 5 ms
 INIT_Z = 0.242095  # ref. §1.9: torso COM height at start
 START_SINK = 1e-7  # [m] the start is this much below the touching height (standing_data)
 
@@ -64,36 +64,6 @@ def cp_selection_matrix() -> np.ndarray:
     c = np.zeros((Q_DIM, OBS_DIM), np.float32)
     c[np.arange(Q_DIM), JOINT_DIMS] = 1.0
     return c
-
-
-@dataclasses.dataclass(frozen=True)
-class PhysicsConfig:
-    """MuJoCo options chosen by the physics-step study (results/humanoid_physics_step/)."""
-
-    dt: float = 0.001  # physics step [s]; must divide CONTROL_DT
-    gains: str = "reference"
-    iterations: int = 4  # Newton solver iterations
-    ls_iterations: int = 6
-    self_collision: bool = True  # keep the <contact><pair> list of the MJCF
-    # rotor inertia added to every hinge [kg·m²]: lets a 1 ms step reproduce a 0.1 ms one with the
-    # damping-dominated paper gains, while changing the 0.1 ms behaviour by < 0.01 rad (study).
-    armature: float = 1e-4
-    # contact options of the crawl fidelity study (results/humanoid_fidelity; None: the MJCF's values).
-    # ODE (ref. §1.6): mu = ∞ (no slip), k = 1e6 N/m and c = 800 N·s/m per contact point, all
-    # non-jointed link pairs collide.
-    friction: float | None = 100.0  # sliding friction of every contact (ODE reference: infinite; None: the MJCF's 2)
-    contact_timeconst: float | None = None  # solref[0] of every contact [s] (MJCF: 0.005)
-    contact_dampratio: float | None = None  # solref[1] of every contact (MJCF: 1)
-    noslip_iterations: int = 0  # MuJoCo's no-slip post-solver (removes the soft constraints' creep)
-    cone: str = "elliptic"  # friction cone (the MJCF: pyramidal; a large friction needs "elliptic")
-    collide_all: bool = False  # every non-jointed link pair collides (ODE) instead of the MJCF's pairs
-
-    @property
-    def n_sub(self) -> int:
-        n = round(CONTROL_DT / self.dt) if self.dt > 0 else 0
-        if n < 1 or abs(n * self.dt - CONTROL_DT) > 1e-9:
-            raise ValueError(f"physics dt {self.dt} must divide the control step {CONTROL_DT}")
-        return n
 
 
 def asset_path() -> str:

@@ -41,7 +41,7 @@ from wfjax.envs import humanoid_model as hm
 from wfjax.envs import usable_cores
 from wfjax.envs import mj_ffi
 
-PHYSICS = ("auto", "mujoco", "mjx")
+from wfjax.envs.options import PHYSICS  # the engine names (defined there)
 
 
 class Substeps(NamedTuple):

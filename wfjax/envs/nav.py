@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .options import NavOptions
 from .base import Capabilities, OUTCOME_FAILURE, OUTCOME_RUNNING, OUTCOME_SUCCESS, OUTCOME_TIMEOUT, episode_steps
 
 # Wall segments (x1a, x2a, x1b, x2b) of the reference's map 0.
@@ -90,22 +91,13 @@ def wind(pos, r1=0.5, r2=1.0, f1=0.01, f2=0.08):
 
 
 @dataclasses.dataclass(frozen=True)
-class Navigation:
-    """The maze task (see module docstring). Implements :class:`wfjax.envs.base.Env`."""
+class Navigation(NavOptions):
+    """The maze task (see module docstring). Implements :class:`wfjax.envs.base.Env`; its options
+    (``task.env``) are the fields of :class:`~wfjax.envs.options.NavOptions`."""
 
-    start: tuple[float, float] = (-0.8, 0.1)
-    goal: tuple[float, float] = (0.75, 0.0)
-    goal_radius: float = 0.15
-    max_power: float = 0.03
-    wind1: float = 0.01
-    wind2: float = 0.08
-    step_cost: float = -25.0
-    exit_penalty: float = -0.5
-    goal_reward: float = 1.0
-    max_time: float = 100.0
     control_dt: float = 0.01
-    walls: bool = True
 
+    Options: ClassVar[type] = NavOptions
     name = "nav"
     obs_dim = 2
     q_dim = 2

@@ -49,7 +49,7 @@ import jax.numpy as jnp
 
 from ..core.action_sets import Execution
 from ..core.batching import microbatched
-from ..core.learner import Hyper, LearnerConfig, boltzmann, clip_scale, decayed, hyper, q_lambda_update
+from ..core.learner import Discount, Hyper, LearnerConfig, boltzmann, clip_scale, decayed, hyper, q_lambda_update
 from ..core.schema import LoopConfig
 from ..envs.base import OUTCOME_INVALID, EpisodeFlags
 
@@ -375,7 +375,7 @@ class Trainer:
         grad = aset.grad_tree(dq * s, c.phi, jax.tree.map(lambda r: r * s, rest))
         h, R = ag.hyper, L.action.R
         alpha = decayed(h.alpha0, h.alpha_decay, h.alpha_min, L.ep.n)
-        cfg = lcfg.traced(gamma=h.gamma, lam=h.lam)
+        cfg = Discount(gamma=h.gamma, lam=h.lam, trace_max=lcfg.trace_max)  # this learner's (traced) γ, λ
         target = R + h.gamma * v_next
         finite = jnp.isfinite(target - c.q) & jnp.isfinite(target - c.v) & jnp.isfinite(norm)
         update = due & ~flags.invalid & finite
