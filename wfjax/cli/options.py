@@ -165,7 +165,7 @@ def _options(cls, prefix: str = "", skip=()) -> list[Option]:
             continue
         default = None if f.default is dataclasses.MISSING else f.default
         choices = PHYSICS if (cls, f.name) == (RunConfig, "physics") else f.metadata.get("choices")
-        out.append(Option(prefix + f.name, str(f.type), default, choices, f.metadata["help"]))
+        out.append(Option(prefix + f.name, type_text(str(f.type)), default, choices, f.metadata["help"]))
     return out
 
 
@@ -184,7 +184,7 @@ def train_groups(method: str | None = None, task: str | None = None) -> list[tup
                _options(LearnerConfig, "learner.", NOT_KEYS[LearnerConfig])),
               ("sweep", "a list of values of a learner option: a grid × seeds trained as one batch "
                "(`sweep.alpha0=[0.3,0.5]`)",
-               [Option(f"sweep.{k}", "float | list[float]", None, None, f"values of learner.{k} (null: not swept)")
+               [Option(f"sweep.{k}", "float or list of float", None, None, f"values of learner.{k} (null: not swept)")
                 for k in LearnerConfig.SWEEPABLE]),
               ("loop", "the training loop (`loop.sync_actions=false`)",
                _options(LoopConfig, "loop.", NOT_KEYS[LoopConfig])),
@@ -200,7 +200,7 @@ def train_groups(method: str | None = None, task: str | None = None) -> list[tup
             seen.add(cls)
             tasks = [t for t, c in TASK_OPTIONS.items() if c is cls]
             groups.append((f"task.env ({', '.join(tasks)})", _first_line(cls.__doc__),
-                           [Option("task.env." + f.name, str(f.type), f.default, f.metadata.get("choices"),
+                           [Option("task.env." + f.name, type_text(str(f.type)), f.default, f.metadata.get("choices"),
                                    f.metadata["help"]) for f in option_fields(cls)]))
     return groups
 
@@ -307,7 +307,18 @@ def cfg_text(command: str, argv: list[str]) -> str:
 
 # -- docs/configuration.md ---------------------------------------------------------------------------
 def _cell(text: str) -> str:
-    return text.replace("|", "\\|")
+    """Text for a Markdown table cell (``|`` and HTML's ``<``/``>`` escaped)."""
+    return text.replace("|", "\\|").replace("<", "&lt;").replace(">", "&gt;")
+
+
+TYPE_WORDS = {"tuple[float, ...]": "list of float", "tuple[tuple[float, float], ...]": "list of [float, float]",
+              "tuple[float, float]": "[float, float]", "Any": "str or null"}
+
+
+def type_text(annotation: str) -> str:
+    """A field's annotation in the words of a config file (``int | None`` → ``int or null``)."""
+    parts = [TYPE_WORDS.get(p, p) for p in annotation.split(" | ")]
+    return " or ".join("null" if p == "None" else p for p in parts)
 
 
 def markdown() -> str:
@@ -334,7 +345,7 @@ def markdown() -> str:
                     "| key | type | default | allowed | meaning |", "|---|---|---|---|---|"]
             for o in opts:
                 allowed = ", ".join(f"`{show(c)}`" for c in o.choices) if o.choices else ""
-                out.append(f"| `{o.key}` | {_cell(o.type)} | `{_cell(show(o.default))}` | {allowed} | {_cell(o.help)} |")
+                out.append(f"| `{o.key}` | {_cell(o.type)} | `{show(o.default)}` | {allowed} | {_cell(o.help)} |")
     return "\n".join(out) + "\n"
 
 
@@ -345,7 +356,7 @@ def _task_values(task: str) -> str:
     parts = [f"{k}={show(t[k])}" for k in ("seeds", "episodes", "chunk", "sync_actions") if t.get(k) is not None]
     parts += [f"learner.{k}={show(v)}" for k, v in (t.get("learner") or {}).items()]
     for m, per in (t.get("per_method") or {}).items():
-        parts += [f"{m}: {k}={show(v)}" for k, v in per.items()]
+        parts += [f"per_method.{m}.{k}={show(v)}" for k, v in per.items()]
     return ", ".join(f"`{p}`" for p in parts) or "the defaults"
 
 

@@ -262,7 +262,7 @@ class TrajectoryConfig(Section):
     section: ClassVar[str] = "method"
     norm: str = opt("l2", help="norm of the abbreviation distance and d_n (l2: paper; max: reference maze)", choices=NORMS)
     dn_floor: str = opt("eig", help="footnote 1: eig = max eigenvalue of Σ^Q (paper), std = its sqrt (reference), none", choices=DN_FLOORS)
-    abbreviate: bool = opt(True, as_bool, help="abbreviate an action when the state is near the target (§III-B)")
+    abbreviate: bool = opt(True, as_bool, help="abbreviate the trajectory by the distance to a neighbour BF (§III-B step 2; false: follow it to T_f)")
     hold_first: bool = opt(False, as_bool, help="the first command of each action is the current position (reference trajectory generator)")
 
 
@@ -289,7 +289,7 @@ class WFDCOBConfig(TrajectoryConfig):
 
     name: ClassVar[str] = "wfdcob"
     interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges, help="I_R, the interval ranges (task default: humanoid [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]])")
-    Fn: float = opt(1.0, as_f32, help="radius factor of the eq. 13 ball")
+    Fn: float = opt(1.0, as_f32, help="F_n of eq. 13: a wire's target stays within F_n·d_n of its BF")
     C: float = opt(1e-3, as_f32, help="smoothing factor of eq. 3")
     eps: float = opt(1e-4, as_f32, help="ε of eq. 2")
     interval_unit_from: str = opt("centre", help="centre: T_f = g·δC_p(x, μ_k) (paper); target: g·|q_trg − C_p x|_∞ (reference)", choices=("centre", "target"))
