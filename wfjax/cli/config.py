@@ -20,7 +20,7 @@ from ..core.action_sets import ACTION_SETS
 from ..core.batching import auto_cap
 from ..core.schema import (ConfigError, LearnerConfig, MethodConfig, LoopConfig, RunConfig, Session, as_bool,
                            as_f32, as_float, as_int32, as_list, as_str)
-from ..envs import TASKS, build_env
+from ..envs import TASKS, build_env, env_class
 from ..envs.options import TASK_OPTIONS, option_fields
 from .options import CONFIG_DIR, choices, sections
 
@@ -38,7 +38,8 @@ _CONV = {"float": as_f32, "int": as_int32, "bool": as_bool, "str": as_str, "tupl
 def env_option_types(task: str) -> dict[str, str]:
     """``task.env`` key -> its type (the annotation of its field in the env's options dataclass,
     :mod:`wfjax.envs.options`)."""
-    return {f.name: str(f.type).removesuffix(" | None") for f in option_fields(TASK_OPTIONS[task])}
+    cls = TASK_OPTIONS.get(task) or getattr(env_class(task), "Options", None)  # a built-in's without importing it
+    return {} if cls is None else {f.name: str(f.type).removesuffix(" | None") for f in option_fields(cls)}
 
 
 def _env_options(opts: dict, types: dict) -> dict:

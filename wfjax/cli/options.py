@@ -21,6 +21,7 @@ Nothing here imports JAX or MuJoCo.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 from pathlib import Path
@@ -74,6 +75,7 @@ def train_keys() -> dict:
             "checkpoint": _keys(CheckpointConfig), "distributed": _keys(DistributedConfig)}
 
 
+@functools.cache
 def register() -> None:
     """Store the key configs in hydra's ConfigStore: ``wfjax_options`` (configs/config.yaml),
     ``evaluate_options`` (configs/evaluate.yaml), ``method/<Class>`` (configs/method/*.yaml) and

@@ -233,13 +233,19 @@ def _microbatch(key: str, v):
 class LoopConfig(Section):
     section: ClassVar[str] = "loop"
     episodes: int = opt(conv=as_int, key="episodes", help="episodes per learner (the top-level episodes=)")
-    sync_actions: bool = opt(True, as_bool, help="every learner decides at once (task default: nav true, humanoid false)")
+    sync_actions: bool = opt(True, as_bool,
+                             help="every learner decides at once (task default: nav true, humanoid false)")
     finish_action: bool = opt(False, as_bool, help="reference: keep running the action after the episode ends")
     bootstrap_terminal: bool = opt(False, as_bool, help="reference: bootstrap from V(x') at terminal states too")
-    select_before_update: bool = opt(False, as_bool, help="reference: choose the next action with the pre-update parameters")
-    decide_fraction: float = opt(0.125, as_float, help="per-step schedule: decision slots per pass, as a fraction of the learners")
-    decide_passes: int = opt(0, as_int, help="per-step schedule: passes of slots per control step (0: until none waits)")
-    microbatch: int | str = opt("auto", _microbatch, help="learners run in consecutive chunks of at most this many (0: off; auto: 32 for the MJX humanoid on the CPU, else off)")
+    select_before_update: bool = opt(False, as_bool,
+                                     help="reference: choose the next action with the pre-update parameters")
+    decide_fraction: float = opt(0.125, as_float,
+                                 help="per-step schedule: decision slots per pass, as a fraction of the learners")
+    decide_passes: int = opt(0, as_int,
+                             help="per-step schedule: passes of slots per control step (0: until none waits)")
+    microbatch: int | str = opt("auto", _microbatch,
+                                help="learners run in consecutive chunks of at most this many (0: off; auto: 32 for "
+                                     "the MJX humanoid on the CPU, else off)")
 
     def check(self) -> None:
         _check(0 < self.decide_fraction <= 1, f"loop.decide_fraction must be in (0, 1], got {self.decide_fraction}")
@@ -260,10 +266,17 @@ class TrajectoryConfig(Section):
     """Options of the trajectory methods (DCOB, WF-DCOB): the cubic of eqs. 9-10 and its abbreviation."""
 
     section: ClassVar[str] = "method"
-    norm: str = opt("l2", help="norm of the abbreviation distance and d_n (l2: paper; max: reference maze)", choices=NORMS)
-    dn_floor: str = opt("eig", help="footnote 1: eig = max eigenvalue of Σ^Q (paper), std = its sqrt (reference), none", choices=DN_FLOORS)
-    abbreviate: bool = opt(True, as_bool, help="abbreviate the trajectory by the distance to a neighbour BF (§III-B step 2; false: follow it to T_f)")
-    hold_first: bool = opt(False, as_bool, help="the first command of each action is the current position (reference trajectory generator)")
+    norm: str = opt("l2",
+                    help="norm of the abbreviation distance and d_n (l2: paper; max: reference maze)", choices=NORMS)
+    dn_floor: str = opt("eig",
+                        help="footnote 1: eig = max eigenvalue of Σ^Q (paper), std = its sqrt (reference), none",
+                        choices=DN_FLOORS)
+    abbreviate: bool = opt(True, as_bool,
+                           help="abbreviate the trajectory by the distance to a neighbour BF (§III-B step 2; false: "
+                                "follow it to T_f)")
+    hold_first: bool = opt(False, as_bool,
+                           help="the first command of each action is the current position (reference trajectory "
+                                "generator)")
 
 
 
@@ -272,8 +285,11 @@ class DCOBConfig(TrajectoryConfig):
     """DCOB (§III-B): discrete actions (BF k, interval factor g_ℓ)."""
 
     name: ClassVar[str] = "dcob"
-    intervals: tuple[float, ...] = opt((0.3,), as_floats, help="interval factors g_ℓ (task default: humanoid [0.075, 0.1, 0.2])")
-    abbreviate_distance: str = opt("joints", help="joints: ||C_p(μ_k) − C_p(x)|| (paper), state: ||μ_k − x|| (reference crawl; task default there)", choices=("joints", "state"))
+    intervals: tuple[float, ...] = opt((0.3,), as_floats,
+                                       help="interval factors g_ℓ (task default: humanoid [0.075, 0.1, 0.2])")
+    abbreviate_distance: str = opt("joints",
+                                   help="joints: ||C_p(μ_k) − C_p(x)|| (paper), state: ||μ_k − x|| (reference crawl; "
+                                        "task default there)", choices=("joints", "state"))
     grad_clip: float = opt(math.inf, as_f32_or_inf, help="C_maxgrad of eq. 17 (inf: off, the linear DCOB)")
     trace_max: float = opt(1.0, as_f32_or_inf, help="replacing trace, clipped elementwise (inf: accumulating traces)")
 
@@ -288,12 +304,18 @@ class WFDCOBConfig(TrajectoryConfig):
     """WF-DCOB (§III-C, D): |K||I_R| wires tied to the BFs, U_i = (g_i, q_trg_i), eqs. 13-15."""
 
     name: ClassVar[str] = "wfdcob"
-    interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges, help="I_R, the interval ranges (task default: humanoid [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]])")
+    interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges,
+                                                           help="I_R, the interval ranges (task default: humanoid "
+                                                                "[[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]])")
     Fn: float = opt(1.0, as_f32, help="F_n of eq. 13: a wire's target stays within F_n·d_n of its BF")
     C: float = opt(1e-3, as_f32, help="smoothing factor of eq. 3")
     eps: float = opt(1e-4, as_f32, help="ε of eq. 2")
-    interval_unit_from: str = opt("centre", help="centre: T_f = g·δC_p(x, μ_k) (paper); target: g·|q_trg − C_p x|_∞ (reference)", choices=("centre", "target"))
-    project_norm: str | None = opt(None, help="norm of the eq. 13 ball (null: method.norm); the reference always uses l2", choices=(*NORMS, None))
+    interval_unit_from: str = opt("centre",
+                                  help="centre: T_f = g·δC_p(x, μ_k) (paper); target: g·|q_trg − C_p x|_∞ (reference)",
+                                  choices=("centre", "target"))
+    project_norm: str | None = opt(None,
+                                   help="norm of the eq. 13 ball (null: method.norm); the reference always uses l2",
+                                   choices=(*NORMS, None))
     grad_clip: float = opt(1.0, as_f32_or_inf, help="C_maxgrad of eq. 17 (inf: off)")
     trace_max: float = opt(math.inf, as_f32_or_inf, help="replacing-trace clip (inf: accumulating traces)")
 
@@ -313,11 +335,13 @@ class WFConfig(Section):
     section: ClassVar[str] = "method"
     name: ClassVar[str] = "wf"
     wires: int = opt(20, as_int, help="number of wires (task default: humanoid 50)")
-    u_range: float = opt(0.03, as_f32, help="half-width of the control box U_i is drawn from (task default: humanoid 0.261799)")
+    u_range: float = opt(0.03, as_f32,
+                         help="half-width of the control box U_i is drawn from (task default: humanoid 0.261799)")
     T_wf: float = opt(0.1, as_f32, help="time an action is applied [s]")
     C: float = opt(1e-3, as_f32, help="smoothing factor of eq. 3")
     eps: float = opt(1e-4, as_f32, help="ε of eq. 2")
-    normalized: bool = opt(True, as_bool, help="wire controls in box-normalised units [-1, 1] (false: raw control units)")
+    normalized: bool = opt(True, as_bool,
+                           help="wire controls in box-normalised units [-1, 1] (false: raw control units)")
     grad_clip: float = opt(1.0, as_f32_or_inf, help="C_maxgrad of eq. 17 (inf: off)")
     trace_max: float = opt(math.inf, as_f32_or_inf, help="replacing-trace clip (inf: accumulating traces)")
 
@@ -363,15 +387,21 @@ def _bf(key: str, v):
 class RunConfig(Section):
     """Top-level options of a run's batch: learners, episodes, compiled chunk, devices, physics."""
 
-    seeds: int = opt(25, as_int, help="learners trained together (vmapped) in one compiled loop (task default: humanoid 10)")
+    seeds: int = opt(25, as_int,
+                     help="learners trained together (vmapped) in one compiled loop (task default: humanoid 10)")
     seed: int = opt(0, as_int, help="master seed; learner s uses fold_in(PRNGKey(seed), s)")
     episodes: int = opt(1000, as_int, help="episodes per learner (task default: crawl 200, jump 300)")
-    chunk: int = opt(500, as_int, help="scan iterations per compiled chunk; progress, checkpoints and time_limit_s act between chunks (task default: humanoid 2000)")
+    chunk: int = opt(500, as_int,
+                     help="scan iterations per compiled chunk; progress, checkpoints and time_limit_s act between "
+                          "chunks (task default: humanoid 2000)")
     bf: str | None = opt(None, _bf, help="basis functions: a path to a .dat file (null: the task's set)")
     devices: int | None = opt(None, as_opt_int, help="shard the learner axis over this many local devices (null: all)")
-    pad: bool = opt(True, as_bool, help="pad the batch to a multiple of the device count (false: refuse uneven batches)")
+    pad: bool = opt(True, as_bool,
+                    help="pad the batch to a multiple of the device count (false: refuse uneven batches)")
     physics: str = opt("auto", help="humanoid physics engine (auto: C MuJoCo when JAX's backend is the CPU, else MJX)")
-    physics_threads: int | None = opt(None, as_opt_int, help="C MuJoCo worker threads per CPU device (null: the cores / the run's CPU devices); results do not depend on it")
+    physics_threads: int | None = opt(None, as_opt_int,
+                                      help="C MuJoCo worker threads per CPU device (null: the cores / the run's CPU "
+                                           "devices); results do not depend on it")
 
     def check(self) -> None:
         _check(self.seeds >= 1, f"seeds must be >= 1, got {self.seeds}")
@@ -405,11 +435,17 @@ class Session(Section):
     out: str = opt("runs", lambda k, v: str(v or "runs"), help="parent folder of run folders")
     name: Any = opt(None, help="run folder name (null: <task>-<method>-<timestamp>)")
     progress: bool = opt(True, as_bool, help="progress bar while training")
-    time_limit_s: float | None = opt(None, _time_limit, help="stop at the first chunk boundary after this many seconds (null: no limit)")
-    resume: str | None = opt(None, help="a run folder: continue it from its latest checkpoint (its config.yaml is used)")
+    time_limit_s: float | None = opt(None, _time_limit,
+                                     help="stop at the first chunk boundary after this many seconds (null: no limit)")
+    resume: str | None = opt(None,
+                             help="a run folder: continue it from its latest checkpoint (its config.yaml is used)")
     overwrite: bool = opt(False, as_bool, help="clear an existing run folder <out>/<name> first (false: refuse it)")
-    on_nonfinite: str = opt("stop", help="a learner's non-finite update: stop the run (exit 3), or drop that learner and train the others on", choices=NONFINITE)
-    cpu_devices: int | str | None = opt("auto", _cpu_devices, help="split the CPU into this many XLA devices (auto: the core count; null: XLA's one device); resume reuses the run's")
+    on_nonfinite: str = opt("stop",
+                            help="a learner's non-finite update: stop the run (exit 3), or drop that learner and train "
+                                 "the others on", choices=NONFINITE)
+    cpu_devices: int | str | None = opt("auto", _cpu_devices,
+                                        help="split the CPU into this many XLA devices (auto: the core count; null: "
+                                             "XLA's one device); resume reuses the run's")
 
 
 
@@ -437,11 +473,16 @@ class CheckpointConfig(Section):
     """Orbax checkpoints of the whole carry in <run dir>/checkpoints, at chunk boundaries."""
 
     section: ClassVar[str] = "checkpoint"
-    enabled: bool = opt(True, as_bool, help="write checkpoints (a final one and one on Ctrl-C are always written when enabled)")
-    every_episodes: int = opt(250, _every, help="save when the slowest learner has passed another multiple of N episodes (0/null: off)")
+    enabled: bool = opt(True, as_bool,
+                        help="write checkpoints (a final one and one on Ctrl-C are always written when enabled)")
+    every_episodes: int = opt(250, _every,
+                              help="save when the slowest learner has passed another multiple of N episodes (0/null: "
+                                   "off)")
     every_chunks: int = opt(None, _every, help="or every M chunks (0/null: off)")
     keep: int | None = opt(3, _keep, help="keep the last K checkpoints (null: all)")
-    min_interval_s: float = opt(30.0, _min_interval, help="a due periodic checkpoint waits until S seconds after the last one (0: never waits)")
+    min_interval_s: float = opt(30.0, _min_interval,
+                                help="a due periodic checkpoint waits until S seconds after the last one (0: never "
+                                     "waits)")
 
     @classmethod
     def from_mapping(cls, block: Mapping | None):
@@ -491,8 +532,10 @@ class EvalConfig(Section):
     episodes: int = opt(10, _at_least(1), help="evaluation episodes per learner")
     boltzmann: bool = opt(False, as_bool, help="also the Boltzmann policy at each learner's temperature (eq. 18)")
     seed: int = opt(0, _at_least(0, hi=SEED_MAX), help="evaluation seed (32-bit)")
-    max_steps: int | None = opt(None, _at_least(1, null_ok=True), help="control steps per episode (null: the env's episode length)")
-    video: int | None = opt(None, _at_least(0, null_ok=True), help="humanoid: a video and frame strip of this learner's greedy episode")
+    max_steps: int | None = opt(None, _at_least(1, null_ok=True),
+                                help="control steps per episode (null: the env's episode length)")
+    video: int | None = opt(None, _at_least(0, null_ok=True),
+                            help="humanoid: a video and frame strip of this learner's greedy episode")
     video_format: str = opt("gif", help="video file format", choices=("gif", "mp4"))
     fps: int = opt(50, _at_least(1), help="video frames per second")
     pictures: bool = opt(True, as_bool, help="maze: eval-map.png with every learner's greedy path")
@@ -515,8 +558,10 @@ class DistributedConfig(Section):
 
     section: ClassVar[str] = "distributed"
     coordinator: str | None = opt(None, _coordinator, help="HOST:PORT of process 0 (null: this process alone)")
-    processes: int | None = opt(None, _at_least(1, null_ok=True), help="with HOST:PORT: the number of processes (cpu_devices= is then per process)")
-    process_id: int | None = opt(None, _at_least(0, null_ok=True), help="with HOST:PORT: this process's index, 0 .. processes - 1")
+    processes: int | None = opt(None, _at_least(1, null_ok=True),
+                                help="with HOST:PORT: the number of processes (cpu_devices= is then per process)")
+    process_id: int | None = opt(None, _at_least(0, null_ok=True),
+                                 help="with HOST:PORT: this process's index, 0 .. processes - 1")
 
     @property
     def enabled(self) -> bool:
