@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import re
 import sys
 from pathlib import Path
 from typing import NamedTuple
@@ -68,11 +69,16 @@ def _yaml_value(v):
     return [_yaml_value(x) for x in v] if isinstance(v, (tuple, list)) else v
 
 
+# the run-time sections of a training config (``<name>.<key>=``; not layered, not part of config.yaml):
+# a new one is a Section of wfjax.core.schema added here (its keys, --help and the docs follow)
+RUNTIME_SECTIONS = {"checkpoint": CheckpointConfig, "distributed": DistributedConfig}
+
+
 def train_keys() -> dict:
     """Every key of a training config but the method's and the task's (``configs/config.yaml``)."""
     return {**_keys(RunConfig), **_keys(Session), "learner": _keys(LearnerConfig),
             "sweep": dict.fromkeys(LearnerConfig.SWEEPABLE), "loop": _keys(LoopConfig),
-            "checkpoint": _keys(CheckpointConfig), "distributed": _keys(DistributedConfig)}
+            **{name: _keys(cls) for name, cls in RUNTIME_SECTIONS.items()}}
 
 
 @functools.cache
@@ -145,8 +151,7 @@ def resolved(cfg: dict) -> dict:
     task = s.task
     return {**s.run.as_dict(), **s.session.as_dict(), "learner": s.learner.schedule(),
             "sweep": {k: v for k, v in (cfg.get("sweep") or {}).items() if v is not None}, "loop": s.loop.as_dict(),
-            "checkpoint": schema.CheckpointConfig.from_mapping(cfg.get("checkpoint")).as_dict(),
-            "distributed": DistributedConfig.from_mapping(cfg.get("distributed")).as_dict(),
+            **{name: cls.from_mapping(cfg.get(name)).as_dict() for name, cls in RUNTIME_SECTIONS.items()},
             "method": {"name": s.method.name, **s.method.as_dict()},
             "task": {"name": task["name"], "env": dict(task.get("env") or {}), "bf": task.get("bf")}}
 
@@ -172,7 +177,9 @@ def _options(cls, prefix: str = "", skip=()) -> list[Option]:
 
 
 def _first_line(doc: str | None) -> str:
-    return " ".join((doc or "").strip().split("\n\n")[0].split())
+    """The first sentence of a docstring, on one line (reST's ``x`` as Markdown's `x`)."""
+    text = " ".join((doc or "").strip().split("\n\n")[0].split()).replace("``", "`")
+    return re.split(r"\.\s+(?=[A-Z])", text)[0].rstrip(".") + "."
 
 
 def train_groups(method: str | None = None, task: str | None = None) -> list[tuple[str, str, list[Option]]]:
@@ -190,9 +197,7 @@ def train_groups(method: str | None = None, task: str | None = None) -> list[tup
                 for k in LearnerConfig.SWEEPABLE]),
               ("loop", "the training loop (`loop.sync_actions=false`)",
                _options(LoopConfig, "loop.", NOT_KEYS[LoopConfig])),
-              ("checkpoint", _first_line(CheckpointConfig.__doc__), _options(CheckpointConfig, "checkpoint.")),
-              ("distributed", "one process per host, the learners over every host's devices (jax.distributed)",
-               _options(DistributedConfig, "distributed."))]
+              *((name, _first_line(cls.__doc__), _options(cls, f"{name}.")) for name, cls in RUNTIME_SECTIONS.items())]
     for name, cls in METHODS.items():
         if method in (None, name):
             groups.append((f"method={name}", _first_line(cls.__doc__), _options(cls, "method.")))
@@ -240,7 +245,7 @@ def _resolved_values(cfg: dict) -> dict[str, object]:
             else:
                 flat[prefix + k] = v
     walk({k: v for k, v in r.items() if k != "sweep"}, "")
-    for section in ("checkpoint", "distributed"):  # not layered: the values as given (null is a value)
+    for section in RUNTIME_SECTIONS:  # not layered: the values as given (null is a value)
         walk({section: cfg.get(section) or {}}, "")
     flat.update({k: cfg.get(k) for k in Session.keys() if k in cfg})
     return flat
@@ -343,7 +348,7 @@ def markdown() -> str:
     for title, groups in sections_:
         out += ["", f"## {title}"]
         for name, desc, opts in groups:
-            out += ["", f"### {name}", "", _cell(desc) + ("." if not desc.endswith(".") else ""), "",
+            out += ["", f"### {name}", "", _cell(desc).replace("\\|", "|") + ("" if desc.endswith(".") else "."), "",
                     "| key | type | default | allowed | meaning |", "|---|---|---|---|---|"]
             for o in opts:
                 allowed = ", ".join(f"`{show(c)}`" for c in o.choices) if o.choices else ""

@@ -109,7 +109,7 @@ def _check(ok: bool, message: str) -> None:
         raise ConfigError(message)
 
 
-def opt(default: Any = dataclasses.MISSING, conv=_same, key: str | None = None, *, help: str,
+def opt(default: Any = dataclasses.MISSING, conv=_same, key: str | None = None, *, help: str = "",
         choices: tuple | None = None, sweep: bool = False):
     """An option: a field with its default (none: required), the conversion of a given value, (when
     it is not ``<section>.<name>``) the key error messages name, its one-line ``help``, the values
@@ -551,8 +551,8 @@ def _coordinator(key: str, v):
 
 @dataclasses.dataclass(frozen=True)
 class DistributedConfig(Section):
-    """One training process per host, the learner axis over all of their devices (``jax.distributed``;
-    README, "Several hosts"). ``coordinator`` null: this process alone; HOST:PORT (process 0's): with
+    """One training process per host, the learner axis over all of their devices (``jax.distributed``).
+    ``coordinator`` null: this process alone; HOST:PORT (process 0's): with
     ``processes`` and this process's ``process_id`` (under SLURM, e.g. ``$SLURM_NTASKS`` and
     ``$SLURM_PROCID``)."""
 
