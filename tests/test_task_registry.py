@@ -4,6 +4,7 @@ compiled."""
 
 from __future__ import annotations
 
+import re
 import sys
 import textwrap
 from pathlib import Path
@@ -17,7 +18,9 @@ from wfjax.envs import env_class, env_options, task_section
 REPO = Path(__file__).resolve().parents[1]
 
 GOOD = '''
+import dataclasses
 from typing import ClassVar
+from wfjax.envs.options import option
 from wfjax.envs.base import Capabilities
 
 class Env:
@@ -42,6 +45,19 @@ class Lacking:
 
 class NoDefaults(Env):
     defaults = None
+
+@dataclasses.dataclass(frozen=True)
+class WithOptionsOptions:
+    start: tuple[float, float] = option((0.5, -0.5), "where it starts")
+    scale: float | None = option(None, "a scale (null: its own)")
+    mode: str = option("a", "a mode", ("a", "b"))
+
+class WithOptions(Env):
+    """An env whose options are a dataclass. More text."""
+    Options = WithOptionsOptions
+
+    def __init__(self, **options):
+        self.options = WithOptionsOptions(**options)
 
 not_a_class = 3
 '''
@@ -71,6 +87,35 @@ def test_a_class_of_ones_own_module_is_a_task_with_its_options_and_defaults(user
     cfg = compose(["task=usertasks:Env", "task.env.gain=3.5", "method=dcob"])
     assert cfg["task"]["name"] == "usertasks:Env" and cfg["task"]["env"]["gain"] == 3.5
     assert cfg["task"]["per_method"]["dcob"]["intervals"] == [0.2]
+
+
+def test_a_plugin_class_with_an_options_dataclass_takes_its_options_from_it(usermod):
+    """Options from the class's ``Options`` dataclass (not its ``**options`` constructor): types,
+    defaults, help; a value checked for its field's type before the env is built."""
+    from wfjax.cli import options
+    from wfjax.cli.config import env_option_types, make_env
+
+    cls = env_class("usertasks:WithOptions")
+    assert env_options(cls) == {"start": ("tuple[float, float]", [0.5, -0.5]), "scale": (float, None),
+                                "mode": (str, "a")}
+    assert task_section("usertasks:WithOptions")["env"] == {"start": [0.5, -0.5], "scale": None, "mode": "a"}
+    assert env_option_types("usertasks:WithOptions") == {"start": "tuple[float, float]", "scale": float, "mode": str}
+    cfg = compose(["task=usertasks:WithOptions", "task.env.start=[1,2]", "task.env.scale=3"])
+    env = make_env(cfg["task"])
+    assert env.options.start == (1.0, 2.0) and env.options.scale == 3.0 and env.options.mode == "a"
+    with pytest.raises(ConfigError, match=r"task.env.start"):
+        make_env(compose(["task=usertasks:WithOptions", "task.env.start=[1,2,3]"])["task"])
+    text = options.help_text("train", ["task=usertasks:WithOptions"])
+    assert "task.env (usertasks:WithOptions): An env whose options are a dataclass." in text
+    assert "task.env.start=[0.5, -0.5]" in text and "where it starts" in text
+
+
+def test_help_lists_a_plugin_tasks_constructor_keywords(usermod):
+    from wfjax.cli import options
+
+    text = options.help_text("train", ["task=usertasks:Env", "task.env.gain=3"])
+    assert re.search(r"task\.env\.gain=3 +keyword of Env \[default: 2\.0\]", text), text
+    assert re.search(r"task\.env\.steps=5 +keyword of Env\n", text)
 
 
 @pytest.mark.parametrize("spec, message", [
