@@ -113,15 +113,15 @@ def main(argv=None):
     for gains in args.gains.split(","):
         refs = {}
         for name, sc in scripts.items():
-            m = hm.load_mj_model(hm.PhysicsConfig(dt=args.ref_dt, gains=gains, armature=args.armature))
+            m = hm.load_mj_model(hm.PhysicsConfig(physics_dt=args.ref_dt, gains=gains, armature=args.armature))
             refs[name] = rollout(m, sc, args.duration)
             print(f"[{gains}] ref {name}: final torso {refs[name][1][-1, :3]}", flush=True)
             if args.armature > 0:  # how much the armature itself changes the behaviour (at ref_dt)
-                m0 = hm.load_mj_model(hm.PhysicsConfig(dt=args.ref_dt, gains=gains, armature=0.0))
+                m0 = hm.load_mj_model(hm.PhysicsConfig(physics_dt=args.ref_dt, gains=gains, armature=0.0))
                 c = compare(rollout(m0, sc, args.duration), refs[name])
                 res.setdefault("armature_effect_at_ref_dt", []).append({"gains": gains, "motion": name, **c})
         for dt in dts:
-            m = hm.load_mj_model(hm.PhysicsConfig(dt=dt, gains=gains, armature=args.armature))
+            m = hm.load_mj_model(hm.PhysicsConfig(physics_dt=dt, gains=gains, armature=args.armature))
             row = {"gains": gains, "dt": dt}
             for name, sc in scripts.items():
                 run = rollout(m, sc, args.duration)

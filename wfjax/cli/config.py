@@ -1,4 +1,4 @@
-"""From a composed config (``wfjax/configs/``) to a typed :class:`Config`: the validated sections of
+"""From a composed config (``configs/``) to a typed :class:`Config`: the validated sections of
 :mod:`wfjax.core.schema` (the only defaults) and the env and action set they build.
 
 Precedence for every value: the command line / config file when not null, else the task's
@@ -18,71 +18,55 @@ import numpy as np
 from ..core import ngnet
 from ..core.action_sets import ACTION_SETS
 from ..core.batching import auto_cap
-from ..core.schema import (ConfigError, LearnerConfig, LoopConfig, MethodConfig, RunConfig, Session, as_bool,
-                           as_f32, as_float, as_int32, as_list, as_str, method_config)
-from ..envs import build_env, env_class, env_options, task_section
+from ..core.schema import (ConfigError, LearnerConfig, MethodConfig, LoopConfig, RunConfig, Session, as_bool,
+                           as_f32, as_float, as_int32, as_list, as_str)
+from ..envs import build_env, env_class, env_options
+from ..envs.options import TASK_OPTIONS, option_fields, option_type
+from .options import CONFIG_DIR, check_task, choices, sections
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"  # wfjax/configs, package data (also in a wheel)
-
-__all__ = ["CONFIG_DIR", "Config", "ConfigError", "build", "choices", "make_env", "make_basis"]
-
-
-def choices(group: str) -> list[str]:
-    return sorted(p.stem for p in (CONFIG_DIR / group).glob("*.yaml"))
-
-
-def check_task(name: str) -> None:
-    """A ``task=`` choice: a task YAML file's name, or a plug-in task (``module:Class`` or an entry point
-    of group ``wfjax.tasks``, :mod:`wfjax.envs`), whose task section (:func:`wfjax.envs.task_section`)
-    is then registered under that name in hydra's config store (group ``task``), so that ``task=`` and
-    ``task.env.<key>=`` compose as for a built-in task. Anything else is a one-line ConfigError."""
-    if name in choices("task"):
-        return
-    try:
-        section = task_section(name)
-    except ValueError as e:
-        raise ConfigError(str(e)) from None
-    from hydra.core.config_store import ConfigStore
-
-    ConfigStore.instance().store(group="task", name=name, node=section)
-
-
-HUMANOID_ENV = {"gains": str, "physics_dt": float, "iterations": int, "ls_iterations": int, "self_collision": bool,
-                "armature": float, "max_time": float, "friction": float, "contact_timeconst": float,
-                "contact_dampratio": float, "noslip_iterations": int, "cone": str,
-                "collide_all": bool}
-
-
-NAV_ENV = {"start": "point", "goal": "point", "goal_radius": float, "max_power": float, "wind1": float,
-           "wind2": float, "step_cost": float, "exit_penalty": float, "goal_reward": float, "max_time": float,
-           "walls": bool}
-
-ENV_OPTIONS = {"nav": NAV_ENV, "crawl": HUMANOID_ENV, "jump": HUMANOID_ENV}  # task -> task.env keys and types
+__all__ = ["CONFIG_DIR", "Config", "ConfigError", "build", "check_task", "choices", "make_env", "make_basis"]
 
 
 def _as_point(key: str, v) -> tuple[float, float]:
     return tuple(as_f32(key, x) for x in as_list(key, v, 2))
 
 
+# an env option's conversion by its type (numbers: finite float32 or int32), null passing through;
+# any other type (a plug-in's keyword without an annotation or default): the value as given
+_CONV = {float: as_f32, int: as_int32, bool: as_bool, str: as_str, "tuple[float, float]": _as_point}
+
+
+def _any(key: str, v):
+    return v
+
+
+def env_option_types(task: str) -> dict:
+    """``task.env`` key -> its type (``float``, ``int``, ``bool``, ``str``, an annotation's text, or None:
+    any value): a built-in task's from its options dataclass (:data:`wfjax.envs.options.TASK_OPTIONS`,
+    without importing the env), a plug-in task's from its class (:func:`wfjax.envs.env_options`: its
+    ``Options`` dataclass if it has one, else its constructor keywords)."""
+    if isinstance(task, str) and task in TASK_OPTIONS:
+        return {f.name: option_type(f) for f in option_fields(TASK_OPTIONS[task])}
+    try:
+        cls = env_class(task)
+    except ValueError as e:  # a plug-in task that does not load (wfjax.envs.env_class)
+        raise ConfigError(str(e)) from None
+    return {k: t for k, (t, _) in env_options(cls).items()}
+
+
 def _env_options(opts: dict, types: dict) -> dict:
-    """task.env of a task, each value checked for its type (numbers: finite float32 or int32; one-line
-    errors naming the key)."""
+    """task.env of a task, each value checked for its type (one-line errors naming the key)."""
     unknown = sorted(set(opts) - set(types))
     if unknown:
         raise ConfigError(f"unknown task.env key {unknown[0]!r}; valid keys: {', '.join(types)}")
-    conv = {float: as_f32, int: as_int32, bool: as_bool, str: as_str, "point": _as_point, None: lambda k, v: v}
-    return {k: None if v is None else conv[types[k]](f"task.env.{k}", v) for k, v in opts.items()}
+    return {k: None if v is None else _CONV.get(types[k], _any)(f"task.env.{k}", v) for k, v in opts.items()}
 
 
 def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
     """The task's env (:func:`wfjax.envs.build_env`); ``physics``/``physics_threads`` choose the humanoid's
     engine (the maze has none)."""
     name = task["name"]
-    try:
-        types = ENV_OPTIONS[name] if name in ENV_OPTIONS else {k: t for k, (t, _) in env_options(env_class(name)).items()}
-    except ValueError as e:  # a plug-in task that does not load (wfjax.envs.env_class)
-        raise ConfigError(str(e)) from None
-    kwargs = _env_options(dict(task.get("env") or {}), types)  # null passes through: "the MJCF's value" / "task default"
+    kwargs = _env_options(dict(task.get("env") or {}), env_option_types(name))  # null passes through: "the MJCF's value" / "task default"
     try:
         return build_env(name, physics, physics_threads, **kwargs)
     except (TypeError, ValueError) as e:
@@ -176,14 +160,7 @@ def build(cfg: dict, session: Session | None = None) -> Config:
     is not null of: the command line / config file, the task's ``per_method`` entry, the task's own
     section, the default of :mod:`wfjax.core.schema`. ``session``: the config's :class:`Session`
     where the caller has parsed it already (each section is parsed once per command)."""
-    method, task = dict(cfg["method"]), dict(cfg["task"])
-    per = dict((task.get("per_method") or {}).get(method.get("name")) or {})
-    run = RunConfig.layered(cfg, {k: task.get(k) for k in ("seeds", "episodes", "chunk")})
-    session = Session.from_mapping(cfg) if session is None else session
-    mcfg = method_config(method.get("name"), method, per)
-    learner = LearnerConfig.layered(cfg.get("learner"), per, task.get("learner"), grad_clip=mcfg.grad_clip,
-                                    trace_max=mcfg.trace_max)
-    loop = LoopConfig.layered(cfg.get("loop"), {"sync_actions": task.get("sync_actions")}, episodes=run.episodes)
+    run, session, mcfg, learner, loop, task = sections(cfg, session)  # wfjax.cli.options.sections: the precedence
     env = make_env(task, run.physics, run.physics_threads or 0)
     if loop.microbatch == "auto":  # the env's cpu_microbatch on the CPU backend (wfjax.core.batching), else off
         loop = dataclasses.replace(loop, microbatch=auto_cap(env))

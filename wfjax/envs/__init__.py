@@ -5,7 +5,8 @@ A task is named by one of
 
 * a built-in name, a key of :data:`TASKS` (``nav``, ``crawl``, ``jump``);
 * ``module:Class``, e.g. ``examples.pendulum:Pendulum``: a class following :class:`wfjax.envs.base.Env`
-  in an importable module (its options are its constructor keywords, its config defaults its
+  in an importable module (its options are the fields of its ``Options`` dataclass if it has one, as
+  the built-ins do (:mod:`wfjax.envs.options`), else its constructor keywords; its config defaults its
   ``defaults`` class attribute);
 * the name of an entry point of the group :data:`ENTRY_POINT_GROUP` that an installed package declares
   (``[project.entry-points."wfjax.tasks"] pendulum = "mypackage.tasks:Pendulum"``).
@@ -13,6 +14,7 @@ A task is named by one of
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 import os
@@ -118,9 +120,26 @@ def check_env_class(spec: str, cls) -> type:
 _TYPES = {"float": float, "int": int, "bool": bool, "str": str}
 
 
+def options_class(cls) -> type | None:
+    """The options dataclass of env class ``cls`` (its ``Options`` class attribute, as the built-ins
+    have, :mod:`wfjax.envs.options`), or None."""
+    opts = getattr(cls, "Options", None)
+    return opts if inspect.isclass(opts) and dataclasses.is_dataclass(opts) else None
+
+
 def env_options(cls) -> dict:
-    """A plug-in env's options: its constructor keywords -> (type, default), the type ``float``,
-    ``int``, ``bool``, ``str`` from the annotation or the default's type (None: any value)."""
+    """An env's options -> (type, default): the fields of its ``Options`` dataclass if it has one
+    (:func:`options_class`; those with a ``help``, :func:`wfjax.envs.options.option`, or else all),
+    else its constructor keywords; the type ``float``, ``int``, ``bool``, ``str``, else the
+    annotation's text (``"tuple[float, float]"``), from the annotation or the default's type (None:
+    any value)."""
+    from .options import option_fields, option_type
+
+    opts = options_class(cls)
+    if opts is not None:
+        fields = option_fields(opts) or dataclasses.fields(opts)
+        return {f.name: (option_type(f), _yaml_default(None if f.default is dataclasses.MISSING else f.default))
+                for f in fields}
     engine = ("physics", "physics_threads") if cls.capabilities.physics_engine else ()
     out = {}
     for p in list(inspect.signature(cls.__init__).parameters.values())[1:]:
@@ -130,8 +149,12 @@ def env_options(cls) -> dict:
         ann = ann.replace("| None", "").replace("None |", "").strip()
         default = None if p.default is p.empty else p.default
         kind = _TYPES.get(ann) or next((t for t in (bool, int, float, str) if type(default) is t), None)
-        out[p.name] = (kind, list(default) if isinstance(default, tuple) else default)
+        out[p.name] = (kind, _yaml_default(default))
     return out
+
+
+def _yaml_default(v):
+    return list(v) if isinstance(v, tuple) else v
 
 
 def task_section(task: str) -> dict:

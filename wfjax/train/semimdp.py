@@ -28,7 +28,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..core.learner import Hyper, LearnerConfig, boltzmann, clip_scale, decayed, q_lambda_update
+from ..core.learner import Discount, Hyper, LearnerConfig, boltzmann, clip_scale, decayed, q_lambda_update
 from ..core.schema import LoopConfig
 from ..envs.base import OUTCOME_INVALID, EpisodeFlags
 from .state import Action, Choice, Decision, LearnerState, LogEntry, Selection, Updated, select
@@ -117,7 +117,7 @@ def update(aset, lcfg: LearnerConfig, loop: LoopConfig, L: LearnerState, flags: 
     grad = aset.grad_tree(dq * s, c.phi, jax.tree.map(lambda r: r * s, rest))
     h, R = ag.hyper, L.action.R
     alpha = decayed(h.alpha0, h.alpha_decay, h.alpha_min, L.ep.n)
-    cfg = lcfg.traced(gamma=h.gamma, lam=h.lam)
+    cfg = Discount(gamma=h.gamma, lam=h.lam, trace_max=lcfg.trace_max)  # this learner's (traced) γ, λ
     target = R + h.gamma * v_next
     finite = jnp.isfinite(target - c.q) & jnp.isfinite(target - c.v) & jnp.isfinite(norm)
     apply = due & ~flags.invalid & finite
