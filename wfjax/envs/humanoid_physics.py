@@ -65,12 +65,26 @@ def make_physics(name: str, cfg: hm.PhysicsConfig, threads: int = 0):
     """The engine ``name`` (``auto``/``mujoco``/``mjx``) for the humanoid with options ``cfg``;
     ``threads`` (C MuJoCo only): worker threads of the batch, 0 = :func:`default_threads`."""
     name = resolve_physics(name)
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
-        raise ValueError(f"physics_threads must be an integer >= 1 (0: the cores shared among the CPU devices), "
-                         f"got {threads!r}")
+    _check_threads(threads)
     if name == "mujoco":
         return MujocoPhysics(hm.load_mj_model(cfg, floor_sensors=True), cfg.n_sub, threads)
     return MjxPhysics(hm.load_mj_model(cfg), cfg.n_sub)
+
+
+def model_physics(name: str, mj_model: mujoco.MjModel, n_sub: int, data0: mujoco.MjData, threads: int = 0):
+    """The engine ``name`` for any model ``mj_model`` started from ``data0``, ``n_sub`` physics steps
+    per control step (:mod:`wfjax.envs.mujoco_task`); ``threads`` as in :func:`make_physics`."""
+    name = resolve_physics(name)
+    _check_threads(threads)
+    if name == "mujoco":
+        return MujocoPhysics(mj_model, n_sub, threads, data0=data0)
+    return MjxPhysics(mj_model, n_sub, data0=data0)
+
+
+def _check_threads(threads) -> None:
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+        raise ValueError(f"physics_threads must be an integer >= 1 (0: the cores shared among the CPU devices), "
+                         f"got {threads!r}")
 
 
 # ---------------------------------------------------------------------------------------- MJX
@@ -141,18 +155,26 @@ def raw_floor_contacts(d, geom_link: jax.Array, floor_geom: int) -> jax.Array:
 
 
 class MjxPhysics:
-    """MuJoCo MJX, traced into the loop; the physical state is an ``mjx.Data`` (float32)."""
+    """MuJoCo MJX, traced into the loop; the physical state is an ``mjx.Data`` (float32).
+
+    ``data0`` None: the humanoid (standing start, per-link floor contacts, :func:`mjx_physics_step`);
+    else any model started from ``data0`` and stepped by ``mjx.step`` (no contact flags: ``raw`` has
+    no columns), e.g. :mod:`wfjax.envs.mujoco_task`."""
 
     name = "mjx"
     cpu_microbatch = 32  # XLA's CPU runtime deadlocks on larger vmapped MJX steps (wfjax.core.batching)
 
-    def __init__(self, mj_model: mujoco.MjModel, n_sub: int):
+    def __init__(self, mj_model: mujoco.MjModel, n_sub: int, data0: mujoco.MjData | None = None):
         mjx = import_mjx()
         self.n_sub = n_sub
         self.model = mjx.put_model(mj_model)
-        self._geom_link = jnp.asarray(hm.floor_contact_map(mj_model))
-        self._floor = int(mj_model.geom("floor").id)
-        d0 = hm.standing_data(mj_model)
+        self._humanoid = data0 is None
+        if self._humanoid:
+            self._geom_link = jnp.asarray(hm.floor_contact_map(mj_model))
+            self._floor = int(mj_model.geom("floor").id)
+            d0 = hm.standing_data(mj_model)
+        else:
+            d0 = data0
         # float32 leaves, time strongly typed (avoids a second compilation, stack.md)
         self._data0 = mjx.put_data(mj_model, d0).replace(time=jnp.zeros((), jnp.float32))
 
@@ -173,6 +195,9 @@ class MjxPhysics:
         d = d.replace(ctrl=ctrl.astype(d.ctrl.dtype))
 
         def sub(d, _):
+            if not self._humanoid:
+                d = import_mjx().step(self.model, d)
+                return d, Substeps(jnp.zeros(0, jnp.float32), d.qpos[2], d.qvel[:2])
             d = mjx_physics_step(self.model, d)
             return d, Substeps(raw_floor_contacts(d, self._geom_link, self._floor), d.qpos[2], d.qvel[:2])
 
@@ -183,6 +208,10 @@ class MjxPhysics:
     def with_qpos_qvel(self, d, qpos, qvel):
         """The state with its positions / velocities replaced (tests and scripted starts)."""
         return d.replace(qpos=jnp.asarray(qpos, d.qpos.dtype), qvel=jnp.asarray(qvel, d.qvel.dtype))
+
+    def start_at(self, qpos: jax.Array, qvel: jax.Array):
+        """The initial state with positions / velocities ``qpos``, ``qvel`` (float32; traceable: resets)."""
+        return self.with_qpos_qvel(self._data0, qpos, qvel)
 
 
 # ---------------------------------------------------------------------------------- C MuJoCo
@@ -204,28 +233,32 @@ class MujocoPhysics:
     name = "mujoco"
     cpu_microbatch = 0  # one callback for the whole batch
 
-    def __init__(self, mj_model: mujoco.MjModel, n_sub: int, threads: int = 0, ffi: bool | None = None):
+    def __init__(self, mj_model: mujoco.MjModel, n_sub: int, threads: int = 0, ffi: bool | None = None,
+                 data0: mujoco.MjData | None = None):
+        """``data0`` None: the humanoid (standing start; ``mj_model`` with its per-link floor sensors);
+        else any model started from ``data0`` (its sensors, if any, give ``Substeps.raw``)."""
         self.n_sub = n_sub
         self.auto_threads = not threads  # physics_threads=0: share_cores may refit them to the run's mesh
         self.threads = int(threads) or default_threads()
         # the XLA FFI handler (no Python in the step) where it builds and JAX runs on the CPU; else
         # the pure_callback (also the path of physics=mujoco under a GPU backend: physics on the host)
         self.ffi = (jax.default_backend() == "cpu" and mj_ffi.available()) if ffi is None else bool(ffi)
-        self.model = mj_model  # with hm.load_mj_model(..., floor_sensors=True)
-        if mj_model.nsensordata != hm.N_LINKS:
+        self.model = mj_model  # humanoid: with hm.load_mj_model(..., floor_sensors=True)
+        if data0 is None and mj_model.nsensordata != hm.N_LINKS:
             raise ValueError("MujocoPhysics needs the model of hm.load_mj_model(cfg, floor_sensors=True)")
         m = self.model
-        self.nq, self.nv, self.nu = m.nq, m.nv, m.nu
+        self.nq, self.nv, self.nu, self.nsens = m.nq, m.nv, m.nu, m.nsensordata
         self.nstate = mujoco.mj_stateSize(m, STATE_SPEC)
         self._offsets = {
             c: mujoco.mj_stateSize(m, int(STATE_SPEC) & (int(c) - 1))
             for c in (mujoco.mjtState.mjSTATE_QPOS, mujoco.mjtState.mjSTATE_QVEL, mujoco.mjtState.mjSTATE_CTRL)
         }
-        d0 = hm.standing_data(m)
+        d0 = hm.standing_data(m) if data0 is None else data0
         row = np.empty(self.nstate, np.float64)
         mujoco.mj_getState(m, d0, row, STATE_SPEC)
         self._phys0 = jax.device_put(MjPhys(words=row.view(np.uint32), qpos=d0.qpos.astype(np.float32),
                                             qvel=d0.qvel.astype(np.float32)))  # no XLA op (a compile) each
+        self._record = ("qpos", "qvel", "sensordata") if self.nsens else ("qpos", "qvel")
         self._batches: dict[tuple[int, int], object] = {}
         self._lock = threading.Lock()
 
@@ -256,7 +289,7 @@ class MujocoPhysics:
     # argument and result of a pure_callback costs a conversion.
     def _out_sizes(self) -> tuple[int, ...]:
         n = self.n_sub
-        return (2 * self.nstate, n * hm.N_LINKS, n, 2 * n, self.nq, self.nv, 1)
+        return (2 * self.nstate, n * self.nsens, n, 2 * n, self.nq, self.nv, 1)
 
     def advance(self, p: MjPhys, ctrl: jax.Array):
         """``n_sub`` physics steps with PD targets ``ctrl`` (17,): (state, Substeps, finite). Under
@@ -274,7 +307,7 @@ class MujocoPhysics:
         words, rest = out[:sizes[0]], jax.lax.bitcast_convert_type(out[sizes[0]:], f32)
         raw, z, vxy, qpos, qvel, ok = jnp.split(rest, np.cumsum(sizes[1:-1]))
         n = self.n_sub
-        subs = Substeps(raw.reshape(n, hm.N_LINKS), z, vxy.reshape(n, 2))
+        subs = Substeps(raw.reshape(n, self.nsens), z, vxy.reshape(n, 2))
         return MjPhys(words=words, qpos=qpos, qvel=qvel), subs, ok[0] > 0.5
 
     def _batch(self, nsim: int):
@@ -288,7 +321,7 @@ class MujocoPhysics:
             b = mjbatch.Batch(self.model, nsim=nsim, nthread=self.batch_threads(nsim))
             n = self.n_sub
             bufs = {"qpos": np.empty((nsim, n, self.nq)), "qvel": np.empty((nsim, n, self.nv)),
-                    "sensordata": np.empty((nsim, n, hm.N_LINKS))}
+                    "sensordata": np.empty((nsim, n, self.nsens))}
             with self._lock:
                 entry = self._batches.setdefault(key, (b, b.bind("ctrl"), b.warning[..., 1], bufs))
         return entry
@@ -304,11 +337,11 @@ class MujocoPhysics:
         counts[...] = 0
         bad = np.zeros(nsim, bool)
         try:
-            rec = b.rollout(self.n_sub, record=("qpos", "qvel", "sensordata"), out=bufs)
+            rec = b.rollout(self.n_sub, record=self._record, out={k: bufs[k] for k in self._record})
         except mujoco.batch.SimulationError as e:  # those simulations kept their state
             bad[e.ids] = True
             rec = bufs
-        qpos, qvel, found = rec["qpos"], rec["qvel"], rec["sensordata"]
+        qpos, qvel, found = rec["qpos"], rec["qvel"], rec["sensordata"] if self.nsens else bufs["sensordata"]
         bad |= counts.reshape(nsim, -1).any(axis=1)
         bad |= ~(np.isfinite(qpos).all(axis=(1, 2)) & np.isfinite(qvel).all(axis=(1, 2)))
         out = np.empty((nsim, sum(self._out_sizes())), np.uint32)
@@ -317,6 +350,16 @@ class MujocoPhysics:
                  qpos[:, -1], qvel[:, -1], (~bad)[:, None]]
         np.concatenate([a.astype(np.float32) for a in parts], axis=1, out=out[:, w:].view(np.float32))
         return out.reshape(*lead, -1)
+
+    def start_at(self, qpos: jax.Array, qvel: jax.Array) -> MjPhys:
+        """The initial state with positions / velocities ``qpos``, ``qvel`` (float32, finite; traceable:
+        resets inside the compiled loop). The float64 row gets their exact values (:func:`f32_to_f64_words`)."""
+        q, v = jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32)
+        o_q, o_v = self._offsets[mujoco.mjtState.mjSTATE_QPOS], self._offsets[mujoco.mjtState.mjSTATE_QVEL]
+        words = self._phys0.words
+        words = words.at[2 * o_q:2 * (o_q + self.nq)].set(f32_to_f64_words(q))
+        words = words.at[2 * o_v:2 * (o_v + self.nv)].set(f32_to_f64_words(v))
+        return MjPhys(words=words, qpos=q, qvel=v)
 
     # -- host-side helpers (tests, scripted starts) ---------------------------------------------
     def row(self, p: MjPhys) -> np.ndarray:
@@ -331,6 +374,20 @@ class MujocoPhysics:
         row[o_v:o_v + self.nv] = np.asarray(qvel, np.float64)
         return MjPhys(words=jnp.asarray(row.view(np.uint32)), qpos=jnp.asarray(row[o_q:o_q + self.nq], jnp.float32),
                       qvel=jnp.asarray(row[o_v:o_v + self.nv], jnp.float32))
+
+
+def f32_to_f64_words(x: jax.Array) -> jax.Array:
+    """The little-endian uint32 word pairs (2n,) of the float64 values of float32 ``x`` (n,), exact,
+    without float64 in JAX: sign and mantissa kept, exponent rebiased (subnormals become ±0; finite
+    inputs only). ``np.float64(x).view(np.uint32)`` on the host."""
+    b = jax.lax.bitcast_convert_type(jnp.asarray(x, jnp.float32), jnp.uint32)
+    sign = b & jnp.uint32(0x80000000)
+    exp = (b >> 23) & jnp.uint32(0xFF)
+    mant = b & jnp.uint32(0x7FFFFF)
+    normal = exp != 0
+    hi = jnp.where(normal, sign | ((exp + jnp.uint32(1023 - 127)) << 20) | (mant >> 3), sign)
+    lo = jnp.where(normal, (mant & jnp.uint32(7)) << 29, jnp.uint32(0))
+    return jnp.stack([lo, hi], axis=-1).reshape(-1)
 
 
 def default_threads(blocks: int | None = None) -> int:

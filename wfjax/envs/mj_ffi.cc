@@ -97,7 +97,7 @@ ffi::Error Advance(int64_t model_key, int64_t nsub, int64_t nthread, ffi::Buffer
   mjWarningStat* warn = mjb_warning(b);
   for (int64_t i = 0; i < nsim * mjNWARNING; ++i) warn[i].number = 0;
   mjBatchRecord rec[3] = {{"qpos", 0, s->qpos.data()}, {"qvel", 0, s->qvel.data()}, {"sensordata", 0, s->sens.data()}};
-  mjb_rollout(b, nullptr, 0, static_cast<int>(nsub), nullptr, mjSTATE_CTRL, rec, 3);
+  mjb_rollout(b, nullptr, 0, static_cast<int>(nsub), nullptr, mjSTATE_CTRL, rec, ns > 0 ? 3 : 2);  // no sensors: no record
   const int* status = mjb_status(b);
   uint32_t* dst = out->typed_data();
   for (int64_t i = 0; i < nsim; ++i) {
