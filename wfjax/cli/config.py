@@ -41,7 +41,10 @@ NAV_ENV = {"start": "point", "goal": "point", "goal_radius": float, "max_power":
            "wind2": float, "step_cost": float, "exit_penalty": float, "goal_reward": float, "max_time": float,
            "walls": bool}
 
-ENV_OPTIONS = {"nav": NAV_ENV, "crawl": HUMANOID_ENV, "jump": HUMANOID_ENV}  # task -> task.env keys and types
+GYM_ENV = {"joints": str, "kp": float, "kd": float, "clip": float, "max_steps": int}  # wfjax.envs.mujoco_task.MujocoTask
+
+ENV_OPTIONS = {"nav": NAV_ENV, "crawl": HUMANOID_ENV, "jump": HUMANOID_ENV,
+               "hopper": GYM_ENV, "walker2d": GYM_ENV, "halfcheetah": GYM_ENV}  # task -> task.env keys and types
 
 
 def _as_point(key: str, v) -> tuple[float, float]:
@@ -77,11 +80,12 @@ def cd_matrix(env) -> np.ndarray:
     return np.asarray(jax.jit(jax.jacobian(env.cd))(np.zeros(env.obs_dim, np.float32)), np.float32)
 
 
-def make_basis(task: dict, bf_override: str | None, root: Path | None = None) -> tuple[ngnet.NGnet, dict]:
+def make_basis(task: dict, bf_override: str | None, root: Path | None = None, env=None) -> tuple[ngnet.NGnet, dict]:
     """The task's basis-function set (or the .dat file ``bf_override``, checked by
     :class:`wfjax.core.schema.RunConfig`) and a description of where it came from: a file of the
     package's data folder by its name alone (so a run folder resumes from any checkout), any other
-    file by its absolute path."""
+    file by its absolute path; ``joint_bubbles``: generated over the driven joints' range box of
+    ``env`` (its ``joint_box()``)."""
     if bf_override:
         path = Path(bf_override)
         if not path.is_absolute() and root is not None and not path.exists():
@@ -94,7 +98,14 @@ def make_basis(task: dict, bf_override: str | None, root: Path | None = None) ->
         return ngnet.grid_set(jax.random.PRNGKey(seed), **spec), {"kind": "grid", "seed": seed, **spec}
     if kind == "file":
         return ngnet.load_dat(ngnet.package_data(spec["path"])), {"kind": "file", "path": str(spec["path"])}
-    raise ConfigError(f"unknown basis-function kind {kind!r}; choose grid or file")
+    if kind == "joint_bubbles" and env is not None and hasattr(env, "joint_box"):
+        from ..core import basis
+
+        units, seed, margin = int(spec["units"]), int(spec.get("seed", 0)), float(spec.get("margin", 0.1))
+        low, high, dims = env.joint_box()
+        net = basis.bubbles(units, low, high, dims, env.obs_dim, margin=margin, seed=seed)
+        return net, {"kind": kind, "units": units, "seed": seed, "margin": margin}
+    raise ConfigError(f"unknown basis-function kind {kind!r}; choose grid, file or joint_bubbles (MuJoCo tasks)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,7 +172,7 @@ def build(cfg: dict) -> Config:
     env = make_env(task, run.physics, run.physics_threads or 0)
     if loop.microbatch == "auto":  # the env's cpu_microbatch on the CPU backend (wfjax.core.batching), else off
         loop = dataclasses.replace(loop, microbatch=auto_cap(env))
-    net, bf_info = make_basis(task, run.bf)
+    net, bf_info = make_basis(task, run.bf, env=env)
     if net.dim != env.obs_dim:
         raise ConfigError(f"basis functions have dimension {net.dim} but the {task['name']} state has {env.obs_dim}")
     aset = ACTION_SETS[mcfg.name].from_config(

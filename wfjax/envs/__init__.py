@@ -1,4 +1,5 @@
-"""The tasks: the navigation maze (:mod:`.nav`) and the humanoid's crawl and jump (:mod:`.humanoid`)."""
+"""The tasks: the navigation maze (:mod:`.nav`), the humanoid's crawl and jump (:mod:`.humanoid`) and
+Gymnasium's hopper, walker2d and halfcheetah (:mod:`.mujoco_task`)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,11 @@ import os
 
 # task name -> (module:class, the constructor keywords that make the class that task)
 TASKS = {"nav": ("nav:Navigation", {}), "crawl": ("humanoid:Humanoid", {"task": "crawl"}),
-         "jump": ("humanoid:Humanoid", {"task": "jump"})}
+         "jump": ("humanoid:Humanoid", {"task": "jump"}),
+         # Gymnasium's v5 MuJoCo locomotion robots (the optional extra gym)
+         "hopper": ("mujoco_task:MujocoTask", {"robot": "hopper"}),
+         "walker2d": ("mujoco_task:MujocoTask", {"robot": "walker2d"}),
+         "halfcheetah": ("mujoco_task:MujocoTask", {"robot": "halfcheetah"})}
 
 
 def env_class(task: str) -> type:

@@ -272,6 +272,14 @@ class MujocoTask:
             if v.shape != () or not np.isfinite(v):
                 raise ValueError(f"reward term {name!r} must give a finite scalar; at the initial state it gives {v!r}")
 
+    def joint_box(self) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+        """(low, high, dims): the driven joints' ranges and their dimensions in x (basis functions)."""
+        m = self.mj_model
+        jid = [m.joint(j).id for j in self.joints]
+        lo, hi = m.jnt_range[jid].T
+        free = ~m.jnt_limited[jid].astype(bool)
+        return np.where(free, -np.pi, lo), np.where(free, np.pi, hi), self._cp_idx
+
     # ------------------------------------------------------------------ interface
     def share_cores(self, blocks: int) -> None:
         self.engine.share_cores(blocks)

@@ -1,0 +1,20 @@
+# Gymnasium's halfcheetah (its v5 environment's model, reward terms, termination and 1000-step limit;
+# docs/gym_tasks.md). Needs the optional extra: pip install 'wfjax[gym]'. DCOB drives every motorised
+# joint through the PD law of wfjax/envs/mujoco_task.py; learner values are the humanoid's (not yet tuned).
+name: halfcheetah
+seeds: 10
+episodes: 1000
+chunk: 2000
+sync_actions: false
+bf: {kind: joint_bubbles, units: 200, seed: 0, margin: 0.1}  # repulsion-packed centres in the driven joints' range box
+env:               # wfjax.envs.mujoco_task.MujocoTask options (task.env.<key>=...)
+  joints: null     # the joints DCOB drives, comma-separated (null: every joint with a motor)
+  kp: null         # PD gain [N m/rad] (null: the robot's, wfjax/envs/mujoco_task.py ROBOTS)
+  kd: null         # PD damping [N m s/rad] (null: the robot's)
+  clip: 1.0        # the PD command is clipped to this fraction of each motor's ctrlrange
+  max_steps: 1000  # control steps per episode (Gymnasium's TimeLimit)
+learner: {alpha0: 0.3, alpha_min: 0.05, tau0: 5.0, tau_decay: 0.004}
+per_method:
+  dcob: {intervals: [0.075, 0.1, 0.2]}
+  wfdcob: {interval_ranges: [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]}
+  wf: {wires: 50, u_range: 0.261799}
