@@ -7,9 +7,10 @@ state with the same commands, so the trajectories are the same to the last bit a
 this project's float32 view of them: observations within 1e-5·max(1, |x|); the control cost within
 1e-6; the forward reward, a float32 difference of root positions divided by the control step,
 within 4 ulp(|x|)/Δt + 1e-6; the healthy reward and termination exactly.
-MJX simulates in float32, so its trajectory leaves Gymnasium's (float64) within a few hundred steps
-of random commands (chaotic contacts); it is checked one step at a time from Gymnasium's state
-(``slow``: MJX compiles for minutes on a CPU).
+MJX simulates in float32, so its trajectory leaves Gymnasium's (float64) once the robot has fallen
+and tumbles (chaotic contacts: the hopper's observations differ by ~1 after 500 steps of random
+commands); it is checked one step at a time from Gymnasium's state, to the looser tolerances stated
+in that test (``slow``: MJX compiles for minutes on a CPU).
 """
 
 from __future__ import annotations
@@ -197,8 +198,8 @@ def test_train_step_runs_through_the_registry():
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_mjx_one_step_matches_gymnasium(robot):
     """MJX, one control step at a time from Gymnasium's state (rounded to float32) over 500 steps of
-    random commands: observations within 2e-3·max(1, |x|), the forward reward within 0.05, the
-    control cost within 1e-6, the healthy test equal except within 1e-3 of a range's edge."""
+    random commands: observations within 3e-4·max(1, |x|), the forward reward within 5e-4, the control
+    cost within 1e-6, the healthy reward equal except within 1e-4 of a healthy range's edge."""
     env = MujocoTask(robot, physics="mjx")
     one = jax.jit(lambda q, v, c: env.step_ctrl(env.start_at(q, v), c))
     s = env.reset(jax.random.PRNGKey(1))
@@ -209,6 +210,10 @@ def test_mjx_one_step_matches_gymnasium(robot):
         g.set_state(q32.astype(np.float64), v32.astype(np.float64))
         _, terms, _, obs = one(q32, v32, c)
         o, _, _, _, info = g.step(c.astype(np.float64))
-        np.testing.assert_allclose(np.asarray(obs), o, rtol=2e-3, atol=2e-3, err_msg=f"obs at step {i}")
-        assert abs(float(terms["reward_forward"]) - info["reward_forward"]) <= 0.05, i
+        np.testing.assert_allclose(np.asarray(obs), o, rtol=3e-4, atol=3e-4, err_msg=f"obs at step {i}")
+        assert abs(float(terms["reward_forward"]) - info["reward_forward"]) <= 5e-4, i
         assert abs(float(terms["reward_ctrl"]) - info["reward_ctrl"]) <= 1e-6, i
+        if "reward_survive" in terms and float(terms["reward_survive"]) != info["reward_survive"]:
+            z, angle = g.data.qpos[1:3]
+            edges = [*g._healthy_z_range, *g._healthy_angle_range]
+            assert min(abs(z - e) for e in edges[:2]) < 1e-4 or min(abs(angle - e) for e in edges[2:]) < 1e-4, i

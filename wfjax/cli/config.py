@@ -72,6 +72,8 @@ def make_env(task: dict, physics: str = "auto", physics_threads: int = 0):
         return build_env(name, physics, physics_threads, **kwargs)
     except (TypeError, ValueError) as e:
         raise ConfigError("task.env: " + " ".join(str(e).split())) from None  # one line, whatever raised it
+    except ImportError as e:  # an optional extra that is not installed (the MuJoCo tasks' gymnasium)
+        raise ConfigError(f"task={name}: " + " ".join(str(e).split())) from None
 
 
 def cd_matrix(env) -> np.ndarray:
