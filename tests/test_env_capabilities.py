@@ -20,7 +20,10 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize("task", list(TASKS))
 def test_every_task_builds_its_class_and_backs_its_capabilities(task):
     cls = env_class(task)
-    env = build_env(task, physics="mujoco", physics_threads=1)
+    try:
+        env = build_env(task, physics="mujoco", physics_threads=1)
+    except ImportError as e:  # an optional extra (the MuJoCo tasks' gymnasium) is not installed
+        pytest.skip(str(e))
     caps = cls.capabilities
     assert type(env) is cls and env.capabilities is caps and isinstance(caps, Capabilities)
     assert caps.draws_map == (env.obs_dim == 2)  # paths on the 2-D map are x itself
@@ -28,6 +31,10 @@ def test_every_task_builds_its_class_and_backs_its_capabilities(task):
         assert env.mj_model.nq == np.asarray(env.qpos(env.reset(jax.random.PRNGKey(0)))).shape[-1]
     if caps.physics_engine:
         assert env.physics == "mujoco" and env.n_sub >= 1 and env.task == task
+    if caps.joint_box:
+        low, high, dims = env.joint_box()
+        assert len(dims) == env.q_dim and (np.asarray(low) < np.asarray(high)).all()
+        assert (np.asarray(env.cp_matrix)[:, list(dims)] == np.eye(env.q_dim)).all()
     else:
         assert not hasattr(env, "physics")
 
@@ -36,6 +43,8 @@ def test_declared_capabilities():
     assert env_class("nav").capabilities == Capabilities(goal_state=True, draws_map=True)
     for task in ("crawl", "jump"):
         assert env_class(task).capabilities == Capabilities(renders_video=True, physics_engine=True)
+    for task in ("hopper", "walker2d", "halfcheetah"):
+        assert env_class(task).capabilities == Capabilities(renders_video=True, physics_engine=True, joint_box=True)
 
 
 def test_the_engine_choice_reaches_an_env_that_has_one():

@@ -100,7 +100,7 @@ def make_basis(task: dict, bf_override: str | None, root: Path | None = None, en
         return ngnet.grid_set(jax.random.PRNGKey(seed), **spec), {"kind": "grid", "seed": seed, **spec}
     if kind == "file":
         return ngnet.load_dat(ngnet.package_data(spec["path"])), {"kind": "file", "path": str(spec["path"])}
-    if kind == "joint_bubbles" and env is not None and hasattr(env, "joint_box"):
+    if kind == "joint_bubbles" and env is not None and env.capabilities.joint_box:
         from ..core import basis
 
         units, seed, margin = int(spec["units"]), int(spec.get("seed", 0)), float(spec.get("margin", 0.1))

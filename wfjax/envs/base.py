@@ -69,6 +69,7 @@ class Capabilities:
     renders_video: bool = False  # has a MuJoCo model ``mj_model`` and ``qpos(state)``: episodes render to video
     physics_engine: bool = False  # steps a physics engine: ``physics`` (its name, chosen by ``physics=``), ``n_sub``,
     # ``share_cores(blocks)`` (fits its host threads to the run's mesh)
+    joint_box: bool = False  # has ``joint_box()``: (low, high, dims) of the driven joints in x (bf kind joint_bubbles)
 
 
 class Env(Protocol):

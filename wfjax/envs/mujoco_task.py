@@ -190,7 +190,7 @@ class MujocoTask:
     The object is hashable by identity and holds the engine; close over it (do not pass it to jit).
     """
 
-    capabilities: ClassVar[Capabilities] = Capabilities(renders_video=True, physics_engine=True)
+    capabilities: ClassVar[Capabilities] = Capabilities(renders_video=True, physics_engine=True, joint_box=True)
 
     def __init__(self, robot: str = "hopper", joints=None, kp: float | None = None, kd: float | None = None,
                  clip: float = 1.0, max_steps: int = 1000, terms: dict[str, Term] | None = None,
@@ -198,7 +198,7 @@ class MujocoTask:
         if robot not in ROBOTS:
             raise ValueError(f"robot must be one of {', '.join(ROBOTS)}, got {robot!r}")
         spec = ROBOTS[robot]
-        self.robot, self.spec, self.name = robot, spec, robot
+        self.robot, self.spec, self.name, self.task = robot, spec, robot, robot
         kp = spec.kp if kp is None else kp
         kd = spec.kd if kd is None else kd
         for k, v, ok in (("kp", kp, kp >= 0), ("kd", kd, kd >= 0), ("clip", clip, 0 < clip <= 1)):

@@ -3,7 +3,6 @@
 # joint through the PD law of wfjax/envs/mujoco_task.py; learner values are the humanoid's (not yet tuned).
 name: halfcheetah
 seeds: 10
-episodes: 1000
 chunk: 2000
 sync_actions: false
 bf: {kind: joint_bubbles, units: 200, seed: 0, margin: 0.1}  # repulsion-packed centres in the driven joints' range box
