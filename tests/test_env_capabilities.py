@@ -31,12 +31,12 @@ def test_every_task_builds_its_class_and_backs_its_capabilities(task):
         assert env.mj_model.nq == np.asarray(env.qpos(env.reset(jax.random.PRNGKey(0)))).shape[-1]
     if caps.physics_engine:
         assert env.physics == "mujoco" and env.n_sub >= 1 and env.task == task
+    else:
+        assert not hasattr(env, "physics")
     if caps.joint_box:
         low, high, dims = env.joint_box()
         assert len(dims) == env.q_dim and (np.asarray(low) < np.asarray(high)).all()
         assert (np.asarray(env.cp_matrix)[:, list(dims)] == np.eye(env.q_dim)).all()
-    else:
-        assert not hasattr(env, "physics")
 
 
 def test_declared_capabilities():
