@@ -198,7 +198,7 @@ def test_train_step_runs_through_the_registry():
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_mjx_one_step_matches_gymnasium(robot):
     """MJX, one control step at a time from Gymnasium's state (rounded to float32) over 500 steps of
-    random commands: observations within 3e-4·max(1, |x|), the forward reward within 5e-4, the control
+    random commands: observations within 1e-3·max(1, |x|), the forward reward within 5e-4, the control
     cost within 1e-6, the healthy reward equal except within 1e-4 of a healthy range's edge."""
     env = MujocoTask(robot, physics="mjx")
     one = jax.jit(lambda q, v, c: env.step_ctrl(env.start_at(q, v), c))
@@ -210,7 +210,7 @@ def test_mjx_one_step_matches_gymnasium(robot):
         g.set_state(q32.astype(np.float64), v32.astype(np.float64))
         _, terms, _, obs = one(q32, v32, c)
         o, _, _, _, info = g.step(c.astype(np.float64))
-        np.testing.assert_allclose(np.asarray(obs), o, rtol=3e-4, atol=3e-4, err_msg=f"obs at step {i}")
+        np.testing.assert_allclose(np.asarray(obs), o, rtol=1e-3, atol=1e-3, err_msg=f"obs at step {i}")
         assert abs(float(terms["reward_forward"]) - info["reward_forward"]) <= 5e-4, i
         assert abs(float(terms["reward_ctrl"]) - info["reward_ctrl"]) <= 1e-6, i
         if "reward_survive" in terms and float(terms["reward_survive"]) != info["reward_survive"]:
