@@ -338,11 +338,14 @@ class MujocoTask:
         x = jnp.concatenate([self.qpos(state)[1:], qvel])
         return jnp.nan_to_num(x, nan=0.0, posinf=0.0, neginf=0.0)
 
-    def pd_ctrl(self, state: MujocoTaskState, command: jax.Array) -> jax.Array:
-        """The motor commands u (nu,) of the PD law (module docstring) for desired angles ``command``."""
+    def pd_ctrl(self, state: MujocoTaskState, command: jax.Array, kp=None, kd=None) -> jax.Array:
+        """The motor commands u (nu,) of the PD law (module docstring) for desired angles ``command``;
+        ``kp``, ``kd``: other gains than the task's (may be traced: gain studies)."""
+        kp = self.kp if kp is None else kp
+        kd = self.kd if kd is None else kd
         q = self.qpos(state)[self._qadr]
         dq = self.qvel(state)[self._dadr]
-        u = jnp.clip((self.kp * (command - q) - self.kd * dq) / self._gear, self._ulo, self._uhi)
+        u = jnp.clip((kp * (command - q) - kd * dq) / self._gear, self._ulo, self._uhi)
         return jnp.zeros(self.nu, jnp.float32).at[self._act].set(u)
 
     def step(self, state: MujocoTaskState, command: jax.Array):
