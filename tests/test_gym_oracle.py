@@ -217,3 +217,18 @@ def test_mjx_one_step_matches_gymnasium(robot):
             z, angle = g.data.qpos[1:3]
             edges = [*g._healthy_z_range, *g._healthy_angle_range]
             assert min(abs(z - e) for e in edges[:2]) < 1e-4 or min(abs(angle - e) for e in edges[2:]) < 1e-4, i
+
+
+def test_state_keeps_each_terms_episode_sum(env):
+    """state.terms: each reward term's sum over the episode (what the evaluation reports), reset to 0."""
+    s = env.reset(jax.random.PRNGKey(5))
+    assert env.reward_terms == tuple(s.terms) and all(float(v) == 0 for v in s.terms.values())
+    ctrls = np.random.default_rng(2).uniform(-1, 1, (20, env.nu)).astype(np.float32)
+
+    def f(s, c):
+        s, t, _, _ = env.step_ctrl(s, c)
+        return s, t
+
+    end, per_step = jax.jit(lambda s, c: jax.lax.scan(f, s, c))(s, jnp.asarray(ctrls))
+    for n in env.reward_terms:
+        assert float(end.terms[n]) == pytest.approx(float(np.sum(np.asarray(per_step[n], np.float64))), rel=1e-5, abs=1e-6)

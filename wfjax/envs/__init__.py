@@ -1,5 +1,4 @@
-"""The tasks: the navigation maze (:mod:`.nav`), the humanoid's crawl and jump (:mod:`.humanoid`) and
-Gymnasium's hopper, walker2d and halfcheetah (:mod:`.mujoco_task`)."""
+"""The tasks: the navigation maze (:mod:`.nav`) and the humanoid's crawl and jump (:mod:`.humanoid`)."""
 
 from __future__ import annotations
 

@@ -168,6 +168,7 @@ class MujocoTaskState:
     terminal: jax.Array  # () bool, the episode ended unhealthy
     outcome: jax.Array  # () int32, OUTCOME_* code
     invalid: jax.Array  # () bool, the simulation produced NaN/inf (episode ended, state frozen)
+    terms: dict  # term name -> () float32, that reward term's sum over the episode so far
 
 
 def _joint_list(joints) -> tuple[str, ...]:
@@ -210,6 +211,7 @@ class MujocoTask:
         self.terms = dict(spec.terms if terms is None else terms)
         if not self.terms or not all(isinstance(k, str) and callable(f) for k, f in self.terms.items()):
             raise ValueError("terms must be a non-empty dict of name -> function of a Transition")
+        self.reward_terms = tuple(self.terms)  # the reward's named terms; their episode sums in state.terms
 
         self.xml_path = gymnasium_asset(spec.xml)
         m = self.mj_model = mujoco.MjModel.from_xml_path(str(self.xml_path))
@@ -322,7 +324,8 @@ class MujocoTask:
         """An episode's start at positions / velocities ``qpos``, ``qvel`` (traceable)."""
         f = jnp.array(False)
         return MujocoTaskState(phys=self.engine.start_at(qpos, qvel), steps=jnp.zeros((), jnp.int32), done=f,
-                               terminal=f, outcome=jnp.array(OUTCOME_RUNNING, jnp.int32), invalid=f)
+                               terminal=f, outcome=jnp.array(OUTCOME_RUNNING, jnp.int32), invalid=f,
+                               terms={n: jnp.zeros((), jnp.float32) for n in self.reward_terms})
 
     def qpos(self, state: MujocoTaskState) -> jax.Array:
         return self.engine.qpos(state.phys)
@@ -370,8 +373,8 @@ class MujocoTask:
         outcome = jnp.where(ends_now, jnp.where(fail, OUTCOME_FAILURE, OUTCOME_TIMEOUT), state.outcome)
         new = MujocoTaskState(phys=phys, steps=steps, done=state.done | fail | timeout,
                               terminal=state.terminal | (ends_now & fail), outcome=outcome.astype(jnp.int32),
-                              invalid=jnp.array(False))
-        finite = ok & jnp.all(jnp.stack([jnp.isfinite(v) for v in terms.values()]))
+                              invalid=jnp.array(False), terms={n: state.terms[n] + terms[n] for n in self.reward_terms})
+        finite = ok & jnp.all(jnp.stack([jnp.isfinite(terms[n]) for n in self.reward_terms]))
         bad = state.invalid | ~finite
         frozen = state.replace(steps=steps, done=jnp.array(True),
                                terminal=jnp.where(state.invalid, state.terminal, False),
