@@ -32,13 +32,13 @@ from wfjax.envs import build_env
 from wfjax.io.runfiles import atomic_write
 
 
-def study(task: str, scales, robots: int, steps: int, seed: int) -> dict:
+def study(task: str, scales, robots: int, steps: int, seed: int, intervals=None) -> dict:
     env = build_env(task, physics="mujoco")
     cfg = compose([f"task={task}", "method=dcob"])
     net, bf_info = make_basis(cfg["task"], None, env=env)
     dims = list(env.joint_box()[2])
     centres = jnp.asarray(np.asarray(net.mu)[:, dims], jnp.float32)
-    g_set = jnp.asarray(cfg["task"]["per_method"]["dcob"]["intervals"], jnp.float32)
+    g_set = jnp.asarray(intervals or cfg["task"]["per_method"]["dcob"]["intervals"], jnp.float32)
     dt = env.control_dt
 
     def new_action(s, k):
@@ -94,9 +94,11 @@ def main(argv=None) -> int:
     ap.add_argument("--robots", type=int, default=8)
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--intervals", default=None, help="DCOB interval factors [s/rad], comma-separated (default: the task's)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
-    res = study(a.task, [float(s) for s in a.scales.split(",")], a.robots, a.steps, a.seed)
+    intervals = [float(g) for g in a.intervals.split(",")] if a.intervals else None
+    res = study(a.task, [float(s) for s in a.scales.split(",")], a.robots, a.steps, a.seed, intervals)
     res["command"] = "PYTHONPATH=. python -m benchmarks.gym_pd_study " + " ".join(sys.argv[1:] if argv is None else argv)
     text = json.dumps(res, indent=1)
     if a.out:
