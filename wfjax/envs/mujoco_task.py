@@ -103,7 +103,7 @@ class Robot:
     xml: str  # MJCF file of gymnasium/envs/mujoco/assets
     frame_skip: int  # physics steps per control step
     joints: tuple[str, ...]  # the joints DCOB drives (each has one motor)
-    kp: float  # default PD gains [N·m/rad], [N·m·s/rad]
+    kp: float  # default PD gains [N·m/rad], [N·m·s/rad] (decided by results/gym_pd)
     kd: float
     terms: dict[str, Term]  # named reward terms, summed into the reward of a control step
     healthy: Callable[[jax.Array, jax.Array], jax.Array] | None  # None: never terminates
@@ -118,14 +118,14 @@ _WALKER_HEALTHY = healthy_ranges(z=(0.8, 2.0), angle=(-1.0, 1.0))
 
 ROBOTS: dict[str, Robot] = {
     "hopper": Robot(
-        xml="hopper.xml", frame_skip=4, joints=("thigh_joint", "leg_joint", "foot_joint"), kp=200.0, kd=10.0,
+        xml="hopper.xml", frame_skip=4, joints=("thigh_joint", "leg_joint", "foot_joint"), kp=400.0, kd=20.0,
         terms={"reward_forward": forward_reward(1.0), "reward_survive": healthy_reward(1.0, _HOPPER_HEALTHY),
                "reward_ctrl": ctrl_cost(1e-3)},
         healthy=_HOPPER_HEALTHY, reset_noise=5e-3, qvel_noise="uniform", vel_clip=10.0, source="Hopper-v5"),
     "walker2d": Robot(
         xml="walker2d_v5.xml", frame_skip=4,
         joints=("thigh_joint", "leg_joint", "foot_joint", "thigh_left_joint", "leg_left_joint", "foot_left_joint"),
-        kp=100.0, kd=5.0,
+        kp=200.0, kd=10.0,
         terms={"reward_forward": forward_reward(1.0), "reward_survive": healthy_reward(1.0, _WALKER_HEALTHY),
                "reward_ctrl": ctrl_cost(1e-3)},
         healthy=_WALKER_HEALTHY, reset_noise=5e-3, qvel_noise="uniform", vel_clip=10.0, source="Walker2d-v5"),

@@ -1,6 +1,7 @@
 # Gymnasium's hopper (its v5 environment's model, reward terms, termination and 1000-step limit;
 # docs/gym_tasks.md). Needs the optional extra: pip install 'wfjax[gym]'. DCOB drives every motorised
-# joint through the PD law of wfjax/envs/mujoco_task.py; learner values are the humanoid's (not yet tuned).
+# joint through the PD law of wfjax/envs/mujoco_task.py; PD gains and DCOB intervals: results/gym_pd;
+# learner values are the humanoid's (not yet tuned).
 name: hopper
 seeds: 10
 chunk: 2000
@@ -14,6 +15,6 @@ env:               # wfjax.envs.mujoco_task.MujocoTask options (task.env.<key>=.
   max_steps: 1000  # control steps per episode (Gymnasium's TimeLimit)
 learner: {alpha0: 0.3, alpha_min: 0.05, tau0: 5.0, tau_decay: 0.004}
 per_method:
-  dcob: {intervals: [0.075, 0.1, 0.2]}
-  wfdcob: {interval_ranges: [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]}
+  dcob: {intervals: [0.2, 0.4, 0.8]}  # [s/rad]: the humanoid's 0.075-0.2 are too fast to follow (results/gym_pd)
+  wfdcob: {interval_ranges: [[0.1, 0.2], [0.2, 0.4], [0.4, 0.8]]}  # the same span (not measured)
   wf: {wires: 50, u_range: 0.261799}
