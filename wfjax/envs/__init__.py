@@ -21,7 +21,11 @@ import os
 
 # task name -> (module:class, the constructor keywords that make the class that task)
 TASKS = {"nav": ("nav:Navigation", {}), "crawl": ("humanoid:Humanoid", {"task": "crawl"}),
-         "jump": ("humanoid:Humanoid", {"task": "jump"})}
+         "jump": ("humanoid:Humanoid", {"task": "jump"}),
+         # Gymnasium's v5 MuJoCo locomotion robots (the optional extra gym)
+         "hopper": ("mujoco_task:MujocoTask", {"robot": "hopper"}),
+         "walker2d": ("mujoco_task:MujocoTask", {"robot": "walker2d"}),
+         "halfcheetah": ("mujoco_task:MujocoTask", {"robot": "halfcheetah"})}
 
 ENTRY_POINT_GROUP = "wfjax.tasks"
 

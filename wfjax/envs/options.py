@@ -113,6 +113,18 @@ class HumanoidOptions(PhysicsConfig):
         return PhysicsConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(PhysicsConfig)})
 
 
+@dataclasses.dataclass(frozen=True)
+class MujocoTaskOptions:
+    """The options of Gymnasium's MuJoCo robots (:class:`wfjax.envs.mujoco_task.MujocoTask`; docs/gym_tasks.md)."""
+
+    joints: str | None = option(None, "the joints DCOB drives, comma-separated (null: every joint with a motor)")
+    kp: float | None = option(None, "PD gain [N m/rad] (null: the robot's, wfjax/envs/mujoco_task.py ROBOTS)")
+    kd: float | None = option(None, "PD damping [N m s/rad] (null: the robot's)")
+    clip: float = option(1.0, "the PD command is clipped to this fraction of each motor's ctrlrange")
+    max_steps: int = option(1000, "control steps per episode (Gymnasium's TimeLimit)")
+
+
 # the options of each built-in task's env, readable without importing the env (its class has them
 # as ``Options``: tests/test_options.py keeps the two equal)
-TASK_OPTIONS = {"nav": NavOptions, "crawl": HumanoidOptions, "jump": HumanoidOptions}
+TASK_OPTIONS = {"nav": NavOptions, "crawl": HumanoidOptions, "jump": HumanoidOptions,
+                "hopper": MujocoTaskOptions, "walker2d": MujocoTaskOptions, "halfcheetah": MujocoTaskOptions}
