@@ -246,10 +246,12 @@ def on_primary(fn, what: str) -> None:
 
 def prepare_run_dir(run, overwrite: bool) -> None:
     """Lock a new run's folder; an existing run folder is refused unless ``overwrite`` (then cleared)."""
-    from ..io.rundir import clear, is_taken, refuse_existing
+    from ..io.rundir import clear, is_taken, refuse_existing, refuse_overwrite
 
     if not run.dir.is_dir():
         refuse_existing(run.dir)  # a file in the way
+    if overwrite:
+        refuse_overwrite(run.dir)  # a symbolic link, or a folder that is not a run's
     run.lock.acquire()
     if is_taken(run.dir):
         if not overwrite:

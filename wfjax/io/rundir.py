@@ -3,7 +3,9 @@ exclusive lock for the lifetime of the process that trains into it.
 
 ``name=`` is one path component (not empty, no ``/``, not ``.`` or ``..``), so a run never lands in
 ``out/`` itself or outside it. An existing, non-empty run folder is refused (continue it with
-``resume=`` or pick another name) unless ``overwrite=true``, which clears it once the lock is held.
+``resume=`` or pick another name) unless ``overwrite=true``, which clears it once the lock is held,
+and only where it is a wfjax run folder (its ``config.yaml`` is a run's config) and not a symbolic
+link (which could point out of ``out=``: :func:`refuse_overwrite`).
 The lock is ``fcntl.flock`` on ``<run dir>/.lock`` (released by the kernel when the process ends,
 ``kill -9`` included); the file holds the holder's pid, which a second run names in its error.
 """
@@ -41,6 +43,31 @@ def is_taken(run_dir: Path) -> bool:
     """A run folder exists and holds something other than a stale lock file."""
     run_dir = Path(run_dir)
     return run_dir.is_dir() and any(p.name != LOCK_FILE for p in run_dir.iterdir())
+
+
+def is_run_folder(run_dir: Path) -> bool:
+    """``run_dir`` holds a ``config.yaml`` that is a wfjax run's config (a mapping with method and task)."""
+    import yaml
+
+    try:
+        cfg = yaml.safe_load((Path(run_dir) / "config.yaml").read_bytes())
+    except (OSError, ValueError, yaml.YAMLError):
+        return False
+    return isinstance(cfg, dict) and "method" in cfg and "task" in cfg
+
+
+def refuse_overwrite(run_dir: Path) -> None:
+    """One-line RunFolderError where ``overwrite=true`` must not clear ``run_dir``: a symbolic link
+    (its target may lie anywhere), or a non-empty folder that is not a wfjax run folder (a mistyped
+    ``name=`` next to ``overwrite=true`` must not delete someone's files)."""
+    run_dir = Path(run_dir)
+    if run_dir.is_symlink():
+        raise RunFolderError(f"overwrite=true: {run_dir} is a symbolic link (to {os.readlink(run_dir)}); overwrite "
+                             "clears only a run folder inside out=, never a link's target: remove the link or pick "
+                             "another name=")
+    if is_taken(run_dir) and not is_run_folder(run_dir):
+        raise RunFolderError(f"overwrite=true: {run_dir} is not a wfjax run folder (no config.yaml of a run); "
+                             "nothing was removed: pick another name= or out=")
 
 
 def refuse_existing(run_dir: Path) -> None:
