@@ -5,6 +5,7 @@ one line."""
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -49,3 +50,119 @@ def test_overwrite_refuses_a_folder_that_is_not_a_run_folder(tmp_path, capsys):
     err = one_line(capsys.readouterr().err)
     assert "not a wfjax run folder" in err and str(tmp_path / "r") in err, err
     assert (tmp_path / "r" / "notes.txt").read_text() == "keep me"
+
+
+# -- 2. SIGTERM / SIGHUP act as Ctrl-C; the resumed run equals an uninterrupted one ---------------
+SIG = ["seeds=2", "episodes=8", "chunk=50", "progress=false", "checkpoint.every_chunks=3",
+       "checkpoint.every_episodes=0", "checkpoint.min_interval_s=0"]
+TABLES = ("returns.csv", "lengths.csv", "outcomes.csv")
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    from _shared import shared_once
+
+    root = shared_once(tmp_path_factory, "reliab-sigterm-a", lambda p: train_main(SIG + [f"out={p}", "name=a"]))
+    return root / "a"
+
+
+def signal_during_chunk(monkeypatch, signum: int, chunk: int) -> None:
+    """The compiled chunk sends ``signum`` to this process right after chunk ``chunk`` is dispatched
+    (JAX runs it asynchronously: the signal lands while it computes)."""
+    from wfjax.cli.run import Run
+
+    compile_ = Run.compile
+
+    def compile(self, carry):
+        compiled, seconds = compile_(self, carry)
+        calls = [0]
+
+        def step(c):
+            calls[0] += 1
+            out = compiled(c)
+            if calls[0] == chunk:
+                os.kill(os.getpid(), signum)
+            return out
+        return step, seconds
+    monkeypatch.setattr(Run, "compile", compile)
+
+
+@pytest.mark.parametrize("signame", ["SIGTERM", pytest.param("SIGHUP", marks=pytest.mark.slow)])
+def test_a_stop_signal_during_a_chunk_saves_and_resumes_bit_identically(signame, uninterrupted, tmp_path,
+                                                                        monkeypatch, capsys):
+    import signal
+
+    signum = getattr(signal, signame)
+    with monkeypatch.context() as m:
+        signal_during_chunk(m, signum, 7)
+        assert train_main(SIG + [f"out={tmp_path}", "name=b"]) == 128 + signum
+    err = capsys.readouterr().err
+    assert f"{signame}: finishing the running chunk" in err and "Traceback" not in err, err
+    assert f"checkpoint step 7 saved" in err and f"resume={tmp_path / 'b'}" in err, err
+    assert train_main([f"resume={tmp_path / 'b'}", "progress=false"]) == 0
+    for name in TABLES:
+        assert (tmp_path / "b" / name).read_bytes() == (uninterrupted / name).read_bytes(), name
+
+
+def test_sigterm_during_a_save_keeps_the_save_and_resumes_bit_identically(uninterrupted, tmp_path, monkeypatch,
+                                                                          capsys):
+    import signal
+
+    from wfjax.io import checkpoint as ck
+
+    save = ck.Checkpoints.save
+
+    def save_then_signal(self, step, carry, meta):
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler runs inside the save
+        save(self, step, carry, meta)
+
+    with monkeypatch.context() as m:
+        m.setattr(ck.Checkpoints, "save", save_then_signal)
+        assert train_main(SIG + [f"out={tmp_path}", "name=b"]) == 143
+    err = capsys.readouterr().err
+    assert "checkpoint step 3 saved" in err and "Traceback" not in err, err  # the first periodic save (chunk 3)
+    assert ck.saved_steps(tmp_path / "b") == [3]
+    assert train_main([f"resume={tmp_path / 'b'}", "progress=false"]) == 0
+    for name in TABLES:
+        assert (tmp_path / "b" / name).read_bytes() == (uninterrupted / name).read_bytes(), name
+
+
+def script(name: str, *args, env_extra=None):
+    import subprocess
+    import sys
+
+    env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=str(REPO), **(env_extra or {}))
+    return subprocess.Popen([sys.executable, str(REPO / "scripts" / name), *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
+
+
+@pytest.mark.slow
+def test_a_second_sigterm_mid_chunk_stops_at_once_without_a_traceback(tmp_path):
+    """Two SIGTERMs 0.3 s apart while long chunks train: exit 143 at once, one line naming the last
+    checkpoint on disk, no KeyboardInterrupt traceback (none in JAX's gc callback either)."""
+    import signal
+    import time
+
+    from wfjax.io.checkpoint import saved_steps
+
+    p = script("train.py", "seeds=2", "episodes=100000", "chunk=20000", "progress=false", f"out={tmp_path}",
+               "name=r", "checkpoint.every_chunks=1", "checkpoint.every_episodes=0", "checkpoint.min_interval_s=0")
+    try:
+        deadline = time.monotonic() + 240
+        while not saved_steps(tmp_path / "r") and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.2)
+        assert saved_steps(tmp_path / "r"), p.communicate()[1]
+        p.send_signal(signal.SIGTERM)
+        time.sleep(0.3)
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=30)
+    finally:
+        p.kill()
+    assert p.returncode == 143, err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    last = err.strip().splitlines()[-1]
+    steps = saved_steps(tmp_path / "r")
+    assert last == f"interrupted at once: not saved; the last checkpoint is step {steps[-1]}", err
+    assert "SIGTERM: finishing the running chunk" in err, err
+
+

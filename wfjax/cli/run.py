@@ -25,7 +25,7 @@ import numpy as np
 from ..core.learner import SWEEPABLE, Hyper
 from ..core.schema import CheckpointConfig, checkpoint_config
 from ..io import plotting, runfiles, sweep
-from ..io.checkpoint import TrainingInterrupted
+from ..io.checkpoint import TrainingInterrupted, saved_steps
 from ..io.rundir import RunLock
 from ..train import hostloop, sharding
 from ..train.trainer import Trainer
@@ -429,7 +429,8 @@ class Run:
         except KeyboardInterrupt:
             if saver is None:
                 raise
-            raise TrainingInterrupted(at_once_message(saver.step), saver.step) from None
+            step = (saved_steps(self.dir) or [saver.step])[-1]  # the disk's, should a save have ended meanwhile
+            raise TrainingInterrupted(at_once_message(step), step, state.signal) from None
         jax.block_until_ready(state.carry)
         wall = state.elapsed()
         steps = int(sharding.to_host(state.carry[0].env_steps).sum()) - steps0
@@ -475,7 +476,7 @@ class Run:
             hooks.append(hostloop.OnChunk(opts.on_chunk))
         if saver is not None:
             hooks.append(hostloop.Interrupt("\ninterrupt: finishing the running chunk, then saving a checkpoint "
-                                            "(Ctrl-C again to stop at once)"))
+                                            "(Ctrl-C or the signal again to stop at once)"))
         if opts.time_limit is not None:
             hooks.append(hostloop.TimeLimit(opts.time_limit))
         return hooks
@@ -508,7 +509,8 @@ class Run:
             summary = self.write_logs(rec, extra, counts=self._counters(L)[0], diverged=~live)
         if interrupted:
             raise TrainingInterrupted(f"interrupted: checkpoint step {state.chunks} saved in {saver.checkpoints.path}; "
-                                      f"continue with python scripts/train.py resume={self.dir}", state.chunks)
+                                      f"continue with python scripts/train.py resume={self.dir}", state.chunks,
+                                      state.signal)
         if self.env.capabilities.draws_map:
             self.nav_figure(L.params, None if map_rollout is None else map_rollout.result())
         if stopped:

@@ -325,11 +325,31 @@ def start(argv: list[str], resume: str | None):
     return run, opts, ckpt
 
 
+def at_once_line(run) -> str:
+    """What a process stopped at once by a second stop signal tells: the last checkpoint on disk."""
+    from ..io.checkpoint import saved_steps
+    from .run import at_once_message
+
+    steps = [] if run is None else saved_steps(run.dir)
+    return at_once_message(steps[-1] if steps else None)
+
+
 def train_main(argv: list[str] | None = None, programs: str | None = None) -> int:
-    """Train as ``wfjax-train`` does (exit code 0, 2, 3 or 130); ``programs``: a folder of exported
-    chunk programs to reuse and fill (:mod:`wfjax.train.programs`; the command passes
-    :func:`wfjax.train.devices.program_cache_dir`)."""
+    """Train as ``wfjax-train`` does (exit code 0, 2, 3, or 128 + the signal's number after Ctrl-C,
+    SIGTERM or SIGHUP: 130, 143, 129); ``programs``: a folder of exported chunk programs to reuse and
+    fill (:mod:`wfjax.train.programs`; the command passes :func:`wfjax.train.devices.program_cache_dir`).
+    SIGTERM and SIGHUP act as Ctrl-C does; a second one ends the process at once
+    (:mod:`wfjax.train.signals`)."""
+    from ..train.signals import StopSignals
+
     argv = sys.argv[1:] if argv is None else argv
+    held: dict = {}
+    with StopSignals(at_once=lambda: at_once_line(held.get("run"))) as stop:
+        return _train_main(argv, programs, stop, held)
+
+
+def _train_main(argv: list[str], programs: str | None, stop, held: dict) -> int:
+    from ..train.signals import exit_code
     from ..io.checkpoint import CheckpointError, TrainingInterrupted
     from ..io.render import check_gl_env
 
@@ -340,6 +360,7 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
 
         check_gl_env()
         run, opts, ckpt = start(argv, resume)
+        held["run"] = run
         if programs is not None:
             from ..train.programs import ProgramCache
 
@@ -347,6 +368,9 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
     except (config_mod.ConfigError, CheckpointError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted before training started", file=sys.stderr)
+        return exit_code(stop.first)
     try:
         summary = run.train(progress=opts.progress, checkpoint=ckpt, resume=resume is not None,
                             time_limit=opts.time_limit_s, on_nonfinite=opts.on_nonfinite)
@@ -360,10 +384,10 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
         from ..train.sharding import note
 
         note(str(e))
-        return 130
+        return exit_code(e.signum)
     except KeyboardInterrupt:  # outside the chunk loop (compilation, final logs and figures)
         print(interrupted_message(run), file=sys.stderr)
-        return 130
+        return exit_code(stop.first)
     finally:
         run.lock.release()
     from ..train.sharding import is_primary

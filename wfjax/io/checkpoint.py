@@ -48,11 +48,12 @@ class CheckpointError(RuntimeError):
 
 
 class TrainingInterrupted(Exception):
-    """Training was stopped by Ctrl-C (SIGINT); ``step`` is the checkpoint saved (None: none)."""
+    """Training was stopped by Ctrl-C (SIGINT), SIGTERM or SIGHUP (``signum``; None: SIGINT or
+    unknown); ``step`` is the checkpoint saved (None: none)."""
 
-    def __init__(self, message: str, step: int | None):
+    def __init__(self, message: str, step: int | None, signum: int | None = None):
         super().__init__(message)
-        self.step = step
+        self.step, self.signum = step, signum
 
 
 _TENSORSTORE_SPEC = re.compile(r"\s*(?:See full TensorStore details|<bound method |\[tensorstore_spec=)")
@@ -511,6 +512,16 @@ class Checkpoints:
     def close(self) -> None:
         if self._manager is not None:
             self._manager.close()
+
+
+def saved_steps(run_dir: Path | str) -> list[int]:
+    """The complete checkpoint steps in a run folder as the disk holds them now, oldest first,
+    without opening orbax (for the one line of a process that stops at once)."""
+    try:
+        ckpts = Checkpoints(run_dir, keep=None, create=False)
+        return sorted(int(p.name) for p in ckpts.path.iterdir() if p.name.isdigit() and ckpts.complete(int(p.name)))
+    except (CheckpointError, OSError):
+        return []
 
 
 def config_from_resolved(resolved: dict) -> dict:

@@ -36,6 +36,7 @@ class LoopState:
     at_boundary: bool = True
     t0: float = 0.0
     agree: Callable[..., bool] = _one_process
+    signal: int | None = None  # the stop signal that ended the loop ("interrupt"; None: SIGINT or unknown)
 
     def elapsed(self) -> float:
         """Seconds since :func:`run_chunks` started."""
@@ -181,40 +182,55 @@ class DropNotice(Hook):
 
 
 class Interrupt(Hook):
-    """Ctrl-C (SIGINT) while the loop runs: the first one prints ``notice``, lets the running chunk
-    finish and stops the loop at its boundary ("interrupt"); a second one raises KeyboardInterrupt
-    at once (``forced``). With several processes, a Ctrl-C that reached any of them stops all of
-    them at the same boundary. The handler is installed only in the main thread (elsewhere only a
-    KeyboardInterrupt raised at a boundary stops the loop gracefully)."""
+    """Ctrl-C (SIGINT), SIGTERM (a scheduler's preemption) or SIGHUP (a closed terminal) while the
+    loop runs: the first one prints ``notice``, lets the running chunk finish and stops the loop at
+    its boundary ("interrupt", ``state.signal`` the signal); a second one raises KeyboardInterrupt
+    at once (``forced``), unless the process ends itself at once on it
+    (:func:`wfjax.train.signals.exits_at_once`, the training command). With several processes, a
+    stop signal that reached any of them stops all of them at the same boundary. The handlers are
+    installed only in the main thread (elsewhere only a KeyboardInterrupt raised at a boundary stops
+    the loop gracefully)."""
 
     def __init__(self, notice: str):
         self.notice = notice
         self.requested = self.forced = False
-        self._old = None
+        self.signum: int | None = None
+        self._old: dict = {}
 
     def __enter__(self) -> "Interrupt":
+        from .signals import STOP
+
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, self._on_sigint)
+            self._old = {s: signal.signal(s, self._on_sigint) for s in STOP}
         return self
 
     def __exit__(self, *exc) -> None:
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-            self._old = None
+        for s, old in self._old.items():
+            signal.signal(s, old)
+        self._old = {}
 
     def _on_sigint(self, signum, frame) -> None:
+        from .signals import exits_at_once, name
+
         if self.requested:
+            if exits_at_once():
+                return  # the process's signal watcher ends it (no exception inside a gc callback)
             self.forced = True
             raise KeyboardInterrupt
-        self.requested = True
-        print(self.notice, file=sys.stderr)
+        self.requested, self.signum = True, signum
+        text = self.notice if signum == signal.SIGINT else self.notice.replace("interrupt:", f"{name(signum)}:", 1)
+        print(text, file=sys.stderr)
 
     def graceful(self, state: LoopState) -> bool:
         """A KeyboardInterrupt now leaves a whole carry to save (at a boundary, not a second Ctrl-C)."""
+        state.signal = self.signum
         return state.at_boundary and not self.forced
 
     def after_chunk(self, state: LoopState) -> str | None:
-        return "interrupt" if state.agree(self.requested, any_process=True) else None
+        if state.agree(self.requested, any_process=True):
+            state.signal = self.signum
+            return "interrupt"
+        return None
 
 
 class TimeLimit(Hook):
