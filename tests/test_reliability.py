@@ -166,3 +166,52 @@ def test_a_second_sigterm_mid_chunk_stops_at_once_without_a_traceback(tmp_path):
     assert "SIGTERM: finishing the running chunk" in err, err
 
 
+# -- 4. a run records its basis set; a changed bf= file is refused; bf.dat is never rewritten ------
+@pytest.fixture(scope="module")
+def bf_run(tmp_path_factory):
+    """A finished tiny run trained with an external bf= file (a copy of a run's grid bf.dat)."""
+    from _shared import shared_once
+
+    def build(p):
+        assert train(p, "name=grid") == 0
+        (p / "mine.dat").write_bytes((p / "grid" / "bf.dat").read_bytes())
+        assert train(p, "name=r", f"bf={p / 'mine.dat'}", "checkpoint.keep=null") == 0
+    return shared_once(tmp_path_factory, "reliab-bf-run", build)
+
+
+def test_a_changed_bf_file_is_refused_by_resume_and_evaluate(bf_run, tmp_path, capsys):
+    import shutil
+
+    from wfjax.cli.evaluate import main as evaluate
+    from wfjax.io.runfiles import basis_digest
+    from wfjax.core import ngnet
+
+    run = tmp_path / "r"
+    shutil.copytree(bf_run / "r", run)
+    mine = bf_run / "mine.dat"
+    assert (run / "bf.sha256").read_text().split()[0] == basis_digest(ngnet.load_dat(run / "bf.dat"))
+    original = mine.read_text()
+    edited = re.sub(r"val 0 \S+", "val 0 0.5", original, count=1)  # unit 0's mu[0]
+    assert edited != original
+    try:
+        mine.write_text(edited)
+        capsys.readouterr()
+        assert train_main([f"resume={run}", "episodes=6", "progress=false"]) == 2
+        err = one_line(capsys.readouterr().err)
+        assert str(mine) in err and "are not those" in err and "bf.dat" in err, err
+        assert evaluate([f"run={run}", "episodes=1"]) == 2
+        err = one_line(capsys.readouterr().err)
+        assert str(mine) in err and "are not those" in err, err
+    finally:
+        mine.write_text(original)
+
+
+def test_a_resume_never_rewrites_the_runs_bf_dat(bf_run, tmp_path):
+    import shutil
+
+    run = tmp_path / "r"
+    shutil.copytree(bf_run / "r", run)
+    before = (run / "bf.dat").stat()
+    assert train_main([f"resume={run}", "episodes=6", "progress=false"]) == 0
+    after = (run / "bf.dat").stat()
+    assert (after.st_ino, after.st_mtime_ns) == (before.st_ino, before.st_mtime_ns)

@@ -249,8 +249,12 @@ class Run:
         stored = ck.load_config(run_dir)
         try:
             run = cls(ck.config_from_resolved(stored), Path(run_dir))
-        except (config_mod.ConfigError, ValueError, TypeError, KeyError) as e:
+        except (config_mod.ConfigError, ValueError, TypeError, KeyError, OSError) as e:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} cannot be rebuilt: {e}") from None
+        try:
+            runfiles.check_basis(run.dir, run.aset.net, (run.resolved.get("bf") or {}).get("path") or "task.bf")
+        except runfiles.BasisChanged as e:
+            raise ck.CheckpointError(str(e)) from None
         diff = ck.config_diff(ck.normalize(stored), ck.normalize(run.resolved), added_ok=True)
         if diff:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")

@@ -17,6 +17,7 @@ write and when.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -57,7 +58,49 @@ def write_start(run_dir: Path, resolved: dict, learners: list[dict], net) -> Non
     atomic_write(run_dir / "learners.csv", ",".join(learners[0]) + "\n" +
                  "\n".join(",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in r.values())
                            for r in learners) + "\n")
-    ngnet.save_dat(net, run_dir / "bf.dat")
+    if not (run_dir / "bf.dat").exists():  # a resume keeps the record of the basis the run trained with
+        ngnet.save_dat(net, run_dir / "bf.dat")
+        atomic_write(run_dir / BF_DIGEST, f"{basis_digest(net)}  bf.dat\n")
+
+
+BF_DIGEST = "bf.sha256"  # the digest of the basis set in bf.dat (:func:`basis_digest`), sha256sum's layout
+
+
+def basis_digest(net) -> str:
+    """SHA-256 of a basis set's float32 centres and precisions (shapes included): equal digests,
+    bit-identical units."""
+    h = hashlib.sha256()
+    for a in (net.mu, net.prec):
+        a = np.ascontiguousarray(np.asarray(a, np.float32))
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+class BasisChanged(ValueError):
+    """The basis functions a run folder rebuilds differ from those it trained with (one line)."""
+
+
+def check_basis(run_dir: Path, net, source: str) -> None:
+    """The basis set ``net`` (rebuilt from ``source``) must be the one the run trained with: the
+    digest recorded in ``bf.sha256`` (else the arrays of the run's ``bf.dat``). A run folder with
+    neither is not checked. A one-line :class:`BasisChanged` otherwise."""
+    run_dir = Path(run_dir)
+    have = basis_digest(net)
+    try:
+        want = (run_dir / BF_DIGEST).read_text().split()[0]
+    except (OSError, IndexError, ValueError):
+        if not (run_dir / "bf.dat").is_file():
+            return
+        try:
+            want = basis_digest(ngnet.load_dat(run_dir / "bf.dat"))
+        except (OSError, ValueError) as e:
+            raise BasisChanged(f"{run_dir / 'bf.dat'} (the run's record of its basis functions) cannot be read: "
+                               f"{e}") from None
+    if have != want:
+        raise BasisChanged(f"the basis functions of {source} ({net.size} units, sha256 {have[:12]}) are not those "
+                           f"{run_dir} trained with (sha256 {want[:12]}, kept in {run_dir / 'bf.dat'}): the file "
+                           "changed after training; put the original back (the run's bf.dat is a copy)")
 
 
 @dataclass(frozen=True)
