@@ -215,3 +215,42 @@ def test_a_resume_never_rewrites_the_runs_bf_dat(bf_run, tmp_path):
     assert train_main([f"resume={run}", "episodes=6", "progress=false"]) == 0
     after = (run / "bf.dat").stat()
     assert (after.st_ino, after.st_mtime_ns) == (before.st_ino, before.st_mtime_ns)
+
+
+# -- 5. checkpoint.keep is recorded and honoured by resumes ---------------------------------------
+EVERY = ["checkpoint.every_chunks=1", "checkpoint.every_episodes=0", "checkpoint.min_interval_s=0"]
+
+
+def interrupted_run(monkeypatch, out: Path, *args) -> Path:
+    """A tiny run stopped by SIGTERM in chunk 3, one checkpoint per chunk."""
+    import signal
+
+    with monkeypatch.context() as m:
+        signal_during_chunk(m, signal.SIGTERM, 3)
+        assert train(out, "name=r", *EVERY, *args) == 143
+    return out / "r"
+
+
+def test_a_resume_keeps_the_runs_checkpoint_keep(tmp_path, monkeypatch):
+    from wfjax.io.checkpoint import saved_steps
+
+    run = interrupted_run(monkeypatch, tmp_path, "checkpoint.keep=null")
+    assert saved_steps(run) == [1, 2, 3]
+    assert train_main([f"resume={run}", "progress=false", *EVERY]) == 0
+    steps = saved_steps(run)
+    assert steps[:4] == [1, 2, 3, 4] and len(steps) > 3  # none pruned (the schema's default is 3)
+
+
+@pytest.mark.slow
+def test_a_resume_that_sets_checkpoint_keep_records_it(tmp_path, monkeypatch):
+    from wfjax.io.checkpoint import saved_steps
+
+    run = interrupted_run(monkeypatch, tmp_path, "checkpoint.keep=null")
+    with monkeypatch.context() as m:
+        import signal
+
+        signal_during_chunk(m, signal.SIGTERM, 1)  # chunk 4 of the run
+        assert train_main([f"resume={run}", "progress=false", "checkpoint.keep=2", *EVERY]) == 143
+    assert saved_steps(run) == [3, 4]
+    assert train_main([f"resume={run}", "progress=false", *EVERY]) == 0
+    assert len(saved_steps(run)) == 2

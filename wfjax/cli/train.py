@@ -313,6 +313,7 @@ def start(argv: list[str], resume: str | None):
     if resume is None:
         run, opts, ckpt = configure(argv)
         on_primary(lambda: prepare_run_dir(run, opts.overwrite), f"start the run folder {run.dir}")
+        on_primary(lambda: ckpt is None or record_keep(run.dir, ckpt.keep), f"write in {run.dir}")
         return run, opts, ckpt
     if any(_top(a) == "overwrite" and a.split("=", 1)[1].lower() == "true" for a in argv):
         raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
@@ -322,7 +323,41 @@ def start(argv: list[str], resume: str | None):
     ckpt = checkpoint_config(cfg.get("checkpoint") or {})
     run.check_memory()
     on_primary(run.lock.acquire, f"lock the run folder {run.dir}")
+    ckpt = resumed_keep(run, ckpt, any(_override_key(a) in ("checkpoint", "checkpoint.keep") for a in argv))
     return run, opts, ckpt
+
+
+def record_keep(run_dir: Path, keep) -> None:
+    """:func:`wfjax.io.runfiles.write_keep`, an OSError being a one-line RunFolderError."""
+    from ..io.rundir import RunFolderError, os_error
+    from ..io.runfiles import write_keep
+
+    try:
+        write_keep(run_dir, keep)
+    except OSError as e:
+        raise RunFolderError(f"cannot write the run folder {run_dir}: {os_error(e)}") from None
+
+
+def resumed_keep(run, ckpt, given: bool):
+    """The checkpoint settings of a resume: ``checkpoint.keep`` as the run recorded it
+    (``checkpoint.json``) unless the resume sets it, which then becomes the record. With
+    checkpoints off (``checkpoint.enabled=false``) a resume still saves its final checkpoint; it
+    then adds none periodically and keeps the recorded number."""
+    from dataclasses import replace
+
+    from ..core.schema import CheckpointConfig
+    from ..io.runfiles import read_keep
+
+    recorded, keep = read_keep(run.dir)
+    if given:
+        if ckpt is not None:
+            on_primary(lambda: record_keep(run.dir, ckpt.keep), f"write in {run.dir}")
+        return ckpt
+    if not recorded:
+        return ckpt
+    if ckpt is None:
+        return CheckpointConfig(every_episodes=0, every_chunks=0, keep=keep)
+    return replace(ckpt, keep=keep)
 
 
 def at_once_line(run) -> str:

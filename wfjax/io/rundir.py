@@ -35,7 +35,8 @@ def check_name(name) -> str:
     return text
 
 
-def _os_error(e: OSError) -> str:
+def os_error(e: OSError) -> str:
+    """The cause of an OSError in a few words (its strerror)."""
     return e.strerror or type(e).__name__
 
 
@@ -100,7 +101,7 @@ class RunLock:
             self.dir.mkdir(parents=True, exist_ok=True)
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as e:
-            raise RunFolderError(f"cannot write the run folder {self.dir}: {_os_error(e)}") from None
+            raise RunFolderError(f"cannot write the run folder {self.dir}: {os_error(e)}") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -127,4 +128,4 @@ def clear(run_dir: Path) -> None:
         try:
             shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
         except OSError as e:
-            raise RunFolderError(f"overwrite=true: cannot remove {p}: {_os_error(e)}") from None
+            raise RunFolderError(f"overwrite=true: cannot remove {p}: {os_error(e)}") from None

@@ -8,6 +8,8 @@ new one, never half of one):
     lengths.csv    per-episode lengths (control steps)
     outcomes.csv   per-episode outcome codes (1 timeout, 2 success, 3 failure, 4 invalid, 5 diverged)
     summary.json   summary statistics, timings and throughput
+    checkpoint.json  the run's ``checkpoint.keep`` (:func:`write_keep`), which its resumes keep
+    bf.sha256      the digest of bf.dat's basis set (:func:`basis_digest`)
     curve.png      learning curve (mean over the learners that did not diverge)
     sweep.*        (sweeps) per-setting summaries, ranked table and best curves (:mod:`wfjax.io.sweep`)
 
@@ -61,6 +63,27 @@ def write_start(run_dir: Path, resolved: dict, learners: list[dict], net) -> Non
     if not (run_dir / "bf.dat").exists():  # a resume keeps the record of the basis the run trained with
         ngnet.save_dat(net, run_dir / "bf.dat")
         atomic_write(run_dir / BF_DIGEST, f"{basis_digest(net)}  bf.dat\n")
+
+
+KEEP_FILE = "checkpoint.json"
+
+
+def write_keep(run_dir: Path, keep: int | None) -> None:
+    """Record the run's ``checkpoint.keep`` (None: every checkpoint), which its resumes honour
+    unless they set it (:func:`read_keep`)."""
+    atomic_write(Path(run_dir) / KEEP_FILE, json.dumps({"keep": keep}) + "\n")
+
+
+def read_keep(run_dir: Path) -> tuple[bool, int | None]:
+    """(recorded, keep) of a run folder; (False, None) where nothing (readable) is recorded (runs
+    trained before the record: the schema's default applies)."""
+    try:
+        keep = json.loads((Path(run_dir) / KEEP_FILE).read_text())["keep"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False, None
+    if keep is None or (isinstance(keep, int) and not isinstance(keep, bool) and keep >= 1):
+        return True, keep
+    return False, None
 
 
 BF_DIGEST = "bf.sha256"  # the digest of the basis set in bf.dat (:func:`basis_digest`), sha256sum's layout
