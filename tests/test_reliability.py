@@ -254,3 +254,74 @@ def test_a_resume_that_sets_checkpoint_keep_records_it(tmp_path, monkeypatch):
     assert saved_steps(run) == [3, 4]
     assert train_main([f"resume={run}", "progress=false", *EVERY]) == 0
     assert len(saved_steps(run)) == 2
+
+
+# -- 3. the cached C++ physics handler is verified and rebuilt when damaged -----------------------
+def test_the_handler_cache_lives_under_xdg_cache_home(monkeypatch, tmp_path):
+    from wfjax.envs import mj_ffi
+
+    monkeypatch.delenv("WFJAX_CACHE", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert mj_ffi._cache_dir() == tmp_path / "xdg" / "wfjax"
+    monkeypatch.setenv("WFJAX_CACHE", str(tmp_path / "mine"))
+    assert mj_ffi._cache_dir() == tmp_path / "mine"
+
+
+def test_a_cached_handler_whose_content_changed_is_refused(tmp_path):
+    import hashlib
+
+    from wfjax.envs import mj_ffi
+
+    so = tmp_path / "mj_ffi-x.so"
+    so.write_bytes(b"\x7fELF" + bytes(1000))
+    (tmp_path / "mj_ffi-x.so.sha256").write_text(hashlib.sha256(so.read_bytes()).hexdigest() + "  mj_ffi-x.so\n")
+    assert mj_ffi.check_cached(so) is None
+    data = bytearray(so.read_bytes())
+    data[500:503] = b"abc"  # three flipped bytes
+    so.write_bytes(bytes(data))
+    assert "SHA-256 differs" in mj_ffi.check_cached(so)
+    so.write_bytes(bytes(data[:300]))  # truncated
+    assert "SHA-256 differs" in mj_ffi.check_cached(so)
+
+
+def test_a_cached_handler_without_a_record_is_loaded_in_a_child_first(tmp_path):
+    from wfjax.envs import mj_ffi
+
+    so = tmp_path / "mj_ffi-x.so"
+    so.write_bytes(b"\x7fELF" + bytes(1000))  # an invalid library, no record (an earlier version's cache)
+    why = mj_ffi.check_cached(so)
+    assert why is not None and not (tmp_path / "mj_ffi-x.so.sha256").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("damage", ["truncate", "flip"])
+def test_a_damaged_cached_handler_is_rebuilt_with_one_line(damage, tmp_path_factory, tmp_path):
+    """Build the handler once, damage the cached library (truncated, or three bytes flipped in its
+    code), and load it again in a fresh process: one line says it is rebuilt, and it works."""
+    import shutil
+    import subprocess
+    import sys
+
+    from _shared import shared_once
+
+    code = "from wfjax.envs import mj_ffi; print(mj_ffi.available())"
+
+    def load(cache):
+        env = dict(os.environ, PYTHONPATH=str(REPO), WFJAX_CACHE=str(cache), JAX_PLATFORMS="cpu")
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+
+    built = shared_once(tmp_path_factory, "reliab-mj-ffi", lambda p: load(p))
+    shutil.copytree(built, tmp_path / "cache", ignore=shutil.ignore_patterns("done"))
+    so = next((tmp_path / "cache").glob("mj_ffi-*.so"))
+    data = bytearray(so.read_bytes())
+    if damage == "truncate":
+        data = data[: len(data) // 2]
+    else:
+        mid = len(data) // 2
+        data[mid:mid + 3] = bytes(b ^ 0xFF for b in data[mid:mid + 3])
+    so.write_bytes(bytes(data))
+    p = load(tmp_path / "cache")
+    assert p.returncode == 0 and p.stdout.strip() == "True", p.stderr
+    lines = [line for line in p.stderr.splitlines() if "wfjax:" in line]
+    assert len(lines) == 1 and "damaged" in lines[0] and "rebuilding" in lines[0], p.stderr
+    assert load(tmp_path / "cache").stderr.count("wfjax:") == 0  # sound now: loaded silently
