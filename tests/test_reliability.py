@@ -131,7 +131,7 @@ def script(name: str, *args, env_extra=None):
     import subprocess
     import sys
 
-    env = dict(os.environ, JAX_PLATFORMS="cpu", PYTHONPATH=str(REPO), **(env_extra or {}))
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONPATH": str(REPO), **(env_extra or {})}
     return subprocess.Popen([sys.executable, str(REPO / "scripts" / name), *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
 
@@ -325,3 +325,100 @@ def test_a_damaged_cached_handler_is_rebuilt_with_one_line(damage, tmp_path_fact
     lines = [line for line in p.stderr.splitlines() if "wfjax:" in line]
     assert len(lines) == 1 and "damaged" in lines[0] and "rebuilding" in lines[0], p.stderr
     assert load(tmp_path / "cache").stderr.count("wfjax:") == 0  # sound now: loaded silently
+
+
+# -- 6. a full disk, a read-only folder, a long name, a bad backend, a closed pipe: one line -------
+def test_a_full_disk_during_a_checkpoint_save_is_one_line(tmp_path, capsys, monkeypatch):
+    """orbax's save fails as TensorStore's does on a full disk (its threads log the error with a
+    traceback, then it raises): one line, exit 2, the earlier checkpoint intact, no tmp folder."""
+    import errno
+    import logging
+
+    import orbax.checkpoint as ocp
+
+    from wfjax.io.checkpoint import saved_steps
+
+    real = ocp.CheckpointManager.save
+
+    def save(self, step, *args, **kwargs):
+        if step == 2:
+            (tmp_path / "r" / "checkpoints" / "2.orbax-checkpoint-tmp-1").mkdir()
+            logging.getLogger("absl").error("_SignalingThread.run() raised an exception", exc_info=True)
+            raise ValueError(f"RESOURCE_EXHAUSTED: Error writing in OCDBT database: Failed to write 8868 bytes: "
+                             f"No space left on device [os_error_code='{errno.ENOSPC}']")
+        return real(self, step, *args, **kwargs)
+
+    monkeypatch.setattr(ocp.CheckpointManager, "save", save)
+    assert train(tmp_path, "name=r", *EVERY) == 2
+    err = one_line(capsys.readouterr().err)
+    assert err == (f"error: cannot save checkpoint step 2 in {tmp_path / 'r' / 'checkpoints'}: No space left on "
+                   "device; the checkpoints saved before are intact"), err
+    assert saved_steps(tmp_path / "r") == [1]
+    assert not list((tmp_path / "r" / "checkpoints").glob("*tmp*"))
+
+
+def test_a_full_disk_writing_the_logs_is_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from wfjax.io import runfiles
+
+    real = runfiles.atomic_write
+
+    def atomic_write(path, text):
+        if path.name == "returns.csv":
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path) + ".tmp")
+        return real(path, text)
+
+    monkeypatch.setattr(runfiles, "atomic_write", atomic_write)
+    assert train(tmp_path, "name=r") == 2
+    err = one_line(capsys.readouterr().err)
+    assert err == (f"error: cannot write {tmp_path / 'r' / 'returns.csv.tmp'}: No space left on device; the "
+                   "checkpoints saved before are intact"), err
+
+
+def test_evaluate_into_a_read_only_run_folder_is_one_line(bf_run, capsys, monkeypatch):
+    import errno
+
+    from wfjax.cli import evaluate
+    from wfjax.io import runfiles
+
+    def atomic_write(path, text):
+        raise OSError(errno.EROFS, os.strerror(errno.EROFS), str(path) + ".tmp")
+
+    monkeypatch.setattr(runfiles, "atomic_write", atomic_write)
+    assert evaluate.main([f"run={bf_run / 'grid'}", "episodes=1", "pictures=false"]) == 2
+    err = one_line(capsys.readouterr().err)
+    assert err == f"error: cannot write {bf_run / 'grid' / 'evaluation.json.tmp'}: Read-only file system", err
+
+
+def test_a_name_longer_than_a_folder_name_is_one_line(tmp_path, capsys):
+    assert train(tmp_path, "name=" + "x" * 256) == 2
+    assert one_line(capsys.readouterr().err) == "error: name= is 256 bytes long; a folder name holds at most 255 bytes"
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("platforms", ["bogus", "cuda"])
+def test_a_jax_platform_that_cannot_start_is_one_line(platforms, tmp_path):
+    p = script("train.py", "seeds=2", "episodes=5", f"out={tmp_path}", env_extra={"JAX_PLATFORMS": platforms})
+    _, err = p.communicate(timeout=300)
+    assert p.returncode == 2 and one_line(err).startswith(f"error: JAX_PLATFORMS='{platforms}': the backend cannot "
+                                                          "start ("), err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_closed_stdout_after_a_complete_run_is_no_traceback(tmp_path, capsys, monkeypatch):
+    import sys
+
+    from wfjax.io.safety import quiet_broken_pipe  # what wfjax-train and wfjax-evaluate run in
+
+    class Gone:
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            pass
+
+    monkeypatch.setattr(sys, "stdout", Gone())
+    assert quiet_broken_pipe(lambda: train(tmp_path, "name=r")) == 0
+    assert "Traceback" not in capsys.readouterr().err
+    assert (tmp_path / "r" / "summary.json").is_file()

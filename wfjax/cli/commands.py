@@ -87,9 +87,10 @@ def train(argv: list[str] | None = None) -> int:
         configure_from_argv(argv, processes=dist.processes or 1)  # the CPU device count must reach XLA before JAX starts
         configure_compile_cache()
         join_processes(dist)  # several processes: joined before JAX's backend starts
+        from ..io.safety import quiet_broken_pipe
         from .train import train_main
 
-        return train_main(argv, programs=program_cache_dir())
+        return quiet_broken_pipe(lambda: train_main(argv, programs=program_cache_dir()))
 
 
 def evaluate(argv: list[str] | None = None) -> int:
@@ -102,9 +103,10 @@ def evaluate(argv: list[str] | None = None) -> int:
 
         configure_from_argv(argv, default=None, run_key="run")  # the run's device count (its padded batch)
         configure_compile_cache()
+        from ..io.safety import quiet_broken_pipe
         from .evaluate import main
 
-        return main(argv)
+        return quiet_broken_pipe(lambda: main(argv))
 
 
 def plot(argv: list[str] | None = None) -> int:

@@ -186,15 +186,25 @@ def format_table(result: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ..io.safety import backend_problem, os_error_line
+
     argv = sys.argv[1:] if argv is None else argv
     try:
         from ..io.render import check_gl_env
 
         check_gl_env()  # an invalid $MUJOCO_GL breaks ``import mujoco`` (the humanoid env) otherwise
         args = parse_args(argv)
+        problem = backend_problem()
+        if problem:
+            raise EvaluationError(problem)
         result = evaluate(args.run, **{k: getattr(args, k) for k in EvalConfig.keys() if k != "run"})
     except CheckpointError as e:  # EvaluationError, RenderError and checkpoint faults
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        raise  # stdout's reader went away (wfjax.io.safety.quiet_broken_pipe)
+    except OSError as e:  # a full disk, a read-only run folder
+        print(f"error: {os_error_line(e, 'write')}", file=sys.stderr)
         return 2
     print(format_table(result))
     print(f"\nwritten: {result['json']}" + (f", {result['map']}" if "map" in result else "")

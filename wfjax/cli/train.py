@@ -384,6 +384,7 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
 
 
 def _train_main(argv: list[str], programs: str | None, stop, held: dict) -> int:
+    from ..io.safety import backend_problem, os_error_line
     from ..train.signals import exit_code
     from ..io.checkpoint import CheckpointError, TrainingInterrupted
     from ..io.render import check_gl_env
@@ -394,6 +395,9 @@ def _train_main(argv: list[str], programs: str | None, stop, held: dict) -> int:
         from .run import NonFiniteError
 
         check_gl_env()
+        problem = backend_problem()
+        if problem:
+            raise config_mod.ConfigError(problem)
         run, opts, ckpt = start(argv, resume)
         held["run"] = run
         if programs is not None:
@@ -402,6 +406,9 @@ def _train_main(argv: list[str], programs: str | None, stop, held: dict) -> int:
             run.programs = ProgramCache(programs)
     except (config_mod.ConfigError, CheckpointError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:  # the run folder: a name too long, a full disk, ...
+        print(f"error: {os_error_line(e, 'write')}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted before training started", file=sys.stderr)
@@ -412,8 +419,13 @@ def _train_main(argv: list[str], programs: str | None, stop, held: dict) -> int:
     except NonFiniteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
-    except (CheckpointError, OSError) as e:
+    except CheckpointError as e:
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        raise  # stdout's reader went away (wfjax.io.safety.quiet_broken_pipe)
+    except OSError as e:  # the logs or figures: a full disk, a read-only folder
+        print(f"error: {os_error_line(e, 'write')}; the checkpoints saved before are intact", file=sys.stderr)
         return 2
     except TrainingInterrupted as e:
         from ..train.sharding import note

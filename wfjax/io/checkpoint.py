@@ -26,6 +26,7 @@ import datetime
 import hashlib
 import json
 import logging
+import os
 import re
 import shutil
 import sys
@@ -97,6 +98,31 @@ class _OrbaxPendingReads(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
         exc = record.exc_info[1] if record.exc_info else None
         return not ("/orbax/" in record.getMessage() or (exc is not None and _TENSORSTORE_SPEC.search(str(exc))))
+
+
+class _SaveErrors(logging.Filter):
+    """Drops orbax's ERROR records (with tracebacks) of a failing save: the save raises, and
+    :meth:`Checkpoints.save` reports the cause in one line."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno < logging.ERROR
+
+
+_OS_ERROR_CODE = re.compile(r"\[os_error_code='?(\d+)'?\]")
+
+
+def save_cause(e: BaseException) -> str:
+    """The cause of a failed save in a few words: an OSError's (or TensorStore's os_error_code's)
+    strerror, else the exception's first line."""
+    seen = e
+    while seen is not None:
+        if isinstance(seen, OSError) and seen.strerror:
+            return seen.strerror
+        m = _OS_ERROR_CODE.search(str(seen))
+        if m:
+            return os.strerror(int(m.group(1)))
+        seen = seen.__cause__ or seen.__context__
+    return _first_line(e)
 
 
 def _quiet_orbax_asyncio() -> None:
@@ -389,11 +415,21 @@ class Checkpoints:
             self.quarantine(step)
         meta = {"format": FORMAT, "step": int(step), "saved": datetime.datetime.now().isoformat(timespec="seconds"),
                 **meta}
-        self.manager.save(int(step), args=ocp.args.Composite(state=ocp.args.StandardSave(to_named(carry)),
-                                                             meta=ocp.args.JsonSave(json.loads(
-                                                                 json.dumps(meta, default=float)))),
-                          force=True)
-        self.manager.wait_until_finished()
+        args = ocp.args.Composite(state=ocp.args.StandardSave(to_named(carry)),
+                                  meta=ocp.args.JsonSave(json.loads(json.dumps(meta, default=float))))
+        quiet = _SaveErrors()
+        absl = logging.getLogger("absl")
+        absl.addFilter(quiet)  # orbax's threads log each failure with a traceback: reported here in one line
+        try:
+            self.manager.save(int(step), args=args, force=True)
+            self.manager.wait_until_finished()
+        except Exception as e:  # noqa: BLE001 - a full disk, a read-only folder, ...: one line
+            for tmp in self.path.glob(f"{int(step)}.orbax-checkpoint-tmp*"):  # frees the space it took
+                shutil.rmtree(tmp, ignore_errors=True)
+            raise CheckpointError(f"cannot save checkpoint step {step} in {self.path}: {save_cause(e)}; the "
+                                  f"checkpoints saved before are intact") from None
+        finally:
+            absl.removeFilter(quiet)
         self._saved.add(int(step))
 
     def readable(self, step: int, like) -> bool:

@@ -32,7 +32,13 @@ def check_name(name) -> str:
         raise ValueError("name= must not be empty (leave it unset for <task>-<method>-<timestamp>)")
     if "/" in text or os.sep in text or "\0" in text or text in (".", ".."):
         raise ValueError(f"name={text!r} must be one folder name inside out= (no '/', not '.' or '..')")
+    if len(text.encode(errors="surrogateescape")) > NAME_MAX:
+        raise ValueError(f"name= is {len(text.encode(errors='surrogateescape'))} bytes long; a folder name holds at "
+                         f"most {NAME_MAX} bytes")
     return text
+
+
+NAME_MAX = 255  # bytes in one path component (Linux, macOS)
 
 
 def os_error(e: OSError) -> str:
