@@ -8,6 +8,7 @@ import os
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from wfjax.cli.train import train_main
@@ -422,3 +423,30 @@ def test_a_closed_stdout_after_a_complete_run_is_no_traceback(tmp_path, capsys, 
     assert quiet_broken_pipe(lambda: train(tmp_path, "name=r")) == 0
     assert "Traceback" not in capsys.readouterr().err
     assert (tmp_path / "r" / "summary.json").is_file()
+
+
+# -- 7. basis files float32 holds; a degenerate unit never hangs the map -------------------------
+@pytest.mark.parametrize("value, what", [("1e-44", "float32 cannot hold"), ("1e40", "float32 cannot hold")])
+def test_a_precision_float32_cannot_hold_is_one_line(value, what, bf_run, tmp_path):
+    from wfjax.core import ngnet
+
+    text = (bf_run / "grid" / "bf.dat").read_text()
+    row = re.search(r"row 0 (\S+) ", text.split("invSigma", 1)[1]).group(1)  # unit 0's first diagonal entry
+    bad = tmp_path / "bad.dat"
+    bad.write_text(text.replace(f"row 0 {row} ", f"row 0 {value} ", 1))
+    with pytest.raises(ValueError) as info:
+        ngnet.load_dat(bad)
+    msg = str(info.value)
+    assert "unit 0" in msg and what in msg and str(bad) in msg and "\n" not in msg, msg
+
+
+def test_a_degenerate_unit_is_clipped_on_the_map(capsys):
+    from wfjax.io.plotting import MAP_REACH, unit_ellipses
+
+    mu = np.array([[0.0, 0.0], [0.5, 0.5], [1e30, 0.0]])
+    cov = np.array([np.eye(2) * 0.01, np.eye(2) * 1e44, np.eye(2) * 0.01])
+    got = unit_ellipses(mu, cov, "map.png")
+    assert len(got) == 2 and np.allclose(got[0][1:3], (0.2, 0.2))
+    assert got[1][1] == got[1][2] == 2 * MAP_REACH
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "map.png: 1 basis unit(s) wider" in err and "1 with a centre off the map" in err

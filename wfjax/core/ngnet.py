@@ -40,15 +40,34 @@ class NGnet(NamedTuple):
         return np.linalg.inv(np.asarray(self.prec, np.float64))
 
 
+F32 = np.finfo(np.float32)
+FLOAT32_RANGE = f"0, or {float(F32.tiny):.2g} to {float(F32.max):.2g} in magnitude"
+
+
+def float32_problem(a: np.ndarray, tiny: bool = True) -> float | None:
+    """The first value of ``a`` that float32 does not hold: beyond its largest (inf in training),
+    or with ``tiny`` a non-zero magnitude below its smallest normal number (0 or a subnormal that
+    has lost its digits: a precision of 1e-44 is a unit ~1e22 wide); else None."""
+    mag = np.abs(np.asarray(a, np.float64))
+    bad = (mag > float(F32.max)) | (tiny & (mag > 0) & (mag < float(F32.tiny)))
+    return float(np.asarray(a, np.float64)[bad][0]) if bad.any() else None
+
+
 def unit_problem(mu, prec) -> tuple[int, str] | None:
     """(unit, reason) of the first unit that is not a Gaussian: a non-finite centre or inverse
-    covariance, or an inverse covariance (symmetrised) that is not positive definite; None if all are."""
+    covariance, a value float32 (the training's precision) cannot hold (:func:`float32_problem`), or
+    an inverse covariance (symmetrised) that is not positive definite; None if all are."""
     mu, prec = np.asarray(mu, np.float64), np.asarray(prec, np.float64)
     for k in range(mu.shape[0]):
         if not np.isfinite(mu[k]).all():
             return k, "centre mu has a non-finite value (NaN or inf)"
         if not np.isfinite(prec[k]).all():
             return k, "inverse covariance has a non-finite value (NaN or inf)"
+        for what, a, tiny in (("centre mu", mu[k], False), ("inverse covariance", prec[k], False),
+                              ("inverse covariance's diagonal", np.diag(prec[k]), True)):
+            bad = float32_problem(a, tiny)
+            if bad is not None:
+                return k, f"{what} has the value {bad:g}, which float32 cannot hold ({FLOAT32_RANGE})"
         low = float(np.linalg.eigvalsh(0.5 * (prec[k] + prec[k].T)).min())
         if not low > 0:
             return k, f"inverse covariance is not positive definite (smallest eigenvalue {low:.6g})"

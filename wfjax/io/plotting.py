@@ -8,6 +8,7 @@ Matplotlib (about a second to import) is imported on the first figure, not with 
 from __future__ import annotations
 
 import functools
+import sys
 import os
 from pathlib import Path
 
@@ -105,6 +106,33 @@ def overlay(curves: dict[str, np.ndarray], path, title: str = "", zoom_from: flo
     _save(fig, path)
 
 
+MAP_REACH = 10.0  # map units (the maze is [-1, 1]²): a unit's drawn 1σ half-axes are clipped here
+
+
+def unit_ellipses(mu: np.ndarray, cov: np.ndarray, path=None) -> list[tuple]:
+    """(centre, width, height, angle in degrees) of each unit's 1σ ellipse in the first two state
+    dimensions, for :func:`nav_map`. A degenerate unit would make matplotlib draw for ever (a
+    precision of 1e-44 is an ellipse 1e22 wide): half-axes are clipped to :data:`MAP_REACH`, and a
+    unit whose centre lies beyond it or whose covariance is not finite is left out, with one
+    warning line naming ``path``."""
+    out, clipped, skipped = [], 0, 0
+    with np.errstate(all="ignore"):
+        for m, c in zip(np.asarray(mu, np.float64), np.asarray(cov, np.float64)):
+            c2 = c[:2, :2]
+            if not (np.isfinite(m[:2]).all() and np.isfinite(c2).all() and np.abs(m[:2]).max() <= MAP_REACH):
+                skipped += 1
+                continue
+            w, v = np.linalg.eigh(c2)
+            sd = np.sqrt(np.clip(w, 0.0, None))
+            if sd.max() > MAP_REACH:
+                sd, clipped = np.minimum(sd, MAP_REACH), clipped + 1
+            out.append((m[:2], 2 * sd[1], 2 * sd[0], float(np.degrees(np.arctan2(v[1, 1], v[0, 1])))))
+    if clipped or skipped:
+        print(f"warning: {path or 'the map'}: {clipped} basis unit(s) wider than {MAP_REACH:g} drawn clipped, "
+              f"{skipped} with a centre off the map or a non-finite covariance left out", file=sys.stderr)
+    return out
+
+
 def nav_map(path, env, net=None, paths: list[np.ndarray] | None = None, title: str = "navigation map"):
     """Fig. 2: walls, wind rings, start, goal, BF ellipses (1σ) and greedy paths."""
     plt = pyplot()
@@ -117,12 +145,8 @@ def nav_map(path, env, net=None, paths: list[np.ndarray] | None = None, title: s
         ax.add_patch(Circle((0, 0), r, fill=False, ls="--", color="tab:blue", lw=0.8))
         ax.text(r * 0.71, r * 0.71, lab, fontsize=7, color="tab:blue")
     if net is not None:
-        cov = net.covariance
-        for m, c in zip(np.asarray(net.mu), cov):
-            w, v = np.linalg.eigh(c[:2, :2])
-            ang = np.degrees(np.arctan2(v[1, 1], v[0, 1]))
-            ax.add_patch(Ellipse(m[:2], 2 * np.sqrt(w[1]), 2 * np.sqrt(w[0]), angle=ang, fill=False,
-                                 color="0.6", lw=0.5))
+        for m, width, height, ang in unit_ellipses(np.asarray(net.mu), net.covariance, path):
+            ax.add_patch(Ellipse(m, width, height, angle=ang, fill=False, color="0.6", lw=0.5))
     for w in np.asarray(env.wall_array):
         ax.plot([w[0], w[2]], [w[1], w[3]], color="k", lw=2.5)
     ax.plot([-1, 1, 1, -1, -1], [-1, -1, 1, 1, -1], color="tab:red", lw=1)
