@@ -450,3 +450,79 @@ def test_a_degenerate_unit_is_clipped_on_the_map(capsys):
     assert got[1][1] == got[1][2] == 2 * MAP_REACH
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "map.png: 1 basis unit(s) wider" in err and "1 with a centre off the map" in err
+
+
+# -- 8. the small silent or misleading cases -------------------------------------------------------
+@pytest.mark.parametrize("arg, want", [
+    ("out=", "error: out= must not be empty (leave it unset for runs/)"),
+    ("learner.alpha_min=0.9", "error: alpha_min must be <= alpha0 (the floor of its decay), got 0.9 > 0.7"),
+    ("learner.tau_min=0.5", "error: tau_min must be <= tau0 (the floor of its decay), got 0.5 > 0.03"),
+    ("hydra.run.dir=/x", "error: hydra.run.dir= does nothing here: wfjax composes its config with hydra's compose "
+                         "API, without hydra's run folders or logging; use out= and name="),
+    ("name=héllo", "error: 'name=héllo': hydra's override grammar does not take the character 'é' in an unquoted "
+                   "value; quote it: name='héllo'"),
+    ("out=~/x", "error: 'out=~/x': hydra's override grammar does not take the character '~' in an unquoted value; "
+                "quote it: out='~/x'"),
+    ("name=a;b", "error: 'name=a;b': hydra's override grammar does not take the character ';' in an unquoted "
+                 "value; quote it: name='a;b'"),
+])
+def test_silent_or_misleading_overrides_are_one_line(arg, want, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # out= (empty) used to write to ./runs
+    assert train_main(TINY + [arg]) == 2
+    assert one_line(capsys.readouterr().err) == want
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_quoted_odd_names_and_a_home_out_are_taken(tmp_path, monkeypatch):
+    from wfjax.cli.train import compose, run_dir_for
+
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert run_dir_for(compose(["name='héllo~;'", "out='~/runs'"])) == tmp_path / "runs" / "héllo~;"
+
+
+def test_a_folder_without_checkpoints_is_not_offered_to_resume(tmp_path, capsys):
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "config.yaml").write_text("method: {name: wfdcob}\ntask: {name: nav}\n")  # killed compiling
+    assert train(tmp_path, "name=r") == 2
+    err = one_line(capsys.readouterr().err)
+    assert "holds no checkpoint" in err and "resume=" not in err and "overwrite=true" in err, err
+
+
+def test_the_lock_error_names_only_a_live_holder(tmp_path):
+    import fcntl
+
+    from wfjax.io.rundir import RunFolderError, RunLock
+
+    (tmp_path / "r").mkdir()
+    fd = os.open(tmp_path / "r" / ".lock", os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # held by this process through another descriptor ...
+    os.write(fd, b"999999999\n")  # ... which left a stale pid in the file
+    try:
+        with pytest.raises(RunFolderError) as info:
+            RunLock(tmp_path / "r").acquire()
+        assert "in use by another run;" in str(info.value) and "pid" not in str(info.value)
+    finally:
+        os.close(fd)
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "binary"])
+def test_a_bf_file_that_is_not_a_text_file_is_named_as_such(kind, tmp_path, capsys):
+    if kind == "device":
+        path = Path("/dev/zero")
+    elif kind == "fifo":
+        path = tmp_path / "pipe.dat"
+        os.mkfifo(path)
+    else:
+        path = tmp_path / "bin.dat"
+        path.write_bytes(b"\xff\xfe\x00garbage")
+    assert train(tmp_path / "out", f"bf={path}") == 2
+    err = one_line(capsys.readouterr().err)
+    assert str(path) in err and ("not a regular file" in err if kind != "binary" else "not a text file" in err), err
+
+
+def test_a_binary_config_yaml_on_resume_is_one_line(tmp_path, capsys):
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "config.yaml").write_bytes(b"\xff\xfe\x00\x01binary")
+    assert train_main([f"resume={tmp_path / 'r'}"]) == 2
+    err = one_line(capsys.readouterr().err)
+    assert str(tmp_path / "r" / "config.yaml") in err and "not a text file" in err, err

@@ -25,11 +25,25 @@ def parse_overrides(argv: list[str], config_name: str = "config") -> list[str]:
             raise config_mod.ConfigError(f"arguments must be key=value overrides, got {arg!r}{hint}")
         key, value = arg.split("=", 1)
         key = key.lstrip("+~")
+        if key == "hydra" or key.startswith("hydra."):
+            raise config_mod.ConfigError(f"{key}= does nothing here: wfjax composes its config with hydra's compose "
+                                         "API, without hydra's run folders or logging; use out= and name=")
         if key in ("method", "task"):
             options = config_mod.choices(key)
             if value not in options:
                 raise config_mod.ConfigError(f"unknown {key} {value!r}; choose one of {', '.join(options)}")
     return list(argv)
+
+
+def _lexer_trouble(value: str) -> str | None:
+    """What in an unquoted override value hydra's lexer refuses (non-ASCII letters, ``~``, ``;``,
+    ...): a short description, else None (quoted values and interpolations pass)."""
+    if value[:1] in ("'", '"') or "${" in value:
+        return None
+    odd = sorted({c for c in value if not c.isascii() or c in "~;&<>`!#^"})
+    if not odd:
+        return None
+    return "the character" + ("s " if len(odd) > 1 else " ") + " ".join(repr(c) for c in odd)
 
 
 def compose(argv: list[str], config_name: str = "config") -> dict:
@@ -50,6 +64,12 @@ def compose(argv: list[str], config_name: str = "config") -> dict:
         m = re.match(r"Could not override '([^']+)'", first)
         if m:
             raise config_mod.ConfigError(unknown_key_message(m.group(1), overrides, config_name)) from None
+        for arg in overrides if "LexerNoViableAltException" in first else []:
+            key, value = arg.split("=", 1)
+            bad = _lexer_trouble(value)
+            if bad:
+                raise config_mod.ConfigError(f"{arg!r}: hydra's override grammar does not take {bad} in an "
+                                             f"unquoted value; quote it: {key}='{value}'") from None
         raise config_mod.ConfigError(f"bad override: {first}") from None
     check_shape(cfg, overrides, config_name)
     return cfg

@@ -206,9 +206,14 @@ def package_data(path) -> Path:
 def load_dat(path, dtype=jnp.float32) -> NGnet:
     """Read a basis-function set in the reference ``.dat`` text format (units in file order)."""
     path = Path(path)
+    if path.exists() and not path.is_file():
+        raise DatFormatError(f"basis-function file {path} is not a regular file (a folder, device or pipe)")
     if not path.is_file():
         raise FileNotFoundError(f"basis-function file not found: {path}")
-    lines = path.read_text().splitlines()
+    try:
+        lines = path.read_text().splitlines()
+    except UnicodeDecodeError as e:
+        raise DatFormatError(f"basis-function file {path} is not a text file (byte {e.start}: {e.reason})") from None
     mus, precs, starts = [], [], []
     i = 0
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -190,6 +191,9 @@ class LearnerConfig(Section):
             _check(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("alpha_decay", "tau_decay", "alpha_min", "tau_min"):
             _check(getattr(self, name) >= 0, f"{name} must be >= 0, got {getattr(self, name)}")
+        for low, start in (("alpha_min", "alpha0"), ("tau_min", "tau0")):  # the floor of a decaying schedule
+            _check(getattr(self, low) <= getattr(self, start),
+                   f"{low} must be <= {start} (the floor of its decay), got {getattr(self, low)} > {getattr(self, start)}")
 
     def traced(self, **values) -> "LearnerConfig":
         """A copy holding the compiled loop's per-learner values (tracers of a checked
@@ -394,11 +398,20 @@ def _time_limit(key: str, v):
     return t
 
 
+def _out(v) -> str:
+    """``out=``: a folder; null means the default ``runs``, an empty value is an error (it used to
+    mean ``runs`` silently)."""
+    if v is None:
+        return "runs"
+    _check(str(v).strip() != "", "out= must not be empty (leave it unset for runs/)")
+    return os.path.expanduser(str(v))  # out='~/runs' (quoted: hydra's grammar has no ~)
+
+
 @dataclasses.dataclass(frozen=True)
 class Session(Section):
     """Where a run goes and how this invocation trains it (not part of the run's config)."""
 
-    out: str = opt("runs", lambda k, v: str(v or "runs"))  # parent folder of run folders
+    out: str = opt("runs", lambda k, v: _out(v))  # parent folder of run folders
     name: Any = opt(None)  # run folder name (None: <task>-<method>-<timestamp>)
     progress: bool = opt(True, as_bool)  # tqdm progress bar
     time_limit_s: float | None = opt(None, _time_limit)  # stop at the first chunk boundary after this

@@ -587,6 +587,10 @@ def load_config(run_dir: Path | str) -> dict:
         cfg = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         raise CheckpointError(f"{path} is not valid YAML: {_first_line(e)}") from None
+    except UnicodeDecodeError as e:
+        raise CheckpointError(f"{path} is not a text file (byte {e.start}: {e.reason})") from None
+    except OSError as e:
+        raise CheckpointError(f"cannot read {path}: {e.strerror or type(e).__name__}") from None
     if not isinstance(cfg, dict) or "method" not in cfg or "task" not in cfg:
         raise CheckpointError(f"{path} is not a wfjax run config (no method/task)")
     return cfg

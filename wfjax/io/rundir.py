@@ -83,6 +83,12 @@ def refuse_existing(run_dir: Path) -> None:
     if run_dir.exists() and not run_dir.is_dir():
         raise RunFolderError(f"{run_dir} exists and is not a folder; pick another name= or out=")
     if is_taken(run_dir):
+        from .checkpoint import saved_steps
+
+        if not saved_steps(run_dir):
+            raise RunFolderError(f"run folder {run_dir} already exists and holds no checkpoint (a run stopped before "
+                                 "its first save, or trained with checkpoint.enabled=false), so it cannot resume: "
+                                 "pick another name=, or pass overwrite=true to replace it")
         raise RunFolderError(f"run folder {run_dir} already exists; continue it with resume={run_dir}, "
                              "pick another name=, or pass overwrite=true to replace it")
 
@@ -111,9 +117,10 @@ class RunLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
-            holder = os.read(fd, 64).decode(errors="replace").strip() or "unknown"
+            holder = os.read(fd, 64).decode(errors="replace").strip()
             os.close(fd)
-            raise RunFolderError(f"run folder {self.dir} is in use by another run (pid {holder}); wait for it "
+            who = f" (pid {holder})" if _alive(holder) else ""  # the holder may not have written its pid yet
+            raise RunFolderError(f"run folder {self.dir} is in use by another run{who}; wait for it "
                                  "to finish or pick another name=") from None
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
@@ -124,6 +131,19 @@ class RunLock:
         if self.fd is not None:
             os.close(self.fd)  # closing the descriptor drops the flock
             self.fd = None
+
+
+def _alive(pid: str) -> bool:
+    """``pid`` (text) names a live process other than this one."""
+    if not pid.isdigit() or int(pid) == os.getpid():
+        return False
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # alive, another user's
+        return True
+    return True
 
 
 def clear(run_dir: Path) -> None:
