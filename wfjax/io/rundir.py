@@ -134,8 +134,8 @@ class RunLock:
 
 
 def _alive(pid: str) -> bool:
-    """``pid`` (text) names a live process other than this one."""
-    if not pid.isdigit() or int(pid) == os.getpid():
+    """``pid`` (text) names a live process."""
+    if not pid.isdigit() or int(pid) > 2**22:
         return False
     try:
         os.kill(int(pid), 0)

@@ -118,6 +118,25 @@ def configure_compile_cache() -> None:
     root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(root, "wfjax", "xla"))
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+    problem = cache_dir_problem(os.environ["JAX_COMPILATION_CACHE_DIR"])
+    if problem:  # a cache below a file, on a read-only disk, ...: one line, then compile without it
+        print(f"warning: the compilation cache {os.environ['JAX_COMPILATION_CACHE_DIR']} cannot be used "
+              f"({problem}); compiling without it", file=sys.stderr)
+        os.environ["JAX_COMPILATION_CACHE_DIR"] = ""
+
+
+def cache_dir_problem(path: str) -> str | None:
+    """None where ``path`` (empty: the cache is off) is a folder this process can create and write
+    in, else the OS's reason."""
+    if not path:
+        return None
+    try:
+        os.makedirs(path, exist_ok=True)
+        if not os.access(path, os.W_OK | os.X_OK):
+            return "Permission denied"
+    except OSError as e:
+        return e.strerror or type(e).__name__
+    return None
 
 
 def program_cache_dir() -> str | None:
