@@ -526,3 +526,17 @@ def test_a_binary_config_yaml_on_resume_is_one_line(tmp_path, capsys):
     assert train_main([f"resume={tmp_path / 'r'}"]) == 2
     err = one_line(capsys.readouterr().err)
     assert str(tmp_path / "r" / "config.yaml") in err and "not a text file" in err, err
+
+
+def test_two_default_named_runs_in_the_same_second_get_two_folders(tmp_path, monkeypatch):
+    import time
+
+    from wfjax.cli.train import compose, run_dir_for
+
+    monkeypatch.setattr(time, "strftime", lambda fmt, *a: "20260101-000000")
+    cfg = compose([f"out={tmp_path}"])
+    first = run_dir_for(cfg)
+    assert first == tmp_path / "nav-wfdcob-20260101-000000"
+    first.mkdir()
+    (first / "config.yaml").write_text("method: {name: wfdcob}\ntask: {name: nav}\n")
+    assert run_dir_for(cfg) == tmp_path / "nav-wfdcob-20260101-000000-2"

@@ -134,6 +134,18 @@ def unknown_key_message(key: str, overrides: list[str], config_name: str = "conf
     return f"unknown option {key!r}{hint}; valid keys at {label}: {', '.join(sorted(node))}"
 
 
+def free_name(out: Path, base: str) -> str:
+    """``base``, or ``base-2``, ``base-3``, ... where a run folder of that name is already taken (two
+    default-named runs started in the same second)."""
+    from ..io.rundir import is_taken
+
+    name, n = base, 1
+    while is_taken(out / name):
+        n += 1
+        name = f"{base}-{n}"
+    return name
+
+
 def run_dir_for(cfg: dict) -> Path:
     """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise)."""
     from ..io.rundir import check_name
@@ -142,7 +154,8 @@ def run_dir_for(cfg: dict) -> Path:
     session = Session.from_mapping(cfg)
     name = session.name
     if name is None:  # several processes: process 0's time
-        name = agree_text(f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}")
+        name = agree_text(free_name(Path(session.out),
+                                    f"{cfg['task']['name']}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}"))
     try:
         name = check_name(name)
     except ValueError as e:
