@@ -540,3 +540,40 @@ def test_two_default_named_runs_in_the_same_second_get_two_folders(tmp_path, mon
     first.mkdir()
     (first / "config.yaml").write_text("method: {name: wfdcob}\ntask: {name: nav}\n")
     assert run_dir_for(cfg) == tmp_path / "nav-wfdcob-20260101-000000-2"
+
+
+def test_a_compiled_chunk_whose_peak_exceeds_the_free_memory_is_refused_before_running(tmp_path, capsys,
+                                                                                       monkeypatch):
+    """The carry fits (the check before compiling passes) but the chunk's peak, carry plus XLA's
+    scratch as the compiled program plans it, does not: one line, before any chunk runs."""
+    from wfjax.cli import run as run_mod
+    from wfjax.train.memory import compiled_peak
+
+    seen = {}
+    real = compiled_peak
+
+    def peak(compiled):
+        seen["peak"] = real(compiled)
+        return seen["peak"]
+
+    monkeypatch.setattr("wfjax.train.memory.compiled_peak", peak)
+    calls = []
+    carry = {}
+
+    def available(mesh):  # enough for the carry, not for the carry plus the scratch
+        calls.append(1)
+        return (carry["bytes"] + 1 if len(calls) > 1 else 2**40), "available host memory"
+
+    orig_check = run_mod.Run.check_memory
+
+    def check_memory(self):
+        carry["bytes"] = self.carry_bytes()
+        return orig_check(self)
+
+    monkeypatch.setattr(run_mod.Run, "check_memory", check_memory)
+    monkeypatch.setattr(run_mod, "available_memory", available)
+    assert train(tmp_path, "name=r") == 2
+    err = one_line(capsys.readouterr().err)
+    assert "basis units do not fit: the compiled chunk needs about" in err, err
+    assert seen["peak"] > carry["bytes"]  # the scratch is more than nothing
+    assert not (tmp_path / "r" / "returns.csv").exists() and not (tmp_path / "r" / "checkpoints" / "1").exists()

@@ -142,6 +142,19 @@ class Run:
                 f"is left; use fewer seeds/settings or episodes, or more devices")
         return need
 
+    def check_compiled_memory(self, compiled) -> None:
+        """Refuse (one-line ConfigError) a compiled chunk whose peak (:func:`wfjax.train.memory.compiled_peak`:
+        the carry plus XLA's scratch, which grows with the batch and the basis set) exceeds the memory
+        available to each device, before it runs."""
+        from ..train.memory import compiled_peak
+
+        peak, (free, what) = compiled_peak(compiled), available_memory(self.mesh)
+        if peak is not None and free is not None and peak > free:
+            raise config_mod.ConfigError(
+                f"{self.n} learners with {self.aset.net.size} basis units do not fit: the compiled chunk needs about "
+                f"{gib(peak)} per device (carry and XLA's scratch) but only {gib(free)} of {what} is left; use fewer "
+                "seeds/settings, episodes or basis units, or more devices")
+
     def learner_table(self) -> list[dict]:
         """Learner index → (setting, seed index, hyper-parameters)."""
         base = self.lcfg.schedule()
@@ -420,6 +433,8 @@ class Run:
         saver, state = self._start(opts, carry)
         finished = lambda c: self._done(c[0], opts.on_nonfinite)  # noqa: E731
         compiled, compile_s = (None, 0.0) if finished(state.carry) else self.compile(state.carry)  # resumed a finished run
+        if compiled is not None:
+            self.check_compiled_memory(compiled)
         map_rollout = None
         if self.env.capabilities.draws_map and sharding.is_primary():  # compiles while the chunks train
             pool = futures.ThreadPoolExecutor(1, "wfjax-map")

@@ -452,7 +452,7 @@ def _train_main(argv: list[str], programs: str | None, stop, held: dict) -> int:
     except NonFiniteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
-    except CheckpointError as e:
+    except (CheckpointError, config_mod.ConfigError) as e:  # ConfigError: the compiled chunk's memory
         print(f"error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:
