@@ -21,7 +21,7 @@ import numpy as np
 
 from ..core.schema import CheckpointConfig, LogConfig, checkpoint_config
 from ..io import plotting, runfiles, sweep
-from ..io.checkpoint import TrainingInterrupted
+from ..io.checkpoint import TrainingInterrupted, saved_steps
 from ..io.rundir import RunLock
 from ..train import hostloop, sharding
 from ..train.batch import Batch, machine
@@ -119,8 +119,12 @@ class Run(Batch):
         stored = ck.load_config(run_dir)
         try:
             run = cls(config_mod.build(ck.config_from_resolved(stored), session), Path(run_dir))
-        except (config_mod.ConfigError, ValueError, TypeError, KeyError) as e:
+        except (config_mod.ConfigError, ValueError, TypeError, KeyError, OSError) as e:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} cannot be rebuilt: {e}") from None
+        try:
+            runfiles.check_basis(run.dir, run.aset.net, (run.resolved.get("bf") or {}).get("path") or "task.bf")
+        except runfiles.BasisChanged as e:
+            raise ck.CheckpointError(str(e)) from None
         diff = ck.config_diff(ck.normalize(stored), ck.normalize(run.resolved), added_ok=True)
         if diff:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")
@@ -258,6 +262,8 @@ class Run(Batch):
         saver, state = self._start(opts, carry)
         finished = lambda c: self._done(c[0], opts.on_nonfinite)  # noqa: E731
         compiled, compile_s = (None, 0.0) if finished(state.carry) else self.compile(state.carry)  # resumed a finished run
+        if compiled is not None:
+            self.check_compiled_memory(compiled)
         map_rollout = None
         if self.env.capabilities.draws_map and self.dir is not None and sharding.is_primary():  # compiles while the chunks train
             pool = futures.ThreadPoolExecutor(1, "wfjax-map")
@@ -271,7 +277,8 @@ class Run(Batch):
         except KeyboardInterrupt:
             if saver is None:
                 raise
-            raise TrainingInterrupted(at_once_message(saver.step), saver.step) from None
+            step = (saved_steps(self.dir) or [saver.step])[-1]  # the disk's, should a save have ended meanwhile
+            raise TrainingInterrupted(at_once_message(step), step, state.signal) from None
         jax.block_until_ready(state.carry)
         wall = state.elapsed()
         steps = int(sharding.to_host(state.carry[0].env_steps).sum()) - steps0
@@ -320,7 +327,7 @@ class Run(Batch):
             hooks.append(hostloop.OnChunk(opts.on_chunk))
         if saver is not None:
             hooks.append(hostloop.Interrupt("\ninterrupt: finishing the running chunk, then saving a checkpoint "
-                                            "(Ctrl-C again to stop at once)"))
+                                            "(Ctrl-C or the signal again to stop at once)"))
         if opts.time_limit is not None:
             hooks.append(hostloop.TimeLimit(opts.time_limit))
         return hooks
@@ -354,7 +361,8 @@ class Run(Batch):
         self.summary = summary
         if interrupted:
             raise TrainingInterrupted(f"interrupted: checkpoint step {state.chunks} saved in {saver.checkpoints.path}; "
-                                      f"continue with python scripts/train.py resume={self.dir}", state.chunks)
+                                      f"continue with python scripts/train.py resume={self.dir}", state.chunks,
+                                      state.signal)
         if self.env.capabilities.draws_map and self.dir is not None:
             self.nav_figure(L.params, None if map_rollout is None else map_rollout.result())
         if stopped:

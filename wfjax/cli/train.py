@@ -23,10 +23,25 @@ def parse_overrides(argv: list[str], config_name: str = "config") -> list[str]:
         if "=" not in arg or arg.startswith("="):
             hint = f" (a folder: {FOLDER_KEY[config_name]}={arg}?)" if Path(arg).is_dir() else ""
             raise config_mod.ConfigError(f"arguments must be key=value overrides, got {arg!r}{hint}")
+        key = arg.split("=", 1)[0].lstrip("+~")
+        if key == "hydra" or key.startswith("hydra."):
+            raise config_mod.ConfigError(f"{key}= does nothing here: wfjax composes its config with hydra's compose "
+                                         "API, without hydra's run folders or logging; use out= and name=")
     from .options import check_choices
 
     check_choices(argv)  # method=: a method file; task=: a task file, or a plug-in task (module:Class, entry point)
     return list(argv)
+
+
+def _lexer_trouble(value: str) -> str | None:
+    """What in an unquoted override value hydra's lexer refuses (non-ASCII letters, ``~``, ``;``,
+    ...): a short description, else None (quoted values and interpolations pass)."""
+    if value[:1] in ("'", '"') or "${" in value:
+        return None
+    odd = sorted({c for c in value if not c.isascii() or c in "~;&<>`!#^"})
+    if not odd:
+        return None
+    return "the character" + ("s " if len(odd) > 1 else " ") + " ".join(repr(c) for c in odd)
 
 
 def compose(argv: list[str], config_name: str = "config") -> dict:
@@ -45,6 +60,12 @@ def compose(argv: list[str], config_name: str = "config") -> dict:
         m = re.match(r"Could not override '([^']+)'", first)
         if m:
             raise config_mod.ConfigError(unknown_key_message(m.group(1), overrides, config_name)) from None
+        for arg in overrides if "LexerNoViableAltException" in first else []:
+            key, value = arg.split("=", 1)
+            bad = _lexer_trouble(value)
+            if bad:
+                raise config_mod.ConfigError(f"{arg!r}: hydra's override grammar does not take {bad} in an "
+                                             f"unquoted value; quote it: {key}='{value}'") from None
         raise config_mod.ConfigError(f"bad override: {first}") from None
     check_shape(cfg, overrides, config_name)
     return cfg
@@ -105,6 +126,18 @@ def unknown_key_message(key: str, overrides: list[str], config_name: str = "conf
     return f"unknown option {key!r}{hint}; valid keys at {label}: {', '.join(sorted(node))}"
 
 
+def free_name(out: Path, base: str) -> str:
+    """``base``, or ``base-2``, ``base-3``, ... where a run folder of that name is already taken (two
+    default-named runs started in the same second)."""
+    from ..io.rundir import is_taken
+
+    name, n = base, 1
+    while is_taken(out / name):
+        n += 1
+        name = f"{base}-{n}"
+    return name
+
+
 def run_dir_for(cfg: dict, session: Session | None = None) -> Path:
     """``<out>/<name>``; ``name`` must be one path component (a one-line ConfigError otherwise);
     ``session``: ``cfg``'s, where already parsed."""
@@ -115,7 +148,7 @@ def run_dir_for(cfg: dict, session: Session | None = None) -> Path:
     name = session.name
     if name is None:  # several processes: process 0's time
         task = cfg['task']['name'].rpartition(":")[2]  # a plug-in task module:Class by its class name
-        name = agree_text(f"{task}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}")
+        name = agree_text(free_name(Path(session.out), f"{task}-{cfg['method']['name']}-{time.strftime('%Y%m%d-%H%M%S')}"))
     try:
         name = check_name(name)
     except ValueError as e:
@@ -246,10 +279,12 @@ def on_primary(fn, what: str) -> None:
 
 def prepare_run_dir(run, overwrite: bool) -> None:
     """Lock a new run's folder; an existing run folder is refused unless ``overwrite`` (then cleared)."""
-    from ..io.rundir import clear, is_taken, refuse_existing
+    from ..io.rundir import clear, is_taken, refuse_existing, refuse_overwrite
 
     if not run.dir.is_dir():
         refuse_existing(run.dir)  # a file in the way
+    if overwrite:
+        refuse_overwrite(run.dir)  # a symbolic link, or a folder that is not a run's
     run.lock.acquire()
     if is_taken(run.dir):
         if not overwrite:
@@ -312,6 +347,7 @@ def start(argv: list[str], resume: str | None):
     if resume is None:
         run, opts, ckpt = configure(argv)
         on_primary(lambda: prepare_run_dir(run, opts.overwrite), f"start the run folder {run.dir}")
+        on_primary(lambda: ckpt is None or record_keep(run.dir, ckpt.keep), f"write in {run.dir}")
         return run, opts, ckpt
     if any(_top(a) == "overwrite" and a.split("=", 1)[1].lower() == "true" for a in argv):
         raise config_mod.ConfigError("overwrite=true cannot be combined with resume= (resume continues the run)")
@@ -321,6 +357,7 @@ def start(argv: list[str], resume: str | None):
     ckpt = checkpoint_config(cfg.get("checkpoint") or {})
     run.check_memory()
     on_primary(run.lock.acquire, f"lock the run folder {run.dir}")
+    ckpt = resumed_keep(run, ckpt, any(_override_key(a) in ("checkpoint", "checkpoint.keep") for a in argv))
     return run, opts, ckpt
 
 
@@ -340,11 +377,65 @@ def log_config(argv: list[str]) -> LogConfig:
     return log
 
 
+def record_keep(run_dir: Path, keep) -> None:
+    """:func:`wfjax.io.runfiles.write_keep`, an OSError being a one-line RunFolderError."""
+    from ..io.rundir import RunFolderError, os_error
+    from ..io.runfiles import write_keep
+
+    try:
+        write_keep(run_dir, keep)
+    except OSError as e:
+        raise RunFolderError(f"cannot write the run folder {run_dir}: {os_error(e)}") from None
+
+
+def resumed_keep(run, ckpt, given: bool):
+    """The checkpoint settings of a resume: ``checkpoint.keep`` as the run recorded it
+    (``checkpoint.json``) unless the resume sets it, which then becomes the record. With
+    checkpoints off (``checkpoint.enabled=false``) a resume still saves its final checkpoint; it
+    then adds none periodically and keeps the recorded number."""
+    from dataclasses import replace
+
+    from ..core.schema import CheckpointConfig
+    from ..io.runfiles import read_keep
+
+    recorded, keep = read_keep(run.dir)
+    if given:
+        if ckpt is not None:
+            on_primary(lambda: record_keep(run.dir, ckpt.keep), f"write in {run.dir}")
+        return ckpt
+    if not recorded:
+        return ckpt
+    if ckpt is None:
+        return CheckpointConfig(every_episodes=0, every_chunks=0, keep=keep)
+    return replace(ckpt, keep=keep)
+
+
+def at_once_line(run) -> str:
+    """What a process stopped at once by a second stop signal tells: the last checkpoint on disk."""
+    from ..io.checkpoint import saved_steps
+    from .run import at_once_message
+
+    steps = [] if run is None else saved_steps(run.dir)
+    return at_once_message(steps[-1] if steps else None)
+
+
 def train_main(argv: list[str] | None = None, programs: str | None = None) -> int:
-    """Train as ``wfjax-train`` does (exit code 0, 2, 3 or 130); ``programs``: a folder of exported
-    chunk programs to reuse and fill (:mod:`wfjax.train.programs`; the command passes
-    :func:`wfjax.train.devices.program_cache_dir`)."""
+    """Train as ``wfjax-train`` does (exit code 0, 2, 3, or 128 + the signal's number after Ctrl-C,
+    SIGTERM or SIGHUP: 130, 143, 129); ``programs``: a folder of exported chunk programs to reuse and
+    fill (:mod:`wfjax.train.programs`; the command passes :func:`wfjax.train.devices.program_cache_dir`).
+    SIGTERM and SIGHUP act as Ctrl-C does; a second one ends the process at once
+    (:mod:`wfjax.train.signals`)."""
+    from ..train.signals import StopSignals
+
     argv = sys.argv[1:] if argv is None else argv
+    held: dict = {}
+    with StopSignals(at_once=lambda: at_once_line(held.get("run"))) as stop:
+        return _train_main(argv, programs, stop, held)
+
+
+def _train_main(argv: list[str], programs: str | None, stop, held: dict) -> int:
+    from ..io.safety import backend_problem, os_error_line
+    from ..train.signals import exit_code
     from ..io.checkpoint import CheckpointError, TrainingInterrupted
     from ..io.render import check_gl_env
 
@@ -354,8 +445,12 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
         from .run import NonFiniteError
 
         check_gl_env()
+        problem = backend_problem()
+        if problem:
+            raise config_mod.ConfigError(problem)
         log = log_config(argv)
         run, opts, ckpt = start(argv, resume)
+        held["run"] = run
         if programs is not None:
             from ..train.programs import ProgramCache
 
@@ -363,23 +458,34 @@ def train_main(argv: list[str] | None = None, programs: str | None = None) -> in
     except (config_mod.ConfigError, CheckpointError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # the run folder: a name too long, a full disk, ...
+        print(f"error: {os_error_line(e, 'write')}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted before training started", file=sys.stderr)
+        return exit_code(stop.first)
     try:
         summary = run.train(progress=opts.progress, checkpoint=ckpt, resume=resume is not None,
                             time_limit=opts.time_limit_s, on_nonfinite=opts.on_nonfinite, log=log)
     except NonFiniteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 3
-    except (CheckpointError, OSError) as e:
+    except (CheckpointError, config_mod.ConfigError) as e:  # ConfigError: the compiled chunk's memory
         print(f"error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        raise  # stdout's reader went away (wfjax.io.safety.quiet_broken_pipe)
+    except OSError as e:  # the logs or figures: a full disk, a read-only folder
+        print(f"error: {os_error_line(e, 'write')}; the checkpoints saved before are intact", file=sys.stderr)
         return 2
     except TrainingInterrupted as e:
         from ..train.sharding import note
 
         note(str(e))
-        return 130
+        return exit_code(e.signum)
     except KeyboardInterrupt:  # outside the chunk loop (compilation, final logs and figures)
         print(interrupted_message(run), file=sys.stderr)
-        return 130
+        return exit_code(stop.first)
     finally:
         run.lock.release()
     from ..train.sharding import is_primary

@@ -30,6 +30,7 @@ import datetime
 import hashlib
 import json
 import logging
+import os
 import re
 import shutil
 import sys
@@ -83,11 +84,12 @@ class CheckpointError(RuntimeError):
 
 
 class TrainingInterrupted(Exception):
-    """Training was stopped by Ctrl-C (SIGINT); ``step`` is the checkpoint saved (None: none)."""
+    """Training was stopped by Ctrl-C (SIGINT), SIGTERM or SIGHUP (``signum``; None: SIGINT or
+    unknown); ``step`` is the checkpoint saved (None: none)."""
 
-    def __init__(self, message: str, step: int | None):
+    def __init__(self, message: str, step: int | None, signum: int | None = None):
         super().__init__(message)
-        self.step = step
+        self.step, self.signum = step, signum
 
 
 _TENSORSTORE_SPEC = re.compile(r"\s*(?:See full TensorStore details|<bound method |\[tensorstore_spec=)")
@@ -131,6 +133,31 @@ class _OrbaxPendingReads(logging.Filter):
     def filter(self, record: logging.LogRecord) -> bool:
         exc = record.exc_info[1] if record.exc_info else None
         return not ("/orbax/" in record.getMessage() or (exc is not None and _TENSORSTORE_SPEC.search(str(exc))))
+
+
+class _SaveErrors(logging.Filter):
+    """Drops orbax's ERROR records (with tracebacks) of a failing save: the save raises, and
+    :meth:`Checkpoints.save` reports the cause in one line."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno < logging.ERROR
+
+
+_OS_ERROR_CODE = re.compile(r"\[os_error_code='?(\d+)'?\]")
+
+
+def save_cause(e: BaseException) -> str:
+    """The cause of a failed save in a few words: an OSError's (or TensorStore's os_error_code's)
+    strerror, else the exception's first line."""
+    seen = e
+    while seen is not None:
+        if isinstance(seen, OSError) and seen.strerror:
+            return seen.strerror
+        m = _OS_ERROR_CODE.search(str(seen))
+        if m:
+            return os.strerror(int(m.group(1)))
+        seen = seen.__cause__ or seen.__context__
+    return _first_line(e)
 
 
 def _quiet_orbax_asyncio() -> None:
@@ -512,11 +539,21 @@ class Checkpoints:
             self.quarantine(step)
         meta = {"format": FORMAT, "step": int(step), "saved": datetime.datetime.now().isoformat(timespec="seconds"),
                 **meta}
-        self.manager.save(int(step), args=ocp.args.Composite(state=ocp.args.StandardSave(to_named(carry)),
-                                                             meta=ocp.args.JsonSave(json.loads(
-                                                                 json.dumps(meta, default=float)))),
-                          force=True)
-        self.manager.wait_until_finished()
+        args = ocp.args.Composite(state=ocp.args.StandardSave(to_named(carry)),
+                                  meta=ocp.args.JsonSave(json.loads(json.dumps(meta, default=float))))
+        quiet = _SaveErrors()
+        absl = logging.getLogger("absl")
+        absl.addFilter(quiet)  # orbax's threads log each failure with a traceback: reported here in one line
+        try:
+            self.manager.save(int(step), args=args, force=True)
+            self.manager.wait_until_finished()
+        except Exception as e:  # noqa: BLE001 - a full disk, a read-only folder, ...: one line
+            for tmp in self.path.glob(f"{int(step)}.orbax-checkpoint-tmp*"):  # frees the space it took
+                shutil.rmtree(tmp, ignore_errors=True)
+            raise CheckpointError(f"cannot save checkpoint step {step} in {self.path}: {save_cause(e)}; the "
+                                  f"checkpoints saved before are intact") from None
+        finally:
+            absl.removeFilter(quiet)
         self._saved.add(int(step))
 
     def readable(self, step: int, like) -> bool:
@@ -639,6 +676,16 @@ class Checkpoints:
             self._manager.close()
 
 
+def saved_steps(run_dir: Path | str) -> list[int]:
+    """The complete checkpoint steps in a run folder as the disk holds them now, oldest first,
+    without opening orbax (for the one line of a process that stops at once)."""
+    try:
+        ckpts = Checkpoints(run_dir, keep=None, create=False)
+        return sorted(int(p.name) for p in ckpts.path.iterdir() if p.name.isdigit() and ckpts.complete(int(p.name)))
+    except (CheckpointError, OSError):
+        return []
+
+
 def config_from_resolved(resolved: dict) -> dict:
     """A config that :func:`wfjax.cli.config.build` resolves to ``resolved`` again (the resolved config
     of a run folder's ``config.yaml`` names its basis functions by kind, not as a task default)."""
@@ -666,6 +713,10 @@ def load_config(run_dir: Path | str) -> dict:
         cfg = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
         raise CheckpointError(f"{path} is not valid YAML: {_first_line(e)}") from None
+    except UnicodeDecodeError as e:
+        raise CheckpointError(f"{path} is not a text file (byte {e.start}: {e.reason})") from None
+    except OSError as e:
+        raise CheckpointError(f"cannot read {path}: {e.strerror or type(e).__name__}") from None
     if not isinstance(cfg, dict) or "method" not in cfg or "task" not in cfg:
         raise CheckpointError(f"{path} is not a wfjax run config (no method/task)")
     return cfg
