@@ -8,10 +8,12 @@ nav:
   - Configuration reference: configuration.md
   - Tasks: tasks.md
   - The humanoid: humanoid.md
+  - Gymnasium's MuJoCo robots: gym_tasks.md
   - The library: library.md
   - Physics engines: physics.md
   - Devices, sweeps and several processes: devices.md
   - Checkpoints and evaluation: checkpoints.md
+  - Live metrics (TensorBoard): live_metrics.md
   - Bad input: bad_input.md
   - Reproducing the paper's figures: reproducing.md
   - Benchmarks and tests: benchmarks.md

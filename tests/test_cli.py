@@ -180,7 +180,7 @@ def test_defaults_and_precedence():
 def test_configuring_a_run_runs_few_xla_computations(tmp_path, task, most):
     """Start-up: configuring a run (compose, env, basis set, action set, memory check) lowers at most
     ``most`` XLA computations in a fresh interpreter — each eager jnp op would be one more compile or
-    cache read (25 and 22 of them before bdf99a5; results/README, "Start-up time")."""
+    cache read (25 and 22 of them before bdf99a5; results/history.md, "Start-up time")."""
     code = textwrap.dedent(f"""
         import collections, jax
         from jax import monitoring

@@ -31,11 +31,11 @@ the command, seed and statistics next to each file.
 
 
 # Python's cyclic garbage collector in a training or evaluation process: importing JAX and tracing the
-# trainer leave ~2.5e5 long-lived objects, among which the default thresholds (700, 10, 10) collect ~670
-# times in a warm default navigation run (1.0-1.3 s of the 2-core CPU's wall time), and which the
-# interpreter's exit scans again (~1 s). The first threshold below collects ~42 times (0.4-0.6 s);
-# freezing the heap when the command returns lets the exit skip it (start + exit 0.3 s; results/README.md,
-# `python -m benchmarks.startup_time --gc default|command`). Results do not depend on either.
+# trainer leave a few 1e5 long-lived objects, which the default thresholds (700, 10, 10) scan hundreds
+# of times in a default navigation run and the interpreter's exit scans again. A higher first
+# threshold collects a few dozen times; freezing the heap when the command returns lets the exit skip
+# it (results/engineering.md, `python -m benchmarks.startup_time --gc default|command`). Results do not
+# depend on either.
 GC_THRESHOLDS = (10_000, 10, 10)
 
 

@@ -46,9 +46,9 @@ def parse_args(argv: list[str]) -> EvalConfig:
 
 
 # Host memory an evaluation holds per learner, episode and policy at its peak: the keys, the
-# episodes' results, their per-episode lists and evaluation.json's text. 230 B measured on the 2-core
-# VM, 2026-12-21: peak RSS (`/usr/bin/time -f %M python scripts/evaluate.py run=R episodes=E
-# max_steps=5`, R a `seeds=2 episodes=5` run) 772 476 KB at E = 800 000 against 403 792 KB at E = 10.
+# episodes' results, their per-episode lists and evaluation.json's text: a bound above the growth of
+# the peak RSS with E (`/usr/bin/time -f %M python scripts/evaluate.py run=R episodes=E max_steps=5`,
+# R a `seeds=2 episodes=5` run, at E = 10 and E = 800 000: about 230 B per episode).
 BYTES_PER_EPISODE = 250
 
 

@@ -2,7 +2,7 @@
 
 XLA's CPU runtime (jaxlib 0.10.2) can deadlock on the vmapped MJX humanoid step once the batch
 passes about 48 learners: the compiled step starts, every worker thread parks and the computation
-never completes (seen at 64, 128 and 256 learners on the 2-core machine; `results/humanoid_env.md`).
+never completes (seen at 64, 128 and 256 learners; `results/humanoid_env.md`).
 Splitting the learner axis into chunks of at most 32 that run one after another (``jax.lax.map``
 over chunks, each chunk vmapped) avoids it. Every learner's computation is unchanged, so results do
 not depend on the chunk size.

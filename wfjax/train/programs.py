@@ -1,8 +1,8 @@
 """Traced programs kept across processes: the training chunk, traced and lowered once, exported
 (``jax.export``) into a file named by a key of everything its program is traced from, so that a
-later run of the same configuration on the same machine skips tracing and lowering (the default
-navigation run's compile step took 1.1-1.2 s instead of 2.0-2.6 s on the 2-core CPU, results/README.md;
-XLA compilation of the program then comes from JAX's persistent compilation cache).
+later run of the same configuration on the same machine skips tracing and lowering (XLA compilation
+of the program then comes from JAX's persistent compilation cache; the start-up it saves is measured
+in results/engineering.md).
 
 The key covers the bytes of every file of the ``wfjax`` package, the versions of Python, jax,
 jaxlib, numpy, mujoco and mujoco-mjx, JAX's configuration values, the caller's description of the
