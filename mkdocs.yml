@@ -5,6 +5,7 @@ docs_dir: docs
 nav:
   - Home: index.md
   - Concepts and the paper map: concepts.md
+  - The algorithm's reference facts: algorithms.md
   - Configuration reference: configuration.md
   - Tasks: tasks.md
   - The humanoid: humanoid.md

@@ -157,7 +157,7 @@ def test_wfdcob_projection_norm_example(project_norm):
     """Max-norm d_n^Q (the reference maze) with the eq. (13) ball in ``project_norm`` (None: the
     max-norm of d_n): a target pushed diagonally by 0.9·d_n per axis lies inside the max-norm ball
     (untouched) but outside the L2 disc of the same radius (pulled back to L2 norm d_n, same
-    direction), which is what the reference's MAVFWireFittingDCOB does."""
+    direction: the reference module's default norm, docs/algorithms.md#wf-dcob-constraints)."""
     aset = wfdcob(norm="max", dn_floor="std", project_norm=project_norm)
     p = aset.init_params(jax.random.PRNGKey(0))
     dn0 = float(np_dn("max", "std")[0])

@@ -182,7 +182,8 @@ def test_maze_file_features(shared_data):
     np.testing.assert_allclose(np.asarray(net.mu), mu, rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(np.asarray(net.prec), 0.5 * (prec + np.swapaxes(prec, 1, 2)), rtol=1e-6)
     sigma = np.linalg.inv(prec)
-    # fact sheet §2.2: centres over about [-1.15, 1.15]², per-axis std 0.076-0.167, non-diagonal P
+    # docs/algorithms.md#the-mazes-sets: centres over about [-1.15, 1.15]², per-axis std 0.076-0.167,
+    # non-diagonal P
     assert np.abs(mu).max() < 1.3
     std = np.sqrt(np.diagonal(sigma, axis1=1, axis2=2))
     assert 0.07 < std.min() and std.max() < 0.17
@@ -193,7 +194,7 @@ def test_maze_file_features(shared_data):
         got = np.asarray(f(net, jnp.asarray(x, jnp.float32)), np.float64)
         np.testing.assert_allclose(got, np_features(mu, sigma, x), rtol=2e-3, atol=1e-6)
         assert abs(got.sum() - 1.0) < 1e-5
-    # fact sheet §2.2: max-norm nearest-centre distances 0.231-0.326
+    # docs/algorithms.md#the-mazes-sets: max-norm nearest-centre distances 0.231-0.326
     nn = ngnet.nearest_distances(net, np.eye(2), norm="max", floor="none")
     np.testing.assert_allclose(nn, np_nearest(mu, "max"), rtol=1e-6)
     assert 0.225 < nn.min() < 0.235 and 0.32 < nn.max() < 0.33
@@ -212,7 +213,8 @@ def test_save_load_round_trip(tmp_path):
     assert not (tmp_path / "net.dat.tmp").exists()
     text = path.read_text()
     assert "np.float" not in text  # numpy>=2 scalar reprs are not numbers (an earlier bug)
-    # the layout of reference §2.2 (one item per line, index first, closing 'end')
+    # the layout of docs/algorithms.md#basis-function-file-format (one item per line, index first,
+    # closing 'end')
     assert re.search(r"^\s*TGaussianUnit 4$", text, re.M)
     assert re.search(r"^\s*dim1 3$", text, re.M)
     assert re.search(r"^\s*val 2 -?[0-9.e+-]+$", text, re.M), text[:400]
@@ -240,7 +242,7 @@ def test_save_load_round_trip_float64_exact(tmp_path):
 
 
 def write_dat_independently(path, mu, prec):
-    """The reference layout (§2.2), written here without save_dat."""
+    """The reference layout (docs/algorithms.md#basis-function-file-format), written here without save_dat."""
     out = []
     for k in range(mu.shape[0]):
         d = mu.shape[1]

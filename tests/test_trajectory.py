@@ -18,7 +18,7 @@ FAST = settings(max_examples=60, deadline=None)
 
 
 def ref_coeffs(q0, qf, dqf, ddqf, T):
-    """Reference §1.2 (tgtAccMin2) coefficients c0..c3 in real time t."""
+    """The reference's tgtAccMin2 coefficients (docs/algorithms.md#cubic-trajectory) c0..c3 in real time t."""
     A1, A2, A3 = (qf - q0) / T, dqf, ddqf * T
     return q0, (6 * A1 - 4 * A2 + A3) / 2, (-3 * A1 + 3 * A2 - A3) / T, (2 * A1 - 2 * A2 + A3) / (2 * T**2)
 
@@ -52,7 +52,7 @@ def test_cubic_boundary_conditions_float64(q0, qf, dqf, ddqf, T):
     assert float(fT) == pytest.approx(qf, abs=1e-9)
     assert float(dfT) == pytest.approx(dqf, abs=1e-7)
     assert float(ddfT) == pytest.approx(ddqf, abs=1e-6)
-    # the initial velocity is free: it is the reference's c1 (§1.2), not 0
+    # the initial velocity is free: it is the reference's c1 (docs/algorithms.md#cubic-trajectory), not 0
     c0, c1, c2, c3 = ref_coeffs(q0, qf, dqf, ddqf, T)
     assert float(df0) == pytest.approx(c1, rel=1e-6, abs=1e-6)
     for frac, got in zip(FRACS, inner):
@@ -88,7 +88,8 @@ def test_cubic_vectorised_per_dimension():
 @pytest.mark.parametrize(
     "d,T,t,expected",
     [
-        (0.3, 0.09, 0.06, 0.28889),  # reference §1.5: (d=0.3, g=0.3) -> T=0.09, last command q(0.06)
+        # the reference's test vectors (docs/algorithms.md#test-vectors)
+        (0.3, 0.09, 0.06, 0.28889),  # (d=0.3, g=0.3) -> T=0.09, last command q(0.06)
         (0.1, 0.03, 0.01, 0.0704),  # (d=0.1, g=0.3) -> T=0.03, last command q(0.01)
         (0.2, 0.10, 0.09, 0.1998),  # (d=0.2, g=0.5) -> T=0.10, last command q(0.09)
     ],
@@ -144,7 +145,7 @@ def test_abbreviation_formula(T, dn, d):
 
 
 def test_abbreviation_examples():
-    # reference §1.5 (max-norm, scale 1): d=0.3, g=0.3, d_n=0.25 -> I = g·d_n = 0.075
+    # docs/algorithms.md#abbreviation (max-norm, scale 1): d=0.3, g=0.3, d_n=0.25 -> I = g·d_n = 0.075
     assert float(trajectory.abbreviated(0.09, 0.25, 0.3)) == pytest.approx(0.075, rel=1e-6)
     # d_n >= d: not abbreviated
     assert float(trajectory.abbreviated(0.03, 0.25, 0.1)) == pytest.approx(0.03, rel=1e-6)

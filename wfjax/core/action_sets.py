@@ -66,7 +66,7 @@ class ActionSetBase:
     dn_floor: str
     abbreviate: bool
     # the reference's trajectory generator commands q^d(t_n + j δt), j = 0, 1, ...: the first command
-    # of every action is the current position (reference_algorithms §1.4); False: q^d(t_n + (j+1) δt)
+    # of every action is the current position (docs/algorithms.md#command-timing); False: q^d(t_n + (j+1) δt)
     hold_first: bool
 
     @classmethod
@@ -194,7 +194,7 @@ class WFDCOB(_WireFittingValues, ActionSetBase):
     C: float
     eps: float
     interval_unit_from: str  # "centre" (paper: δC_p(x_n, μ_k)) or "target" (reference)
-    project_norm: str | None  # norm of the eq. (13) ball: None = ``norm``; "l2" (reference code)
+    project_norm: str | None  # norm of the eq. (13) ball: None = ``norm`` (docs/algorithms.md#wf-dcob-constraints)
 
     @property
     def n_choices(self) -> int:
@@ -220,8 +220,9 @@ class WFDCOB(_WireFittingValues, ActionSetBase):
         g_i ∈ [g_i^s, g_i^e].
 
         The ball of eq. (13) is measured in ``project_norm`` (default: ``norm``, the norm of d_n^Q).
-        The reference's MAVFWireFittingDCOB always projects in L2, also where d_n^Q is a max-norm
-        distance (maze: ``norm=max``, ``project_norm=l2``: the disc inscribed in the square)."""
+        The reference's MAVFWireFittingDCOB measures it in its own norm setting, L2 unless set; its
+        maze agent sets the max-norm there as for d_n^Q (docs/algorithms.md#wf-dcob-constraints).
+        ``norm=max, project_norm=l2`` projects onto the disc inscribed in the square."""
         r = jnp.asarray(self._ranges)
         g = jnp.clip(params.U[:, 0], r[:, 0], r[:, 1])
         c = jnp.asarray(self.centres_q)[self._bf]

@@ -119,7 +119,7 @@ def nearest_distances(
     ``norm``: "l2" (paper) or "max" (reference maze agents). ``floor`` is d_min^Q(k) of footnote 1:
     "eig" = the largest eigenvalue of Σ_k^Q = Ĉ_p Σ_k Ĉ_pᵀ (paper), "std" = its square root (the
     reference implementation), "none" = no floor. Eigenvalues above ``inf_threshold``² are treated
-    as unbounded directions and ignored (reference §2.3).
+    as unbounded directions and ignored (docs/algorithms.md#nearest-bf-distance).
     """
     if norm not in ("l2", "max"):
         raise ValueError(f"norm must be 'l2' or 'max', got {norm!r}")
@@ -187,7 +187,7 @@ def grid_set(
 
 
 # ----------------------------------------------------------------------------------------------
-# The reference text format (reference_algorithms.md §2.2)
+# The reference text format (docs/algorithms.md#basis-function-file-format)
 
 
 class DatFormatError(ValueError):

@@ -318,7 +318,7 @@ class WFDCOBConfig(TrajectoryConfig):
                                   help="centre: T_f = g·δC_p(x, μ_k) (paper); target: g·|q_trg − C_p x|_∞ (reference)",
                                   choices=("centre", "target"))
     project_norm: str | None = opt(None,
-                                   help="norm of the eq. 13 ball (null: method.norm); the reference always uses l2",
+                                   help="norm of the eq. 13 ball (null: method.norm)",
                                    choices=(*NORMS, None))
     grad_clip: float = opt(1.0, as_f32_or_inf, help="C_maxgrad of eq. 17 (inf: off)")
     trace_max: float = opt(math.inf, as_f32_or_inf, help="replacing-trace clip (inf: accumulating traces)")

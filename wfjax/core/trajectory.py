@@ -1,8 +1,9 @@
 """DCOB reference trajectories, paper §III-B: the cubic of eqs. (9)-(10), the interval of
 eqs. (11)-(12) and the abbreviation step.
 
-The cubic (reference §1.2, "AccMin2") starts at the current position with a *free* initial velocity
-and reaches the target position, velocity and acceleration at T_f:
+The cubic (the reference's "AccMin2", docs/algorithms.md#cubic-trajectory) starts at the current
+position with a *free* initial velocity and reaches the target position, velocity and acceleration
+at T_f:
 
     q^d(t_n) = C_p(x_n),  q^d(t_n+T_f) = q_f,  q̇^d(t_n+T_f) = q̇_f,  q̈^d(t_n+T_f) = q̈_f.   (10)
 

@@ -15,7 +15,8 @@ Semantics (documented choices): γ once per action; terminal states (goal, leavi
 bootstrap with V = 0 by default; time limits bootstrap from V(x'). The next action is chosen with
 the parameters *after* the update, so Q_n(x_n, u_n) and V_n(x_n) in eq. (1) are exactly the values
 at selection time. ∇_θ Q_n(x_n, u_n) is taken at selection too (as the reference's ``old_grad``),
-with the parameters the choice was made with. Reference options (:class:`wfjax.core.schema.LoopConfig`):
+with the parameters the choice was made with. Reference options (:class:`wfjax.core.schema.LoopConfig`;
+the reference's order and episode ends: docs/algorithms.md#update-order, #episode-ends):
 ``finish_action`` (after the episode-end signal the running action keeps going, its rewards still
 count), ``bootstrap_terminal`` (keep V(x') at terminal states) and ``select_before_update``
 (choose with the pre-update parameters, so the stored values are stale by one update).
