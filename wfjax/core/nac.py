@@ -1,0 +1,232 @@
+"""Natural actor-critic over the DCOB action space (the paper's §VIII future work): the pure pieces.
+
+Design (the choices and why)
+----------------------------
+* **Hybrid action.** An action is a choice i = k·|I_R| + r (BF k, interval range r, the WF-DCOB wire
+  index of §III-C) and a continuous refinement u = (g, q_trg) of that choice. The choice i stays
+  discrete, picked by DCOB's Boltzmann rule (eq. 18) over linear values θ_i·φ(x) learned by Peng's
+  Q(λ) as now; the actor refines (g, q_trg) of the chosen i. Why: §VI-C finds the discrete DCOB set
+  "enough fine", and the failure §VIII blames is wire-fitting's nonlinear *value* of a continuous
+  action; a Gaussian over all of Q-space would lose the BF-directed structure that makes DCOB work
+  (every run reaches the goal), whereas a local refinement per choice keeps it and asks exactly
+  §VIII's question: does a stable continuous learner improve on the fixed centres?
+* **Policy.** Given i, an unconstrained z ∈ R^(1+Q) is drawn from N(m_i(x), σ² I) with the mean
+  linear in the NGnet features (eq. 7): m_i(x) = W_i φ(x), W_i ∈ R^((1+Q)×K). The executed action is
+  u = S_i(z), a smooth bijection onto the constraint set of wire i (§III-C):
+
+      g     = (g_s + g_e)/2 + (g_e − g_s)/2 · tanh(z_0)                 (g ∈ I_R range r)
+      q_trg = c_k + R_k · z_q / sqrt(1 + ||z_q||²)      (l2 ball of eq. 13, R_k = F_n d_n^Q(k))
+      q_trg = c_k + R_k · tanh(z_q)                      (max-norm ball: the cube)
+
+  with c_k = C_p(μ_k). S_i(0) is WF-DCOB's eq. (16) initial wire (centre of BF k, middle of the
+  range), so W = 0 initialises the actor exactly as WF-DCOB initialises its wires.
+  Squashing rather than projection: a projected (clipped) Gaussian puts probability mass on the
+  boundary, where log π has no density and ∇_θ log π is wrong; with a bijection, the density of u is
+  π_z(z)·|det ∂S/∂z|⁻¹ and the Jacobian does not depend on the actor parameters, so ∇_θ log π(u|x) =
+  ∇_θ log N(z; m_i(x), σ²I): log π and the compatible features are computed of the unconstrained
+  sample, and every action lies inside the constraints for every W (no projection after an update).
+* **Compatible features** (Sutton et al. 2000; Peters & Schaal 2008, eq. 9): ψ(x, i, z) =
+  ∇_W log π = block i: ((z − W_i φ(x))/σ²) ⊗ φ(x), zero in the other blocks. The discrete choice's
+  own log-probability does not enter: it depends on the Q(λ) values, not on W.
+* **Critic and natural gradient: NAC-LSTD** (Peters & Schaal 2008, "Natural Actor-Critic",
+  Neurocomputing 71:1180-1190, Table 1 "Natural Actor-Critic Algorithm with LSTD-Q(λ)"): one
+  LSTD-Q(λ) over the features φ̂_t = [φ(x_t); ψ_t], φ̃_t = [φ(x_{t+1}); 0]; the solution
+  [v; w] = A⁻¹ b gives the value weights v (V(x) = v·φ(x), linear in φ) and the advantage weights w,
+  which are the natural gradient F⁻¹∇J (compatible function approximation). Chosen over episodic
+  NAC because it learns from each action's transition (x, a, r, x', γ) — the semi-MDP data the other
+  methods use, with γ applied once per action — needs no episode-long returns (crawl and jump
+  episodes are long, and the maze's terminal reward would be the only signal of an episodic
+  regression), and its statistics have a fixed size that fits one compiled loop.
+  The trace decays by γλ per action (Boyan 2002's LSTD(λ); Table 1's λ stands for our γλ) and is
+  cut at terminal transitions (γ = 0 there). Table 1 updates θ when the angle between successive w
+  falls below ε; here the caller updates every ``update_every`` actions (a fixed schedule keeps the
+  compiled loop's shape), then forgets the statistics by β (Table 1's forgetting factor).
+* **Exploration**: σ = max(σ0·exp(−σ_decay·N_eps), σ_min), per episode like the temperature of
+  §IV-B; greedy evaluation uses the mean action S_i(W_i φ(x)).
+
+What this module does not do yet: the training loop's wiring (``method=nac`` in
+wfjax/train/semimdp.py) — see docs/nac.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .schema import NORMS, TrajectoryConfig, _check, as_f32, as_int, as_ranges, opt
+
+
+# -- options ----------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class NACConfig(TrajectoryConfig):
+    """NAC over the DCOB action space: WF-DCOB's geometry (eqs. 13-16) and the actor-critic's options."""
+
+    name: ClassVar[str] = "nac"
+    interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges,
+                                                           help="I_R, the interval ranges of the refined g (as WF-DCOB)")
+    Fn: float = opt(1.0, as_f32, help="F_n of eq. 13: the refined target stays within F_n·d_n of its BF")
+    ball_norm: str | None = opt(None, help="norm of the eq. 13 ball (null: method.norm)", choices=(*NORMS, None))
+    sigma0: float = opt(0.5, as_f32, help="initial exploration noise σ0 of the actor (unconstrained units)",
+                        sweep=True)
+    sigma_decay: float = opt(0.001, as_f32, help="decay of σ per episode: σ = σ0·exp(−sigma_decay·N_eps)",
+                             sweep=True)
+    sigma_min: float = opt(0.01, as_f32, help="floor of the exploration noise σ", sweep=True)
+    actor_step: float = opt(0.01, as_f32, help="actor step size: W ← W + actor_step·w (w: natural gradient)",
+                            sweep=True)
+    critic_lam: float = opt(0.9, as_f32, help="λ of the LSTD-Q(λ) critic (trace decay γλ per action)")
+    forget: float = opt(0.9, as_f32, help="forgetting factor β of the LSTD statistics after an actor update")
+    update_every: int = opt(50, as_int, help="actions between actor updates")
+    ridge: float = opt(1e-3, as_f32, help="ridge added to the LSTD matrix before solving (keeps it regular)")
+
+    def check(self) -> None:
+        super().check()
+        _check(bool(self.interval_ranges), "method.interval_ranges must not be empty")
+        for a, b in self.interval_ranges:
+            _check(0 < a <= b, f"method.interval_ranges: each range needs 0 < start <= end, got ({a}, {b})")
+        for name in ("Fn", "sigma0", "sigma_min", "actor_step", "ridge"):
+            _check(getattr(self, name) > 0, f"method.{name} must be > 0, got {getattr(self, name)}")
+        _check(self.sigma_decay >= 0, f"method.sigma_decay must be >= 0, got {self.sigma_decay}")
+        _check(self.sigma_min <= self.sigma0,
+               f"method.sigma_min must be <= method.sigma0 (the floor of its decay), got {self.sigma_min} > {self.sigma0}")
+        _check(0 <= self.critic_lam <= 1, f"method.critic_lam must be in [0, 1], got {self.critic_lam}")
+        _check(0 <= self.forget <= 1, f"method.forget must be in [0, 1], got {self.forget}")
+        _check(self.update_every >= 1, f"method.update_every must be >= 1, got {self.update_every}")
+
+
+def sigma_schedule(sigma0, sigma_decay, sigma_min, episode):
+    """σ = max(σ0·exp(−σ_decay·N_eps), σ_min), the exploration noise of episode N_eps."""
+    return jnp.maximum(sigma0 * jnp.exp(-sigma_decay * jnp.asarray(episode, jnp.float32)), sigma_min)
+
+
+# -- the constraint regions of the choices (WF-DCOB's wires, §III-C) ---------------------------------
+class Regions(NamedTuple):
+    """Per choice i = k·|I_R| + r: ball centre C_p(μ_k) (W, Q), radius F_n·d_n^Q(k) (W,), and the
+    interval range [g_s, g_e] (W,), (W,)."""
+
+    centre: jax.Array
+    radius: jax.Array
+    g_lo: jax.Array
+    g_hi: jax.Array
+
+
+def regions(aset) -> Regions:
+    """The regions of a :class:`wfjax.core.action_sets.WFDCOB` action set: the same centres, d_n of
+    eq. (15), F_n and interval ranges that its ``project`` enforces (wire i ↔ choice i)."""
+    n_ranges = len(aset.interval_ranges)
+    bf = np.repeat(np.arange(aset.net.size), n_ranges)
+    r = np.tile(np.asarray(aset.interval_ranges, np.float32), (aset.net.size, 1))
+    return Regions(centre=jnp.asarray(np.asarray(aset.centres_q)[bf]),
+                   radius=jnp.asarray(aset.Fn * np.asarray(aset.dn)[bf], jnp.float32),
+                   g_lo=jnp.asarray(r[:, 0]), g_hi=jnp.asarray(r[:, 1]))
+
+
+def squash(z, centre, radius, g_lo, g_hi, ball_norm: str = "l2"):
+    """u = S(z) = (g, q_trg): the smooth bijection of R^(1+Q) onto the open constraint set of one
+    choice (module docstring); S(0) = eq. (16)'s initial wire."""
+    # the clip is a no-op in exact arithmetic; it keeps float32 rounding (0.25 − 0.05 < 0.2) inside I_R
+    g = jnp.clip(0.5 * (g_lo + g_hi) + 0.5 * (g_hi - g_lo) * jnp.tanh(z[0]), g_lo, g_hi)
+    zq = z[1:]
+    if ball_norm == "max":
+        q = centre + radius * jnp.tanh(zq)
+    elif ball_norm == "l2":
+        q = centre + radius * zq / jnp.sqrt(1.0 + jnp.sum(zq * zq))
+    else:
+        raise ValueError(f"ball_norm must be l2 or max, got {ball_norm!r}")
+    return jnp.concatenate([g[None], q])
+
+
+def squash_choice(z, reg: Regions, i, ball_norm: str = "l2"):
+    """:func:`squash` into the region of choice i."""
+    return squash(z, reg.centre[i], reg.radius[i], reg.g_lo[i], reg.g_hi[i], ball_norm)
+
+
+# -- the Gaussian actor --------------------------------------------------------------------------------
+def init_actor(n_choices: int, action_dim: int, n_features: int):
+    """W = 0 (n_choices, 1+Q, K): every mean is S_i(0), WF-DCOB's eq. (16) initialisation."""
+    return jnp.zeros((n_choices, action_dim, n_features), jnp.float32)
+
+
+def mean(W, i, phi):
+    """m_i(x) = W_i φ(x), the unconstrained mean of choice i."""
+    return W[i] @ phi
+
+
+def log_prob(z, W, i, phi, sigma):
+    """log N(z; W_i φ(x), σ² I) of the unconstrained sample (the θ-dependent part of log π(u|x, i))."""
+    d = z - mean(W, i, phi)
+    n = z.shape[-1]
+    return -0.5 * jnp.sum(d * d) / sigma**2 - n * jnp.log(sigma) - 0.5 * n * jnp.log(2.0 * jnp.pi)
+
+
+def compatible_features(z, W, i, phi, sigma):
+    """ψ = ∇_W log π: ((z − W_i φ)/σ²) ⊗ φ in block i, zeros elsewhere (shape of W)."""
+    block = jnp.outer((z - mean(W, i, phi)) / sigma**2, phi)
+    return jnp.zeros_like(W).at[i].set(block)
+
+
+def sample(key, W, reg: Regions, i, phi, sigma, ball_norm: str = "l2"):
+    """Explore: z ~ N(W_i φ(x), σ² I), u = S_i(z); returns (z, u)."""
+    m = mean(W, i, phi)
+    z = m + sigma * jax.random.normal(key, m.shape, m.dtype)
+    return z, squash_choice(z, reg, i, ball_norm)
+
+
+def greedy(W, reg: Regions, i, phi, ball_norm: str = "l2"):
+    """The evaluation action: the mean mapped into the region, S_i(W_i φ(x))."""
+    return squash_choice(mean(W, i, phi), reg, i, ball_norm)
+
+
+# -- NAC-LSTD (Peters & Schaal 2008, Table 1) -------------------------------------------------------------
+class LSTDStats(NamedTuple):
+    """LSTD-Q(λ) statistics over [φ; ψ]: the trace e (n,), A (n, n), b (n,)."""
+
+    e: jax.Array
+    A: jax.Array
+    b: jax.Array
+
+
+def lstd_init(n: int) -> LSTDStats:
+    return LSTDStats(jnp.zeros((n,), jnp.float32), jnp.zeros((n, n), jnp.float32), jnp.zeros((n,), jnp.float32))
+
+
+def lstd_step(stats: LSTDStats, feat, feat_next, reward, discount, lam) -> LSTDStats:
+    """One transition (one action of the semi-MDP): feat = φ̂_t = [φ(x_t); ψ_t], feat_next = φ̃_t =
+    [φ(x_{t+1}); 0], reward r_t, discount γ (0 at a terminal state).
+
+        e ← e + φ̂_t;  A ← A + e (φ̂_t − γ φ̃_t)ᵀ;  b ← b + e r_t;  then e ← γλ e for the next action.
+    """
+    e = stats.e + feat
+    A = stats.A + jnp.outer(e, feat - discount * feat_next)
+    b = stats.b + e * reward
+    return LSTDStats(discount * lam * e, A, b)
+
+
+def lstd_solve(stats: LSTDStats, ridge: float = 0.0):
+    """The LSTD fixed point (A + ridge·I)⁻¹ b."""
+    n = stats.b.shape[0]
+    return jnp.linalg.solve(stats.A + ridge * jnp.eye(n, dtype=stats.A.dtype), stats.b)
+
+
+def nac_features(phi, phi_next, psi):
+    """(φ̂_t, φ̃_t) of Table 1 from φ(x_t), φ(x_{t+1}) and ψ_t (any shape; flattened)."""
+    psi = jnp.ravel(psi)
+    return jnp.concatenate([phi, psi]), jnp.concatenate([phi_next, jnp.zeros_like(psi)])
+
+
+def natural_gradient(stats: LSTDStats, n_value: int, ridge: float = 0.0):
+    """(v, w): the critic's value weights (V(x) = v·φ(x)) and the compatible weights w = F⁻¹∇J."""
+    sol = lstd_solve(stats, ridge)
+    return sol[:n_value], sol[n_value:]
+
+
+def actor_update(W, stats: LSTDStats, step, forget, ridge):
+    """Table 1's actor step: W ← W + step·w, then the statistics are forgotten by β = ``forget``.
+    Returns (W', stats', v, w)."""
+    n_value = stats.b.shape[0] - W.size
+    v, w = natural_gradient(stats, n_value, ridge)
+    W = W + step * w.reshape(W.shape)
+    return W, LSTDStats(forget * stats.e, forget * stats.A, forget * stats.b), v, w
