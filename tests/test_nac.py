@@ -84,21 +84,23 @@ def test_natural_gradient_of_a_linear_gaussian_bandit():
 
 
 # -- (b) compatible features -----------------------------------------------------------------------------
-def test_compatible_features_are_grad_log_pi():
+@pytest.mark.parametrize("shape", [(4, 3, 6), (3, 6)], ids=["per_choice", "shared"])
+def test_compatible_features_are_grad_log_pi(shape):
     rng = np.random.default_rng(3)
-    W = jnp.asarray(rng.normal(size=(4, 3, 6)), jnp.float32)
+    W = jnp.asarray(rng.normal(size=shape), jnp.float32)
     phi = ngnet.features(NET, jnp.asarray(rng.uniform(-1, 1, 3), jnp.float32))
     z = jnp.asarray(rng.normal(size=3), jnp.float32)
     sigma, i = 0.7, 2
     psi = nac.compatible_features(z, W, i, phi, sigma)
     g = jax.grad(nac.log_prob, argnums=1)(z, W, i, phi, sigma)
     np.testing.assert_allclose(np.asarray(psi), np.asarray(g), rtol=1e-5, atol=1e-6)
-    assert np.all(np.asarray(psi)[[0, 1, 3]] == 0)
+    if len(shape) == 3:
+        assert np.all(np.asarray(psi)[[0, 1, 3]] == 0)
     # central differences of the hand density in float64 (quadratic in W: exact up to rounding)
     Wn, zn, pn = (np.asarray(a, np.float64) for a in (W, z, phi))
 
     def logp(Wx):
-        d = zn - Wx[i] @ pn
+        d = zn - (Wx[i] if Wx.ndim == 3 else Wx) @ pn
         return -0.5 * d @ d / sigma**2 - 3 * math.log(sigma) - 1.5 * math.log(2 * math.pi)
 
     fd = np.zeros_like(Wn)
@@ -222,14 +224,14 @@ JITTED = {norm: (jax.jit(lambda k, W, reg, i, p, s, n=norm: nac.sample(k, W, reg
 
 @FAST
 @given(seed=st.integers(0, 2**31 - 1), scale=st.sampled_from([0.0, 0.1, 3.0, 1e3]),
-       sigma=st.floats(0.01, 5.0), norm=st.sampled_from(["l2", "max"]))
-def test_constraints_hold_for_samples_and_after_updates(seed, scale, sigma, norm):
+       sigma=st.floats(0.01, 5.0), norm=st.sampled_from(["l2", "max"]), layout=st.sampled_from(nac.ACTORS))
+def test_constraints_hold_for_samples_and_after_updates(seed, scale, sigma, norm, layout):
     aset = wfdcob(norm)
     reg = nac.regions(aset)
     sample, greedy, update = JITTED[norm]
     rng = np.random.default_rng(seed)
-    W = nac.init_actor(aset.n_choices, 3, NET.size) + jnp.asarray(scale * rng.normal(size=(aset.n_choices, 3, 6)),
-                                                                  jnp.float32)
+    W = nac.init_actor(aset.n_choices, 3, NET.size, layout)
+    W = W + jnp.asarray(scale * rng.normal(size=W.shape), jnp.float32)
     stats = nac.lstd_init(NET.size + W.size)
     key = jax.random.PRNGKey(seed % 1000)
     for t in range(6):
@@ -249,11 +251,12 @@ def test_constraints_hold_for_samples_and_after_updates(seed, scale, sigma, norm
                 assert inside(aset, reg, j, greedy(W, reg, j, phi), norm)
 
 
-def test_initial_actor_is_eq16():
+@pytest.mark.parametrize("layout", nac.ACTORS)
+def test_initial_actor_is_eq16(layout):
     """W = 0: every mean action is WF-DCOB's eq. (16) initial wire."""
     aset = wfdcob()
     reg = nac.regions(aset)
-    W = nac.init_actor(aset.n_choices, 3, NET.size)
+    W = nac.init_actor(aset.n_choices, 3, NET.size, layout)
     phi = ngnet.features(NET, jnp.zeros(3, jnp.float32))
     U = np.stack([np.asarray(nac.greedy(W, reg, i, phi)) for i in range(aset.n_choices)])
     np.testing.assert_allclose(U, np.asarray(aset.init_params(None).U), rtol=1e-6)

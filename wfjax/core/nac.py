@@ -25,6 +25,12 @@ Design (the choices and why)
   π_z(z)·|det ∂S/∂z|⁻¹ and the Jacobian does not depend on the actor parameters, so ∇_θ log π(u|x) =
   ∇_θ log N(z; m_i(x), σ²I): log π and the compatible features are computed of the unconstrained
   sample, and every action lies inside the constraints for every W (no projection after an update).
+* **Actor layout** (``actor``): ``per_choice`` gives every choice its own W_i (the analogue of
+  WF-DCOB's one U_i per wire); ``shared`` (default) one W for all choices, its mean read in the
+  unconstrained units of whichever region is chosen (a state-dependent refinement "g longer, target
+  further along z_q" relative to the chosen BF). The LSTD matrix below has the side K + |W| where |W|
+  is the actor's size: shared, K + (1+Q)K (maze 256, humanoid with 300 BFs 2100); per choice it
+  is K + n_choices(1+Q)K (maze 12352), beyond what a dense LSTD per learner can hold.
 * **Compatible features** (Sutton et al. 2000; Peters & Schaal 2008, eq. 9): ψ(x, i, z) =
   ∇_W log π = block i: ((z − W_i φ(x))/σ²) ⊗ φ(x), zero in the other blocks. The discrete choice's
   own log-probability does not enter: it depends on the Q(λ) values, not on W.
@@ -80,6 +86,8 @@ class NACConfig(TrajectoryConfig):
     critic_lam: float = opt(0.9, as_f32, help="λ of the LSTD-Q(λ) critic (trace decay γλ per action)")
     forget: float = opt(0.9, as_f32, help="forgetting factor β of the LSTD statistics after an actor update")
     update_every: int = opt(50, as_int, help="actions between actor updates")
+    actor: str = opt("shared", help="per_choice: a mean W_i φ(x) per choice; shared: one W φ(x) for all choices "
+                                    "(LSTD size K + (1+Q)K instead of K + |W|(1+Q)K)", choices=("per_choice", "shared"))
     ridge: float = opt(1e-3, as_f32, help="ridge added to the LSTD matrix before solving (keeps it regular)")
 
     def check(self) -> None:
@@ -145,14 +153,22 @@ def squash_choice(z, reg: Regions, i, ball_norm: str = "l2"):
 
 
 # -- the Gaussian actor --------------------------------------------------------------------------------
-def init_actor(n_choices: int, action_dim: int, n_features: int):
-    """W = 0 (n_choices, 1+Q, K): every mean is S_i(0), WF-DCOB's eq. (16) initialisation."""
-    return jnp.zeros((n_choices, action_dim, n_features), jnp.float32)
+ACTORS = ("per_choice", "shared")
+
+
+def init_actor(n_choices: int, action_dim: int, n_features: int, layout: str = "per_choice"):
+    """W = 0: every mean is S_i(0), WF-DCOB's eq. (16) initialisation. ``per_choice``: W of shape
+    (n_choices, 1+Q, K), one mean per choice; ``shared``: (1+Q, K), one mean W φ(x) in the
+    unconstrained units of whichever region is chosen (the layout is read off W's rank)."""
+    if layout not in ACTORS:
+        raise ValueError(f"actor layout must be per_choice or shared, got {layout!r}")
+    shape = (n_choices, action_dim, n_features) if layout == "per_choice" else (action_dim, n_features)
+    return jnp.zeros(shape, jnp.float32)
 
 
 def mean(W, i, phi):
-    """m_i(x) = W_i φ(x), the unconstrained mean of choice i."""
-    return W[i] @ phi
+    """m_i(x) = W_i φ(x) (per-choice W) or W φ(x) (shared W), the unconstrained mean of choice i."""
+    return (W[i] if W.ndim == 3 else W) @ phi
 
 
 def log_prob(z, W, i, phi, sigma):
@@ -163,9 +179,9 @@ def log_prob(z, W, i, phi, sigma):
 
 
 def compatible_features(z, W, i, phi, sigma):
-    """ψ = ∇_W log π: ((z − W_i φ)/σ²) ⊗ φ in block i, zeros elsewhere (shape of W)."""
+    """ψ = ∇_W log π (shape of W): ((z − m_i(x))/σ²) ⊗ φ(x), in block i for a per-choice W."""
     block = jnp.outer((z - mean(W, i, phi)) / sigma**2, phi)
-    return jnp.zeros_like(W).at[i].set(block)
+    return jnp.zeros_like(W).at[i].set(block) if W.ndim == 3 else block
 
 
 def sample(key, W, reg: Regions, i, phi, sigma, ball_norm: str = "l2"):
