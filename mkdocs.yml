@@ -16,6 +16,7 @@ nav:
   - Live metrics (TensorBoard): live_metrics.md
   - Bad input: bad_input.md
   - Reproducing the paper's figures: reproducing.md
+  - Natural actor-critic (pieces): nac.md
   - Benchmarks and tests: benchmarks.md
 theme:
   name: mkdocs
