@@ -300,3 +300,62 @@ def test_bad_options_are_one_line_errors(kw, words):
     with pytest.raises(ConfigError) as e:
         nac.NACConfig(**kw)
     assert words in str(e.value) and "\n" not in str(e.value)
+
+
+# -- one action at a time: the composition the training loop will run ------------------------------------------
+HYPER = dict(lam=0.9, update_every=3, step=0.2, forget=0.5, ridge=1e-2)
+
+
+def test_observe_is_lstd_steps_and_periodic_actor_updates():
+    """``observe`` equals lstd_step per action and actor_update after every update_every-th action."""
+    rng = np.random.default_rng(8)
+    state = nac.init_state(4, 3, NET.size, "per_choice")
+    W, stats = state.W, state.stats
+    obs = jax.jit(lambda s, *a: nac.observe(s, *a, **HYPER))
+    for t in range(7):
+        phi, phi2 = (ngnet.features(NET, jnp.asarray(rng.uniform(-1, 1, 3), jnp.float32)) for _ in range(2))
+        i, z, r, g = int(rng.integers(4)), jnp.asarray(rng.normal(size=3), jnp.float32), float(rng.normal()), 0.9
+        state = obs(state, phi, i, z, 0.4, r, g, phi2)
+        f, fn = nac.nac_features(phi, phi2, nac.compatible_features(z, W, i, phi, 0.4))
+        stats = nac.lstd_step(stats, f, fn, r, g, HYPER["lam"])
+        if (t + 1) % HYPER["update_every"] == 0:
+            W, stats, _, _ = nac.actor_update(W, stats, HYPER["step"], HYPER["forget"], HYPER["ridge"])
+        # float32 solves compiled vs eager differ in rounding only
+        np.testing.assert_allclose(np.asarray(state.W), np.asarray(W), rtol=1e-3, atol=1e-4)
+        assert int(state.count) == (t + 1) % HYPER["update_every"]
+    assert np.abs(np.asarray(W)).max() > 0  # the updates did move the actor
+
+
+def test_actor_learns_a_target_inside_the_ball():
+    """A one-action task through the squash: reward −||q_trg − q*(x)||² − (g − g*)² with the optimum
+    q*(x) inside the eq. 13 ball and g* inside I_R; the learned greedy action approaches it from
+    eq. (16)'s start (the centre and the middle of the range)."""
+    c, R, lo, hi = jnp.asarray([0.2, -0.1]), 0.3, 0.1, 0.5
+    reg = nac.Regions(c[None], jnp.asarray([R]), jnp.asarray([lo]), jnp.asarray([hi]))
+
+    def target(x):  # inside the region for x ∈ [-1, 1]
+        return jnp.concatenate([jnp.asarray([0.4]), c + 0.6 * R * jnp.asarray([x, -x]) / jnp.sqrt(2.0)])
+
+    def feats(x):
+        return jnp.asarray([1.0, 0.0]) + x * jnp.asarray([0.0, 1.0])
+
+    def step(carry, key):
+        state = carry
+        k1, k2 = jax.random.split(key)
+        x = jax.random.uniform(k1, (), minval=-1.0, maxval=1.0)
+        phi = feats(x)
+        z, u = nac.sample(k2, state.W, reg, 0, phi, 0.3)
+        r = -jnp.sum((u - target(x)) ** 2) / R**2
+        return nac.observe(state, phi, 0, z, 0.3, r, 0.0, jnp.zeros(2), lam=0.0, update_every=20, step=0.3,
+                           forget=0.0, ridge=1e-3), None
+
+    xs = jnp.linspace(-1, 1, 9)
+
+    def error(W):
+        return float(jnp.mean(jax.vmap(lambda x: jnp.sum((nac.greedy(W, reg, 0, feats(x)) - target(x)) ** 2))(xs)))
+
+    state = nac.init_state(1, 3, 2, "shared")
+    before = error(state.W)
+    state, _ = jax.jit(lambda s, k: jax.lax.scan(step, s, k))(state, jax.random.split(jax.random.PRNGKey(0), 4000))
+    after = error(state.W)
+    assert after < 0.1 * before, (before, after)  # a wrong-signed step ends ~10x above the start

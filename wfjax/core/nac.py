@@ -50,7 +50,8 @@ Design (the choices and why)
 * **Exploration**: σ = max(σ0·exp(−σ_decay·N_eps), σ_min), per episode like the temperature of
   §IV-B; greedy evaluation uses the mean action S_i(W_i φ(x)).
 
-What this module does not do yet: the training loop's wiring (``method=nac`` in
+:func:`observe` is one finished action of the semi-MDP (the learner state :class:`NACState` the
+training loop will carry). What this module does not do yet: the training loop's wiring (``method=nac`` in
 wfjax/train/semimdp.py) — see docs/nac.md.
 """
 
@@ -246,3 +247,35 @@ def actor_update(W, stats: LSTDStats, step, forget, ridge):
     v, w = natural_gradient(stats, n_value, ridge)
     W = W + step * w.reshape(W.shape)
     return W, LSTDStats(forget * stats.e, forget * stats.A, forget * stats.b), v, w
+
+
+# -- one action of the semi-MDP: the learner state the training loop will carry -------------------------------
+class NACState(NamedTuple):
+    """The actor W, its LSTD statistics and the number of actions since the last actor update."""
+
+    W: jax.Array
+    stats: LSTDStats
+    count: jax.Array
+
+
+def init_state(n_choices: int, action_dim: int, n_features: int, layout: str = "shared") -> NACState:
+    W = init_actor(n_choices, action_dim, n_features, layout)
+    return NACState(W, lstd_init(n_features + W.size), jnp.int32(0))
+
+
+def observe(state: NACState, phi, i, z, sigma, reward, discount, phi_next, *, lam, update_every: int, step,
+            forget, ridge) -> NACState:
+    """One finished action (x, i, z) → (r, x', γ): accumulate LSTD-Q(λ) (γ once per action, 0 at a
+    terminal state) and, every ``update_every`` actions, take the natural-gradient step."""
+    psi = compatible_features(z, state.W, i, phi, sigma)
+    feat, feat_next = nac_features(phi, phi_next, psi)
+    stats = lstd_step(state.stats, feat, feat_next, reward, discount, lam)
+    count = state.count + 1
+
+    def update(args):
+        W, st = args
+        W, st, _, _ = actor_update(W, st, step, forget, ridge)
+        return W, st
+
+    W, stats = jax.lax.cond(count >= update_every, update, lambda a: a, (state.W, stats))
+    return NACState(W, stats, jnp.where(count >= update_every, 0, count))
