@@ -100,7 +100,8 @@ class NACConfig(TrajectoryConfig):
             _check(getattr(self, name) > 0, f"method.{name} must be > 0, got {getattr(self, name)}")
         _check(self.sigma_decay >= 0, f"method.sigma_decay must be >= 0, got {self.sigma_decay}")
         _check(self.sigma_min <= self.sigma0,
-               f"method.sigma_min must be <= method.sigma0 (the floor of its decay), got {self.sigma_min} > {self.sigma0}")
+               f"method.sigma_min must be <= method.sigma0 (the floor of its decay), "
+               f"got {self.sigma_min} > {self.sigma0}")
         _check(0 <= self.critic_lam <= 1, f"method.critic_lam must be in [0, 1], got {self.critic_lam}")
         _check(0 <= self.forget <= 1, f"method.forget must be in [0, 1], got {self.forget}")
         _check(self.update_every >= 1, f"method.update_every must be >= 1, got {self.update_every}")
@@ -214,7 +215,7 @@ def lstd_step(stats: LSTDStats, feat, feat_next, reward, discount, lam) -> LSTDS
     """One transition (one action of the semi-MDP): feat = φ̂_t = [φ(x_t); ψ_t], feat_next = φ̃_t =
     [φ(x_{t+1}); 0], reward r_t, discount γ (0 at a terminal state).
 
-        e ← e + φ̂_t;  A ← A + e (φ̂_t − γ φ̃_t)ᵀ;  b ← b + e r_t;  then e ← γλ e for the next action.
+        e ← e + φ̂_t;  A ← A + e (φ̂_t − γ φ̃_t)ᵀ;  b ← b + e r_t;  then e ← γλ e (the next action).
     """
     e = stats.e + feat
     A = stats.A + jnp.outer(e, feat - discount * feat_next)
