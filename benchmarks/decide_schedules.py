@@ -38,7 +38,7 @@ from wfjax.train.batch import machine
 from wfjax.io.runfiles import atomic_write
 from wfjax.train import schedules
 from wfjax.train.schedules import Passes
-from wfjax.train.state import Carry, episode_flags
+from wfjax.train.state import Carry, episode_flags, episode_terms
 from wfjax.train.trainer import Trainer
 
 DEFAULT = Trainer._decide_some
@@ -52,6 +52,7 @@ def sequential(self: Trainer, batch, rec) -> Carry:
     order = jnp.argsort(~waiting, stable=True)
     n = jnp.sum(waiting) if P == 0 else jnp.minimum(jnp.sum(waiting), G * P)
     flags = episode_flags(batch.env)
+    terms = episode_terms(batch.env, self.env.reward_terms)
     key_shape = jax.eval_shape(lambda: jax.random.PRNGKey(0)).shape
 
     def one(c):
@@ -59,7 +60,7 @@ def sequential(self: Trainer, batch, rec) -> Carry:
         i = order[k]
         take = lambda a: jax.lax.dynamic_slice_in_dim(a, i, 1)  # noqa: E731
         put = lambda a, v: jax.lax.dynamic_update_slice_in_dim(a, v, i, 0)  # noqa: E731
-        d, rec = self._decide_rows(jax.tree.map(take, brains), jax.tree.map(take, flags), rec, i[None])
+        d, rec = self._decide_rows(jax.tree.map(take, brains), jax.tree.map(take, flags), take(terms), rec, i[None])
         return (k + 1, jax.tree.map(put, brains, d.learner), rec, put(start, d.start), put(reset, d.reset),
                 put(keys, d.env_key))
 
@@ -80,7 +81,8 @@ def switch(self: Trainer, batch, rec) -> Carry:
             idx = jnp.argsort(~c.waiting, stable=True)[:g]
             take = lambda a: a[idx]  # noqa: E731
             d, rec = self._decide_rows(jax.tree.map(take, c.batch.replace(env=None)),
-                                       jax.tree.map(take, episode_flags(c.batch.env)), c.records, idx)
+                                       jax.tree.map(take, episode_flags(c.batch.env)),
+                                       take(episode_terms(c.batch.env, self.env.reward_terms)), c.records, idx)
             scatter = lambda v: jnp.zeros((B,) + v.shape[1:], v.dtype).at[idx].set(v)  # noqa: E731
             env = self._env_after(c.batch.env, scatter(d.start), scatter(d.reset), scatter(d.env_key))
             new = jax.tree.map(lambda a, v: a.at[idx].set(v), c.batch.replace(env=None), d.learner)

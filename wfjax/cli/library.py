@@ -36,7 +36,11 @@ class Result:
     index, hyper-parameters); ``config``: the resolved configuration (config.yaml); ``carry``: the
     final training carry (every learner's state and logs, padding learners included, on the
     devices); ``params``: the real learners' parameters on the host; ``run_dir``: the run folder,
-    None when nothing was written."""
+    None when nothing was written. ``terms``: (episodes, learners, T) float32, each reward term's
+    sum over the episode (the rows of terms.csv; T = len(``term_names``), the task's
+    ``reward_terms``; T = 0 for a task without terms; NaN past a learner's own episodes and for
+    episodes logged before the records kept the terms); the terms of an episode add up to its
+    return to float32 rounding."""
 
     returns: np.ndarray
     lengths: np.ndarray
@@ -47,6 +51,8 @@ class Result:
     carry: Any
     params: Any
     run_dir: Path | None
+    terms: np.ndarray | None = None
+    term_names: tuple[str, ...] = ()
 
 
 def overrides_of(overrides, options: dict) -> list[str]:
@@ -120,10 +126,13 @@ def result_of(run) -> Result:
     returns = np.where(shown, eps.returns[:, :rows].T, np.float32(np.nan)) if eps.ragged else eps.returns.T
     lengths = np.where(shown, eps.lengths[:, :rows].T, 0) if eps.ragged else eps.lengths.T
     outcomes = np.where(marked, eps.outcome_table[:, :rows].T, 0) if eps.ragged else eps.outcome_table.T
+    terms = eps.terms.transpose(1, 0, 2)
+    terms = np.where(shown[..., None], terms[:rows], np.float32(np.nan)) if eps.ragged else terms
     params = jax.tree.map(lambda a: sharding.to_host(a)[: run.n], run.carry[0].params)
     return Result(returns=np.ascontiguousarray(returns), lengths=np.ascontiguousarray(lengths),
                   outcomes=np.ascontiguousarray(outcomes), summary=run.summary, learners=run.learner_table(),
-                  config=run.resolved, carry=run.carry, params=params, run_dir=run.dir)
+                  config=run.resolved, carry=run.carry, params=params, run_dir=run.dir,
+                  terms=np.ascontiguousarray(terms, np.float32), term_names=tuple(eps.term_names))
 
 
 def evaluate(run_dir: str | Path, write: bool = True, **options) -> dict:

@@ -76,10 +76,12 @@ class Run(Batch):
         learner's next episode marked with the outcome "diverged". The summary and curve cover the
         episodes all learners that did not diverge have completed (all learners when every one
         diverged)."""
-        logs = (sharding.to_host(a)[: self.n] for a in (rec.returns, rec.lengths, rec.outcomes))
-        eps = runfiles.Episodes.select(*logs, episodes=episodes,
+        returns, lengths, outcomes, terms = (sharding.to_host(a)[: self.n]
+                                             for a in (rec.returns, rec.lengths, rec.outcomes, rec.terms))
+        eps = runfiles.Episodes.select(returns, lengths, outcomes, episodes=episodes,
                                        counts=None if counts is None else np.asarray(counts)[: self.n],
-                                       diverged=None if diverged is None else np.asarray(diverged)[: self.n])
+                                       diverged=None if diverged is None else np.asarray(diverged)[: self.n],
+                                       terms=terms, term_names=self.env.reward_terms)
         self.episodes = eps
         goal = self.env.capabilities.goal_state
         if self.dir is None or not sharding.is_primary():

@@ -5,12 +5,13 @@ chunk boundary (the step number is the number of chunks done since the start of 
 
     checkpoints/<step>/state/   the carry (LearnerState, Records) of every learner: parameters,
                                 traces, hyper-parameters, environment state, RNG keys, counters and
-                                the per-episode return / length / outcome buffers (StandardSave of
-                                the carry as nested dicts by field name, ``0/params/theta``: the
-                                learner state flat by the names of :data:`STORED`, whatever
-                                its grouping in memory; a humanoid's environment state by the
-                                names of :data:`ENV_LAYOUTS`; leaves of size zero, which orbax
-                                cannot store, are rebuilt from the target)
+                                the per-episode return / length / outcome / reward-term buffers
+                                (StandardSave of the carry as nested dicts by field name,
+                                ``0/params/theta``: the learner state flat by the names of
+                                :data:`STORED`, whatever its grouping in memory; a humanoid's
+                                environment state by the names of :data:`ENV_LAYOUTS`; the
+                                records by those of :data:`RECORD_LAYOUTS`; leaves of size zero,
+                                which orbax cannot store, are rebuilt from the target)
     checkpoints/<step>/meta/    JSON: the resolved config, its hash, chunks and episodes done, why
                                 the checkpoint was written (periodic / final / interrupt / nonfinite)
 
@@ -19,8 +20,9 @@ Saving is synchronous and atomic: orbax writes ``<step>.orbax-checkpoint-tmp-*``
 folder, which is never taken for a checkpoint. Restoring checks the saved leaf shapes and dtypes
 against the abstract carry of the run (built from ``Run.init`` shapes) and the config hash against
 the run's config before reading any array, so a mismatch is a one-line :class:`CheckpointError`.
-A checkpoint in an earlier layout of the humanoid's environment state (:data:`ENV_LAYOUTS`) is
-recognised by its leaves and restored into the current state.
+A checkpoint in an earlier layout of the humanoid's environment state (:data:`ENV_LAYOUTS`) or of
+the records (:data:`RECORD_LAYOUTS`: before ``1/terms``) is recognised by its leaves and restored
+into the current state.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ import numpy as np
 import yaml
 
 from ..core import ngnet
-from ..train.state import Agent, Action, Carry, Choice, Episode, LearnerState
+from ..train.state import Agent, Action, Carry, Choice, Episode, LearnerState, Records
 
 FORMAT = 1
 COMMIT_FILE = "commit_success.txt"
@@ -324,9 +326,9 @@ def _like(a, value, dtype=None):
     return jax.device_put(x, sharding) if sharding is not None else x
 
 
-def _zeros(a):
-    """Zeros of the shape and dtype of ``a`` (an array or ShapeDtypeStruct), on its sharding."""
-    z = np.zeros(a.shape, a.dtype)
+def _zeros(a, value=0):
+    """Zeros (or ``value``) of the shape and dtype of ``a`` (an array or ShapeDtypeStruct), on its sharding."""
+    z = np.full(a.shape, value, a.dtype)
     return jax.device_put(z, a.sharding) if getattr(a, "sharding", None) is not None else z
 
 
@@ -358,6 +360,29 @@ def env_from_layout(d: dict, like, layout: str = ENV_LAYOUTS[0]):
     return type(like)(**fields, task=task, terms=terms)
 
 
+# -- the episode records on disk --------------------------------------------------------------------
+# The records (``1/...``) are stored by field name. "terms" (written now): ``1/returns``,
+# ``1/lengths``, ``1/outcomes`` and ``1/terms`` (episodes × reward terms; a task without terms has none
+# on disk, as every leaf of size zero); "plain" (written before the records kept the reward terms): no
+# ``1/terms``, which restores as NaN (the per-term sums of the episodes logged before are unknown).
+RECORD_LAYOUTS = ("terms", "plain")  # the current layout first
+
+
+def records_to_layout(rec: Records, layout: str = RECORD_LAYOUTS[0]) -> dict:
+    """The records as the dict stored on disk in ``layout`` (:data:`RECORD_LAYOUTS`)."""
+    out = {f.name: getattr(rec, f.name) for f in dataclasses.fields(rec)}
+    if layout == "plain":
+        del out["terms"]
+    return out
+
+
+def records_from_layout(d: dict, like: Records, layout: str = RECORD_LAYOUTS[0]) -> Records:
+    """Inverse of :func:`records_to_layout` onto ``like``; from the "plain" layout the per-term
+    sums are NaN (shape and sharding of ``like.terms``)."""
+    terms = d["terms"] if layout == "terms" else _zeros(like.terms, np.nan)
+    return Records(**{k: d[k] for k in ("returns", "lengths", "outcomes")}, terms=terms)
+
+
 def _envs(tree, like, f):
     """``tree`` with ``f(node, like node)`` at every ``HumanoidState`` of ``like``."""
     cls = _humanoid_state_class()
@@ -367,37 +392,39 @@ def _envs(tree, like, f):
     return treedef.unflatten([f(t, n) if isinstance(n, cls) else t for n, t in zip(nodes, treedef.flatten_up_to(tree))])
 
 
-def to_layout(tree, env: str = ENV_LAYOUTS[0]):
+def to_layout(tree, env: str = ENV_LAYOUTS[0], records: str = RECORD_LAYOUTS[0]):
     """``tree`` in the on-disk layout: every learner state flat by its stored names
-    (:func:`stored`), every carry a plain pair (learners, records), every
-    humanoid state a dict in layout ``env`` (:data:`ENV_LAYOUTS`)."""
+    (:func:`stored`), every carry a plain pair (learners, records) with its records in layout
+    ``records`` (:data:`RECORD_LAYOUTS`), every humanoid state a dict in layout ``env``
+    (:data:`ENV_LAYOUTS`)."""
     def f(t):
         if isinstance(t, Carry):
-            return stored(t.learners), t.records
+            return stored(t.learners), records_to_layout(t.records, records)
         return stored(t) if isinstance(t, LearnerState) else t
 
     return jax.tree.map(f, _envs(tree, tree, lambda t, _: env_to_layout(t, env)), is_leaf=_layout_node)
 
 
-def from_layout(tree, like, env: str = ENV_LAYOUTS[0]):
+def from_layout(tree, like, env: str = ENV_LAYOUTS[0], records: str = RECORD_LAYOUTS[0]):
     """Inverse of :func:`to_layout` onto the structure of ``like``."""
     nodes, treedef = jax.tree.flatten(like, is_leaf=_layout_node)
 
     def f(node, t):
         if isinstance(node, Carry):
-            return Carry(from_stored(t[0]), t[1])
+            return Carry(from_stored(t[0]), records_from_layout(t[1], node.records, records))
         return from_stored(t) if isinstance(node, LearnerState) else t
 
     out = treedef.unflatten([f(n, t) for n, t in zip(nodes, treedef.flatten_up_to(tree))])
     return _envs(out, like, lambda t, n: env_from_layout(t, n, env))
 
 
-def to_named(tree, env: str = ENV_LAYOUTS[0]) -> dict:
+def to_named(tree, env: str = ENV_LAYOUTS[0], records: str = RECORD_LAYOUTS[0]) -> dict:
     """The carry as nested dicts keyed by its field names in the on-disk layout (what orbax
-    stores; :func:`to_layout`, humanoid states in layout ``env``), leaving out leaves of size zero
-    (orbax cannot store them; e.g. ``mjx.Data.act`` of a model without activations)."""
+    stores; :func:`to_layout`, humanoid states in layout ``env``, records in layout ``records``),
+    leaving out leaves of size zero (orbax cannot store them; e.g. ``mjx.Data.act`` of a model
+    without activations, the records' ``terms`` of a task without reward terms)."""
     out: dict = {}
-    for path, leaf in jax.tree_util.tree_flatten_with_path(to_layout(tree, env))[0]:
+    for path, leaf in jax.tree_util.tree_flatten_with_path(to_layout(tree, env, records))[0]:
         if int(np.prod(leaf.shape)) == 0:
             continue
         names = [_key_name(k) for k in path]
@@ -408,10 +435,10 @@ def to_named(tree, env: str = ENV_LAYOUTS[0]) -> dict:
     return out
 
 
-def from_named(named: dict, abstract, env: str = ENV_LAYOUTS[0]):
+def from_named(named: dict, abstract, env: str = ENV_LAYOUTS[0], records: str = RECORD_LAYOUTS[0]):
     """Inverse of :func:`to_named` onto the structure of ``abstract`` (zero-size leaves recreated)."""
     leaves = []
-    layout = to_layout(abstract, env)
+    layout = to_layout(abstract, env, records)
     for path, a in jax.tree_util.tree_flatten_with_path(layout)[0]:
         if int(np.prod(a.shape)) == 0:
             leaves.append(_zeros(a))
@@ -420,19 +447,21 @@ def from_named(named: dict, abstract, env: str = ENV_LAYOUTS[0]):
         for k in path:
             d = d[_key_name(k)]
         leaves.append(d)
-    return from_layout(jax.tree.unflatten(jax.tree.structure(layout), leaves), abstract, env)
+    return from_layout(jax.tree.unflatten(jax.tree.structure(layout), leaves), abstract, env, records)
 
 
-def saved_layout(saved: dict, abstract) -> tuple[str, str | None]:
-    """The layout of the humanoid states (:data:`ENV_LAYOUTS`) in which ``abstract`` has the leaves
-    ``saved`` (a :func:`leaf_table`): (layout, None); none: (the current one, its first difference)."""
+def saved_layout(saved: dict, abstract) -> tuple[tuple[str, str], str | None]:
+    """The layouts of the humanoid states (:data:`ENV_LAYOUTS`) and of the records
+    (:data:`RECORD_LAYOUTS`) in which ``abstract`` has the leaves ``saved`` (a :func:`leaf_table`):
+    ((env, records), None); none: (the current ones, the first difference from them)."""
     problem = None
     for env in ENV_LAYOUTS:
-        p = compare_leaves(saved, leaf_table(to_named(abstract, env)))
-        if p is None:
-            return env, None
-        problem = problem or p
-    return ENV_LAYOUTS[0], problem
+        for records in RECORD_LAYOUTS:
+            p = compare_leaves(saved, leaf_table(to_named(abstract, env, records)))
+            if p is None:
+                return (env, records), None
+            problem = problem or p
+    return (ENV_LAYOUTS[0], RECORD_LAYOUTS[0]), problem
 
 
 def with_sharding(abstract, sharding):
@@ -563,11 +592,11 @@ class Checkpoints:
                             like)
         try:
             self.read_meta(step)
-            env, problem = saved_layout(self.saved_leaves(step), like)
+            layout, problem = saved_layout(self.saved_leaves(step), like)
             if problem is not None:
                 return False
             jax.block_until_ready(self.manager.restore(step, args=ocp.args.Composite(
-                state=ocp.args.StandardRestore(to_named(like, env))))["state"])
+                state=ocp.args.StandardRestore(to_named(like, *layout))))["state"])
         except Exception:  # noqa: BLE001 - any failure to read means: write it again
             return False
         return True
@@ -635,14 +664,14 @@ class Checkpoints:
         saved = self.saved_leaves(step)
         if callable(abstract):
             abstract = abstract(leading_axis(saved), episodes)
-        env, problem = saved_layout(saved, abstract)
+        layout, problem = saved_layout(saved, abstract)
         if problem:
             raise CheckpointError(f"checkpoint step {step} does not match the run's shapes: {problem}")
         ocp = self.ocp
         try:
             out = self.manager.restore(step, args=ocp.args.Composite(
-                state=ocp.args.StandardRestore(to_named(abstract, env))))
-            carry = from_named(out["state"], abstract, env)
+                state=ocp.args.StandardRestore(to_named(abstract, *layout))))
+            carry = from_named(out["state"], abstract, *layout)
             jax.block_until_ready(carry)
         except Exception as e:  # noqa: BLE001
             raise CheckpointError(f"checkpoint step {step} in {self.path} is corrupt: {_first_line(e)}") from None

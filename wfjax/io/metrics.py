@@ -47,6 +47,22 @@ def outcome_window_table(outcomes: np.ndarray, returns: np.ndarray, window: int)
     return rows
 
 
+def term_summary(terms: np.ndarray, names: tuple[str, ...], tail: int) -> dict:
+    """summary.json's reward-term entries: per term, its episode sum averaged over the learners and
+    the first and the last ``tail`` episodes of ``terms`` (learners, episodes, T), next to the
+    return's ``final_mean_return`` (the terms add up to the return). Episodes without term sums
+    (NaN: logged before the records kept them) are left out of the means and counted in
+    ``episodes_without_terms``; a mean over none is null."""
+    def means(window: np.ndarray) -> dict:
+        ok = np.isfinite(window).all(axis=-1)
+        return {n: float(window[..., k][ok].mean()) if ok.any() else None for k, n in enumerate(names)}
+
+    return {"reward_terms": list(names),
+            "first_mean_terms": means(terms[:, :tail]),
+            "final_mean_terms": means(terms[:, -tail:]),
+            "episodes_without_terms": int((~np.isfinite(terms).all(axis=-1)).sum())}
+
+
 def summarize(returns: np.ndarray, lengths: np.ndarray, outcomes: np.ndarray, tail: int | None = None,
               goal: bool = True) -> dict:
     """The run summary: converged return (mean over learners of the last ``tail`` episodes, default

@@ -7,6 +7,9 @@ new one, never half of one):
     returns.csv    per-episode returns, one row per episode, one column per learner
     lengths.csv    per-episode lengths (control steps)
     outcomes.csv   per-episode outcome codes (1 timeout, 2 success, 3 failure, 4 invalid, 5 diverged)
+    terms.csv      (tasks with reward terms) per-episode sum of each reward term: one row per learner
+                   and episode (``learner,episode,<term>,...``); the terms of an episode add up to its
+                   return (to float32 rounding); ``nan`` for episodes logged before the records kept them
     summary.json   summary statistics, timings and throughput
     checkpoint.json  the run's ``checkpoint.keep`` (:func:`write_keep`), which its resumes keep
     bf.sha256      the digest of bf.dat's basis set (:func:`basis_digest`)
@@ -144,31 +147,52 @@ class Episodes:
     marked: np.ndarray
     keep: np.ndarray
     ragged: bool = False
+    terms: np.ndarray | None = None  # (learners, episodes, T): each reward term's episode sum (T = len(term_names))
+    term_names: tuple[str, ...] = ()
 
     @classmethod
     def select(cls, returns, lengths, outcomes, episodes: int | None = None, counts=None,
-               diverged=None) -> "Episodes":
+               diverged=None, terms=None, term_names=()) -> "Episodes":
         """The first ``episodes`` episodes of every learner (None: all), or with ``counts`` (episodes
         completed per learner) each learner's own episodes, a ``diverged`` learner's next episode
-        marked "diverged" and left out of ``keep`` (unless every learner diverged)."""
+        marked "diverged" and left out of ``keep`` (unless every learner diverged); ``terms``
+        (learners, episodes, T), the episode sums of the reward terms ``term_names``, go along."""
         keep = np.ones(returns.shape[0], bool)
+        named = dict(term_names=tuple(term_names))
         if counts is None:
             returns, lengths, outcomes = (a[:, :episodes] for a in (returns, lengths, outcomes))
+            terms = None if terms is None else terms[:, :episodes]
             shown = np.full(returns.shape[0], returns.shape[1])
-            return cls(returns, lengths, outcomes, outcomes, shown, shown, keep)
+            return cls(returns, lengths, outcomes, outcomes, shown, shown, keep, terms=terms, **named)
         shown = np.minimum(np.asarray(counts), returns.shape[1])
         div = np.zeros(returns.shape[0], bool) if diverged is None else np.asarray(diverged)
         marked = shown + (div & (shown < returns.shape[1]))
         oc = outcomes.copy()
         rows = np.flatnonzero(marked > shown)
         oc[rows, shown[rows]] = OUTCOME_DIVERGED
-        return cls(returns, lengths, outcomes, oc, shown, marked, ~div if (~div).any() else keep, ragged=True)
+        return cls(returns, lengths, outcomes, oc, shown, marked, ~div if (~div).any() else keep, ragged=True,
+                   terms=terms, **named)
 
     def common(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(returns, lengths, outcomes) of the first episodes every kept learner has completed (at
         least one), every learner's rows."""
         n = max(int(self.shown[self.keep].min()), 1)
         return self.returns[:, :n], self.lengths[:, :n], self.outcomes[:, :n]
+
+    def common_terms(self) -> np.ndarray | None:
+        """The reward terms (learners, episodes, T) of the episodes of :meth:`common` (None: the
+        task names no terms)."""
+        if not self.term_names or self.terms is None:
+            return None
+        return self.terms[:, : self.common()[0].shape[1]]
+
+
+def write_terms(path: Path, terms: np.ndarray, names: tuple[str, ...], counts: np.ndarray) -> None:
+    """terms.csv: ``learner,episode,<name>,...`` (1-based episodes), learner s's first ``counts[s]``
+    episodes, one row each, learner by learner."""
+    rows = [f"{s},{e + 1}," + ",".join("%.6g" % v for v in terms[s, e])
+            for s in range(terms.shape[0]) for e in range(min(int(counts[s]), terms.shape[1]))]
+    atomic_write(path, "learner,episode," + ",".join(names) + "\n" + "".join(r + "\n" for r in rows))
 
 
 def write_logs(run_dir: Path, eps: Episodes, summary_extra: dict, title: str, sweep_of=None,
@@ -180,6 +204,8 @@ def write_logs(run_dir: Path, eps: Episodes, summary_extra: dict, title: str, sw
     write_table(run_dir / "returns.csv", eps.returns, "%.6g", eps.shown)
     write_table(run_dir / "lengths.csv", eps.lengths, "%d", eps.shown)
     write_table(run_dir / "outcomes.csv", eps.outcome_table, "%d", eps.marked)
+    if eps.term_names and eps.terms is not None:
+        write_terms(run_dir / "terms.csv", eps.terms, eps.term_names, eps.shown)
     returns, lengths, outcomes = eps.common()
     keep = eps.keep
     if sweep_of is not None:
@@ -196,6 +222,9 @@ def summarize(eps: Episodes, summary_extra: dict, goal: bool = True) -> dict:
     returns, lengths, outcomes = eps.common()
     keep = eps.keep
     summary = metrics.summarize(returns[keep], lengths[keep], outcomes[keep], goal=goal)
+    terms = eps.common_terms()
+    if terms is not None:
+        summary.update(metrics.term_summary(terms[keep], eps.term_names, summary["final_window"]))
     if eps.ragged:
         summary["episodes_completed_per_learner"] = [int(c) for c in eps.shown]
     summary.update(summary_extra)

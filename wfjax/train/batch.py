@@ -207,7 +207,7 @@ class Batch:
         E, old = self.loop.episodes, rec.returns.shape[1]
         if old == E:
             return carry
-        grow = lambda a: np.pad(sharding.to_host(a), ((0, 0), (0, E - old)))  # noqa: E731
+        grow = lambda a: np.pad(sharding.to_host(a), ((0, 0), (0, E - old)) + ((0, 0),) * (a.ndim - 2))  # noqa: E731
         n = sharding.to_host(L.ep.n)
         n = np.where(np.arange(n.shape[0]) >= self.n, E, n).astype(n.dtype)
         out = type(carry)(L.replace(ep=L.ep.replace(n=n)), jax.tree.map(grow, rec))

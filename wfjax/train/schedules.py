@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from .state import Carry, Decision, LearnerState, LogEntry, Records, episode_flags, select_rows
+from .state import Carry, Decision, LearnerState, LogEntry, Records, episode_flags, episode_terms, select_rows
 
 if TYPE_CHECKING:
     from .trainer import Trainer
@@ -108,14 +108,17 @@ def record(rec: Records, rows, entry: LogEntry) -> Records:
     """Write log entries of learners ``rows`` (out-of-range slots are dropped)."""
     return Records(returns=rec.returns.at[rows, entry.slot].set(entry.ret, mode="drop"),
                    lengths=rec.lengths.at[rows, entry.slot].set(entry.length, mode="drop"),
-                   outcomes=rec.outcomes.at[rows, entry.slot].set(entry.outcome, mode="drop"))
+                   outcomes=rec.outcomes.at[rows, entry.slot].set(entry.outcome, mode="drop"),
+                   terms=rec.terms.at[rows, entry.slot].set(entry.terms, mode="drop"))
 
 
-def decide_rows(tr: Trainer, brain: LearnerState, flags, rec: Records, rows) -> tuple[Decision, Records]:
+def decide_rows(tr: Trainer, brain: LearnerState, flags, terms, rec: Records, rows) -> tuple[Decision, Records]:
     """Decisions (and episode ends) of the learners ``brain`` (rows ``rows`` of the batch), and
-    the records with their finished episodes written."""
+    the records with their finished episodes written; ``terms`` (rows, T): the reward terms'
+    episode sums of their env states (:func:`~.state.episode_terms`), an ended episode's row of
+    ``Records.terms``."""
     d = jax.vmap(tr.decide)(brain, flags)
-    return d, record(rec, rows, d.entry)
+    return d, record(rec, rows, d.entry._replace(terms=terms))
 
 
 def env_after(env_model, env, start, reset, env_key):
@@ -129,7 +132,8 @@ def env_after(env_model, env, start, reset, env_key):
 def decide_all(tr: Trainer, batch: LearnerState, rec: Records) -> Carry:
     """Action-synchronous decisions: every learner of the batch at once."""
     flags = episode_flags(batch.env)
-    d, rec = tr._decide_rows(batch.replace(env=None), flags, rec, jnp.arange(flags.invalid.shape[0]))
+    d, rec = tr._decide_rows(batch.replace(env=None), flags, episode_terms(batch.env, tr.env.reward_terms), rec,
+                             jnp.arange(flags.invalid.shape[0]))
     return Carry(d.learner.replace(env=tr._env_after(batch.env, d.start, d.reset, d.env_key)), rec)
 
 
@@ -153,7 +157,8 @@ def decide_some(tr: Trainer, batch: LearnerState, rec: Records) -> Carry:
         take, put = slot_moves(idx, G)
         brain = jax.tree.map(take, batch.replace(env=None))
         flags = jax.tree.map(take, episode_flags(batch.env))
-        d, rec = tr._decide_rows(brain, flags, c.records, idx)
+        terms = take(episode_terms(batch.env, tr.env.reward_terms))
+        d, rec = tr._decide_rows(brain, flags, terms, c.records, idx)
         scatter = lambda v: jnp.zeros((B,) + v.shape[1:], v.dtype).at[idx].set(v)
         env = tr._env_after(batch.env, scatter(d.start), scatter(d.reset), scatter(d.env_key))
         batch = jax.tree.map(put, batch.replace(env=None), d.learner).replace(env=env)

@@ -105,6 +105,7 @@ class Records:
     returns: jax.Array  # (E,) undiscounted return
     lengths: jax.Array  # (E,) control steps
     outcomes: jax.Array  # (E,) OUTCOME_* code
+    terms: jax.Array  # (E, T) float32: each reward term's sum over the episode (T = len(env.reward_terms))
 
 
 class Carry(NamedTuple):
@@ -138,6 +139,7 @@ class LogEntry(NamedTuple):
     ret: jax.Array
     length: jax.Array
     outcome: jax.Array
+    terms: Any = None  # (T,) each reward term's episode sum (:func:`episode_terms`; set by the schedules)
 
 
 class Decision(NamedTuple):
@@ -165,3 +167,11 @@ def select_rows(mask, a, b):
 def episode_flags(env_state) -> EpisodeFlags:
     """The episode flags of a (batch of) task state(s)."""
     return EpisodeFlags(terminal=env_state.terminal, outcome=env_state.outcome, invalid=env_state.invalid)
+
+
+def episode_terms(env_state, names: tuple[str, ...]) -> jax.Array:
+    """The episode sums of the reward terms ``names`` of a (batch of) task state(s), stacked on a
+    last axis in ``names`` order: (..., T) float32; (..., 0) for a task without terms."""
+    if not names:
+        return jnp.zeros(jnp.shape(env_state.terminal) + (0,), jnp.float32)
+    return jnp.stack([env_state.terms[n].astype(jnp.float32) for n in names], axis=-1)

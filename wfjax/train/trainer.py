@@ -76,8 +76,8 @@ class Trainer:
     def decide_slots(self, B: int) -> int:
         return schedules.decide_slots(self.loop, B)
 
-    def _decide_rows(self, brain: LearnerState, flags: EpisodeFlags, rec: Records, rows):
-        return schedules.decide_rows(self, brain, flags, rec, rows)
+    def _decide_rows(self, brain: LearnerState, flags: EpisodeFlags, terms, rec: Records, rows):
+        return schedules.decide_rows(self, brain, flags, terms, rec, rows)
 
     def _env_after(self, env, start, reset, env_key):
         return schedules.env_after(self.env, env, start, reset, env_key)
@@ -122,7 +122,8 @@ class Trainer:
         E = self.loop.episodes
         L = self._first_action(L, x0, k_sel, 0)
         L = L.replace(ep=L.ep.replace(n=jnp.where(padding, E, L.ep.n).astype(i32)))
-        return Carry(L, Records(returns=jnp.zeros(E, f32), lengths=jnp.zeros(E, i32), outcomes=jnp.zeros(E, jnp.int8)))
+        return Carry(L, Records(returns=jnp.zeros(E, f32), lengths=jnp.zeros(E, i32), outcomes=jnp.zeros(E, jnp.int8),
+                                terms=jnp.zeros((E, len(self.env.reward_terms)), f32)))
 
     def busy(self, carry: Carry):
         """Some learner of the batch is still active (the chunk goes on)."""
