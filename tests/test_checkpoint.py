@@ -529,6 +529,8 @@ def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_pa
                 assert np.array_equal(np.asarray(leaf)[:n], np.asarray(want)), f"{name}{path}"
     for name in ("returns", "lengths", "outcomes"):
         assert np.array_equal(np.asarray(getattr(carry.records, name))[:n], np.asarray(raw["1"][name]))
+    assert "terms" not in raw["1"] and np.all(np.isnan(np.asarray(carry.records.terms)))  # records before terms
+    assert carry.records.terms.shape == carry.records.returns.shape + (3,)
     env, old = carry.learners.env, raw["0"]["env"]
     assert {"fall_armed", "head_hit", "limb_hit"} <= set(old) and "terms" not in old  # the "flags" layout
     assert set(env.task) == {"head_hit", "limb_hit"} and set(env.terms) == {"height", "head", "limb"}
