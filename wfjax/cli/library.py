@@ -126,13 +126,15 @@ def result_of(run) -> Result:
     returns = np.where(shown, eps.returns[:, :rows].T, np.float32(np.nan)) if eps.ragged else eps.returns.T
     lengths = np.where(shown, eps.lengths[:, :rows].T, 0) if eps.ragged else eps.lengths.T
     outcomes = np.where(marked, eps.outcome_table[:, :rows].T, 0) if eps.ragged else eps.outcome_table.T
-    terms = eps.terms.transpose(1, 0, 2)
-    terms = np.where(shown[..., None], terms[:rows], np.float32(np.nan)) if eps.ragged else terms
+    terms = None if eps.terms is None else eps.terms.transpose(1, 0, 2)
+    if terms is not None and eps.ragged:
+        terms = np.where(shown[..., None], terms[:rows], np.float32(np.nan))
     params = jax.tree.map(lambda a: sharding.to_host(a)[: run.n], run.carry[0].params)
     return Result(returns=np.ascontiguousarray(returns), lengths=np.ascontiguousarray(lengths),
                   outcomes=np.ascontiguousarray(outcomes), summary=run.summary, learners=run.learner_table(),
                   config=run.resolved, carry=run.carry, params=params, run_dir=run.dir,
-                  terms=np.ascontiguousarray(terms, np.float32), term_names=tuple(eps.term_names))
+                  terms=None if terms is None else np.ascontiguousarray(terms, np.float32),
+                  term_names=tuple(eps.term_names))
 
 
 def evaluate(run_dir: str | Path, write: bool = True, **options) -> dict:

@@ -75,9 +75,10 @@ class Run(Batch):
         learner) each learner's own episodes in ragged tables (empty cells below), a ``diverged``
         learner's next episode marked with the outcome "diverged". The summary and curve cover the
         episodes all learners that did not diverge have completed (all learners when every one
-        diverged)."""
-        returns, lengths, outcomes, terms = (sharding.to_host(a)[: self.n]
-                                             for a in (rec.returns, rec.lengths, rec.outcomes, rec.terms))
+        diverged). ``rec.terms`` (the reward terms' episode sums) go to terms.csv and the summary."""
+        returns, lengths, outcomes = (sharding.to_host(a)[: self.n] for a in (rec.returns, rec.lengths, rec.outcomes))
+        terms = getattr(rec, "terms", None)  # logs without term sums (hand-made tables): no terms.csv
+        terms = None if terms is None else sharding.to_host(terms)[: self.n]
         eps = runfiles.Episodes.select(returns, lengths, outcomes, episodes=episodes,
                                        counts=None if counts is None else np.asarray(counts)[: self.n],
                                        diverged=None if diverged is None else np.asarray(diverged)[: self.n],
