@@ -96,16 +96,16 @@ def test_a_sweeps_learner_table(tmp_path):
 
 def test_out_writes_the_commands_run_folder(both, tmp_path):
     r, d = both
-    got = wfjax.train(*NAV, "name=lib", out=tmp_path)  # checkpoints as the command saves them
+    got = wfjax.train(*NAV, "name=lib", out=tmp_path)  # checkpoints (and checkpoint.json, their keep) as the command saves them
     assert got.run_dir == tmp_path / "lib"
-    assert sorted(p.name for p in got.run_dir.iterdir()) == sorted([p.name for p in d.iterdir()] + ["checkpoints"])
+    assert sorted(p.name for p in got.run_dir.iterdir()) == sorted([p.name for p in d.iterdir()] + ["checkpoints", "checkpoint.json"])
     for name in ("returns.csv", "lengths.csv", "outcomes.csv", "learners.csv", "config.yaml"):
         assert (got.run_dir / name).read_text() == (d / name).read_text(), name
     assert np.array_equal(got.returns, r.returns)
     ev = wfjax.evaluate(got.run_dir, episodes=2, max_steps=20, write=False)
     assert ev["learners"] == 2 and ev["step"] == got.summary["chunks"]
     assert len(ev["policies"]["greedy"]["per_learner"]) == 2
-    assert sorted(p.name for p in got.run_dir.iterdir()) == sorted([p.name for p in d.iterdir()] + ["checkpoints"])
+    assert sorted(p.name for p in got.run_dir.iterdir()) == sorted([p.name for p in d.iterdir()] + ["checkpoints", "checkpoint.json"])
 
 
 def test_bad_input_is_a_one_line_error():
