@@ -119,7 +119,7 @@ def gpu_trainer(root: Path) -> str:
         d = load(f)
         for r in d["rows"]:
             card = machine(d["machine"])
-            if r["task"] == "nav":
+            if r["n_substeps"] == 1:  # a task without physics substeps (the maze): its own table
                 nav.append([card, r["method"], num(r["batch"]), num(r["trainer_control_steps_per_s"]),
                             num(r["raw_hold_control_steps_per_s"])])
                 continue

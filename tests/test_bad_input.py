@@ -67,6 +67,7 @@ def unwritable(tmp_path):
 
 
 # -- 1. an existing run folder is refused unless overwrite=true ----------------------------------
+@pytest.mark.slow
 def test_existing_run_folder_is_refused_unless_overwrite(tmp_path, capsys):
     assert train(tmp_path, "name=r") == 0
     before = (tmp_path / "r" / "returns.csv").read_text()
@@ -161,6 +162,7 @@ def _cells(path: Path) -> list[int]:
     return [sum(1 for r in rows if r[s] != "") for s in range(len(rows[0]))]
 
 
+@pytest.mark.slow
 def test_nonfinite_keeps_every_learners_episodes(nonfinite):
     mode, d, err = nonfinite
     summary = json.loads((d / "summary.json").read_text())
@@ -184,6 +186,7 @@ def test_nonfinite_keeps_every_learners_episodes(nonfinite):
         assert Run.from_dir(d).restore()[1]["reason"] == "final"
 
 
+@pytest.mark.slow
 def test_drop_is_a_cli_option(tmp_path, capsys):
     assert train_main(NONFINITE + ["episodes=8", "on_nonfinite=drop", f"out={tmp_path}", "name=r"]) == 0
     err = capsys.readouterr().err
@@ -286,6 +289,7 @@ def test_plot_options_out_of_range(tiny_run, tmp_path, args, words):
     assert not (tmp_path / "p.png").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, word", [
     (["grid", "--units", "0"], "--units"), (["grid", "--units", "1"], "--units"), (["em", "--units", "0"], "--units"),
     (["bubble", "--units", "3", "--seed", "-1"], "--seed must be 0 to 4294967295"),

@@ -7,6 +7,7 @@ import types
 
 import jax
 import numpy as np
+import pytest
 
 from benchmarks.bench import command_line, record_window, replay
 from wfjax.core import basis, ngnet
@@ -16,6 +17,7 @@ from wfjax.cli.config import build
 from wfjax.train.batch import Batch
 
 
+@pytest.mark.slow
 def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
     bf = tmp_path / "bf4.dat"
     ngnet.save_dat(basis.space_filling(4, JOINT_LOW, JOINT_HIGH, JOINT_DIMS, OBS_DIM, lloyd_iters=3), bf)
@@ -40,6 +42,7 @@ def test_replayed_window_reproduces_the_trainers_physics(tmp_path):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_throughput_json_records_command_machine_and_rows(tmp_path):
     """The maze benchmark (cheap to compile) writes its rows next to the command and machine."""
     import json

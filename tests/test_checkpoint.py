@@ -66,6 +66,7 @@ def runs(tmp_path_factory):
     return tmp, Run.from_dir(tmp / "a"), json.loads((tmp / "interrupted_steps.json").read_text())
 
 
+@pytest.mark.slow
 def test_resumed_run_is_identical(runs):
     tmp, a, interrupted_steps = runs
     assert interrupted_steps[-1] == 60
@@ -270,6 +271,7 @@ def test_sigkill_during_save_keeps_latest_readable(tmp_path):
 
 
 # -- issue 14 ----------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_resume_compares_overrides_with_the_runs_own_config(runs, capsys, tmp_path):
     """An override equal to the run's own value (method=wfdcob on a WF-DCOB run, episodes=30 where
     the default is 1000) or its own out= is accepted; another method is named as the method."""
@@ -293,6 +295,7 @@ def test_resume_compares_overrides_with_the_runs_own_config(runs, capsys, tmp_pa
     assert train_main([f"resume={d}", "time_limit_s=1000", "on_nonfinite=drop", "progress=false"]) == 0
 
 
+@pytest.mark.slow
 def test_resume_extends_a_run_as_if_asked_for_more_episodes_from_the_start(runs, tmp_path):
     """``resume=DIR episodes=N`` above the run's 30: every learner trains on to N episodes, with
     the per-episode tables of a run asked for N from the start; config.yaml then says N, and a
@@ -356,6 +359,7 @@ def test_the_cpu_device_count_is_recorded_not_compared(runs, tmp_path):
     assert ck.config_hash({**a.resolved, "seeds": 4}) != ck.config_hash(a.resolved)
 
 
+@pytest.mark.slow
 def test_corrupt_final_step_is_replaced_on_resume(runs, tmp_path):
     """A final checkpoint with truncated data files: resume retrains from the step before, and the
     save replaces the unreadable step (moved aside) instead of skipping its existing folder; the
@@ -493,6 +497,7 @@ def _at(tree, path):
     return tree
 
 
+@pytest.mark.slow
 def test_committed_checkpoint_restores_into_the_named_state_and_continues(tmp_path):
     """A committed Fig. 5 checkpoint (written with the flat 21-field learner state and the humanoid
     state of the "flags" layout) restores into the nested state: every stored field, read back raw
@@ -564,6 +569,7 @@ def _leaves(tree) -> dict:
     return dict(zip(ck.leaf_table(tree), jax.tree.leaves(tree)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["crawl", "jump"])
 def test_a_humanoid_checkpoint_of_the_flags_layout_restores_with_its_task_flags(tmp_path, task):
     """A humanoid run's checkpoint in the current layout keeps the task's flags under the names of

@@ -124,6 +124,7 @@ def test_cli_error_is_one_line_before_compiling(tmp_path, case):
     (["method=wf", "method.C=-1"], ["method.C", ">= 0", "eq. 3"]),
     (["method=wf", "method.eps=0"], ["method.eps", "> 0", "eq. 2"]),
 ])
+@pytest.mark.slow
 def test_more_config_errors_in_process(tmp_path, capsys, args, words):
     assert train_main(args + [f"out={tmp_path / 'runs'}", "name=x", "progress=false"]) == 2
     err = capsys.readouterr().err.strip()
@@ -176,6 +177,7 @@ def test_defaults_and_precedence():
     assert resolved(["loop.sync_actions=false"])["loop"]["sync_actions"] is False
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task, most", [("nav", 6), ("jump", 4)])  # 4 and 2 now: room for a JAX release
 def test_configuring_a_run_runs_few_xla_computations(tmp_path, task, most):
     """Start-up: configuring a run (compose, env, basis set, action set, memory check) lowers at most
@@ -205,6 +207,7 @@ def test_run_dir_naming():
 
 
 # -- a successful run through the script -----------------------------------------------------------
+@pytest.mark.slow
 def test_cli_trains_and_writes_the_run_folder(tmp_path, tmp_path_factory):
     cache = shared_root(tmp_path_factory) / "wfjax-xla-cache"  # shared with tests/test_training.py
     env = {"JAX_COMPILATION_CACHE_DIR": str(cache), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",

@@ -61,6 +61,7 @@ def _config_or_one_line_error(overrides):
 FUZZ = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("error::RuntimeWarning")
 @settings(max_examples=40, **FUZZ)  # ~0.2 s per example (hydra composes the config each time)
 @given(st.lists(OVERRIDE, min_size=1, max_size=3))

@@ -36,6 +36,7 @@ def tables(run: Path) -> dict:
     return {f: (run / f).read_text() for f in ("returns.csv", "lengths.csv", "outcomes.csv", "learners.csv")}
 
 
+@pytest.mark.slow
 def test_two_processes_train_and_resume_as_one_process_on_two_devices(tmp_path, xla_cache):
     [one] = train(xla_cache, *ARGS, "cpu_devices=2", f"out={tmp_path}", "name=one")
     assert one.returncode == 0, one.stderr
@@ -60,6 +61,7 @@ def test_two_processes_train_and_resume_as_one_process_on_two_devices(tmp_path, 
     assert (two / "map.png").is_file() and not list(two.glob("*.tmp"))
 
 
+@pytest.mark.slow
 def test_process_0_refusing_the_run_folder_stops_every_process(tmp_path, xla_cache):
     (tmp_path / "taken").mkdir()
     (tmp_path / "taken" / "returns.csv").write_text("")

@@ -38,6 +38,7 @@ def nav_run(tmp_path_factory):
     return Run.from_dir(shared_once(tmp_path_factory, "eval-run", _train) / "r")
 
 
+@pytest.mark.slow
 def test_evaluate_cli_writes_table_json_and_map(nav_run, capsys):
     d = nav_run.dir
     assert ev.main([f"run={d}", EPISODES, "boltzmann=true", MAX_STEPS]) == 0
@@ -78,6 +79,7 @@ def test_latest_returns_are_picked_on_the_devices_as_from_the_whole_table(nav_ru
         np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.slow
 def test_rollout_records_match_observations(nav_run):
     params = jax.tree.map(lambda a: np.asarray(a)[:1], nav_run.restore()[0][0].params)
     keys = jax.random.PRNGKey(3)[None, None]
@@ -104,6 +106,7 @@ def test_map_rollout_compiled_ahead_is_the_same_program(nav_run):
     assert (plain.steps > 0).all()
 
 
+@pytest.mark.slow
 def test_rollouts_batch_the_single_episode(nav_run):
     """The batched, micro-batched roll-outs are per learner and episode the unbatched episode: the
     return is the sum of the rewards of its steps (the greedy path's reward summed by hand), and
@@ -283,6 +286,7 @@ def test_checkpoints_are_listed_and_picked_by_episode(nav_run, capsys):
     assert "give one of them" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_greedy_evaluation_says_it_is_deterministic(nav_run):
     res = ev.evaluate(nav_run.dir, episodes=2, max_steps=2000, pictures=False, write=False, boltzmann=True)
     assert res["policies"]["greedy"]["identical_episodes"] is True  # a deterministic start and a greedy policy

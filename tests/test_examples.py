@@ -92,6 +92,7 @@ def _train(tmp_path, *overrides):
     return train_main([f"task={SPEC}", f"out={tmp_path}", "progress=false", *overrides])
 
 
+@pytest.mark.slow
 def test_pendulum_trains_by_dcob_from_the_command_line_and_learns(tmp_path, monkeypatch, capsys):
     """DCOB learns the swing-up: over 4 learners, the mean return of episodes 151-200 exceeds that of
     the first 50 by a margin a learner that does not learn fails (the first episodes' returns, near

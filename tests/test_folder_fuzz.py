@@ -109,6 +109,7 @@ DAMAGES = dict(kinds=st.lists(st.sampled_from(KINDS), min_size=1, max_size=2, un
                data=st.binary(max_size=40), cut=st.integers(0, 10**6), command=st.sampled_from(["resume", "evaluate"]))
 
 
+@pytest.mark.slow
 @settings(max_examples=3, **FUZZ)  # ~10 s per example (an evaluation compiles its roll-out)
 @given(**DAMAGES)
 def test_a_damaged_run_folder_works_or_is_one_line(finished_run, tmp_path, capsys, kinds, data, cut, command):

@@ -117,6 +117,7 @@ def test_random_commands_match_gymnasium(env):
     assert (first_end is None) == (env.robot == "halfcheetah")  # random commands topple hopper and walker
 
 
+@pytest.mark.slow
 def test_dcob_commands_match_gymnasium(env):
     state = jax.jit(env.reset)(jax.random.PRNGKey(2))
     ctrls = dcob_commands(env, state, jax.random.PRNGKey(3), STEPS)
@@ -125,6 +126,7 @@ def test_dcob_commands_match_gymnasium(env):
     check_against_gym(env, state, ctrls)
 
 
+@pytest.mark.slow
 def test_reset_matches_gymnasium_noise(env):
     """reset(key): qpos0 + U(−s, s), qvel U(−s, s) (hopper, walker) or s·N(0, 1) (halfcheetah): the
     spread over many keys matches Gymnasium's reset_model."""

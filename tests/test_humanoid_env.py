@@ -146,6 +146,7 @@ def test_interface_attributes(crawl):
 # ---------------------------------------------------------------- dynamics
 
 
+@pytest.mark.slow
 def test_standing_with_zero_targets_stays_upright_3s(crawl):
     env, step = crawl
     s = env.reset(jax.random.PRNGKey(0))
@@ -167,6 +168,7 @@ def _script(t):
          0.3 * np.sin(5 * t)], np.float32)
 
 
+@pytest.mark.slow
 def test_mjx_matches_c_mujoco_over_half_a_second():
     env = Humanoid(task="crawl", physics_dt=DT, physics="mjx")
     step = jax.jit(env.step)

@@ -20,6 +20,7 @@ def small_bf(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["crawl", "jump"])
 @pytest.mark.parametrize("method", [["method=dcob"], ["method=wfdcob"], ["method=wf", "method.wires=5"]],
                          ids=["dcob", "wfdcob", "wf"])
@@ -88,6 +89,7 @@ def test_transitions_never_cross_an_episode_end():
     # (2, 4) and (3, 5) span the end at 3, (4, 6) has the NaN
 
 
+@pytest.mark.slow
 def test_collect_states_is_reproducible_from_its_seed():
     import jax
 

@@ -56,6 +56,7 @@ def test_results_equal_the_commands_csv_files(both):
     assert set(np.unique(r.outcomes)) <= {1, 2, 3, 4}
 
 
+@pytest.mark.slow
 def test_summary_and_learner_table_are_the_commands(both):
     r, d = both
     stored = json.loads((d / "summary.json").read_text())
@@ -86,6 +87,7 @@ def test_a_batch_runs_to_the_same_results_without_a_run_or_folder(both):
     assert np.array_equal(np.asarray(state.carry[1].returns)[: batch.n].T, r.returns)
 
 
+@pytest.mark.slow
 def test_a_sweeps_learner_table(tmp_path):
     r = wfjax.train("task=nav", "method=dcob", "seeds=2", "episodes=3", "chunk=50", "progress=false",
                     "sweep.tau0=[0.1,5.0]")
@@ -117,6 +119,7 @@ def test_bad_input_is_a_one_line_error():
         wfjax.train(3)
 
 
+@pytest.mark.slow
 def test_out_none_writes_nothing(tmp_path):
     """A fresh process with its working folder, home, cache and temporary folders in ``tmp_path``:
     after ``wfjax.train(...)`` only JAX's persistent compilation cache holds files."""
@@ -143,6 +146,7 @@ def test_import_wfjax_starts_no_jax():
 NONFINITE = ["method=wf", "seeds=1", "episodes=30", "chunk=20", "sweep.alpha0=[0.7,1e6]", "progress=false"]
 
 
+@pytest.mark.slow
 def test_ragged_logs_are_the_csvs_cells_with_nan_and_zero_where_they_are_empty(tmp_path):
     """A learner dropped after a non-finite update has fewer episodes: the cells the CSVs leave
     empty are NaN (returns) and 0 (lengths, outcomes); a stop raises with the result so far."""

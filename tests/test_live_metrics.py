@@ -40,6 +40,7 @@ def logged(tmp_path_factory):
     return out / "run", err.getvalue(), std.getvalue()
 
 
+@pytest.mark.slow
 def test_tensorboard_scalars_are_the_logged_episodes(logged, trained):  # noqa: F811
     from wfjax.io.tensorboard import read_scalars
 

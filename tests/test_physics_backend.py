@@ -29,6 +29,7 @@ def _args(bf, tmp, name, *extra):
             "physics=mujoco", f"out={tmp}", f"name={name}", "progress=false", *extra]
 
 
+@pytest.mark.slow
 def test_returns_do_not_depend_on_the_thread_count(tmp_path, bf):
     tables = {}
     for threads in (1, 2):
@@ -41,6 +42,7 @@ def test_returns_do_not_depend_on_the_thread_count(tmp_path, bf):
     assert len(tables[1][0].splitlines()) == 7  # header + 6 episodes
 
 
+@pytest.mark.slow
 def test_resume_with_the_c_state_is_bit_identical(tmp_path, bf):
     ckpt = {"every_episodes": 2, "every_chunks": 0, "keep": 5, "min_interval_s": 0}
     a = Run(compose(_args(bf, tmp_path, "a")), tmp_path / "a")
@@ -99,6 +101,7 @@ def test_a_batch_gets_at_most_one_thread_per_simulation():
     assert fixed.threads == 2
 
 
+@pytest.mark.slow
 def test_sweep_with_the_c_backend(tmp_path, bf):
     """A 2-setting sweep x 2 seeds as one batch: one callback steps all four learners."""
     run = Run(compose(_args(bf, tmp_path, "s", "seeds=2", "sweep.tau0=[0.1,5.0]", "checkpoint.enabled=false")),
@@ -136,6 +139,7 @@ assert default_threads() == usable_cores()
 """
 
 
+@pytest.mark.slow
 def test_each_cpu_device_steps_its_own_block(tmp_path, bf):
     """Two CPU devices: each device's callback steps its block of learners in its own Batch, on half
     the cores by default (all of them when another backend trains); the per-learner returns equal the

@@ -104,6 +104,7 @@ def test_only_the_newest_programs_are_kept(tmp_path, monkeypatch):
 TINY = ["seeds=3", "episodes=6", "chunk=40", "progress=false"]
 
 
+@pytest.mark.slow
 def test_training_with_the_cache_logs_what_training_without_it_logs(tmp_path, monkeypatch):
     """The default navigation method through train_main: without the cache, filling it, and from it
     (the chunk loaded, not traced) -- the same returns, lengths and outcomes, byte for byte."""

@@ -180,6 +180,7 @@ def bf_run(tmp_path_factory):
     return shared_once(tmp_path_factory, "reliab-bf-run", build)
 
 
+@pytest.mark.slow
 def test_a_changed_bf_file_is_refused_by_resume_and_evaluate(bf_run, tmp_path, capsys):
     import shutil
 
@@ -207,6 +208,7 @@ def test_a_changed_bf_file_is_refused_by_resume_and_evaluate(bf_run, tmp_path, c
         mine.write_text(original)
 
 
+@pytest.mark.slow
 def test_a_resume_never_rewrites_the_runs_bf_dat(bf_run, tmp_path):
     import shutil
 

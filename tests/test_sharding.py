@@ -77,6 +77,7 @@ def two_device_runs(tmp_path_factory):
     return path, res, {k: dict(np.load(path / k / "carry.npz")) for k in ("sharded", "single")}
 
 
+@pytest.mark.slow
 def test_learner_mesh_padding_arithmetic(two_device_runs):
     _, res, _ = two_device_runs
     assert res["devices"] == 2
@@ -148,6 +149,7 @@ def test_sharding_errors_are_one_line(tmp_path, args, words):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_sharded_run_evaluates_and_resumes_in_fresh_processes(two_device_runs, tmp_path):
     """The run's config.yaml records its CPU device count, and evaluation splits the CPU the same way
     (the checkpoint holds the batch padded to it: 3 learners on 2 devices, 4). cpu_devices= may

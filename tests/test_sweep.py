@@ -72,6 +72,7 @@ def test_two_key_sweep_learner_table(tmp_path):
 
 
 # -- the batch equals plain runs ---------------------------------------------------------------------
+@pytest.mark.slow
 def test_sweep_learners_equal_plain_runs(trained):
     _, sw = trained("sweep")
     assert sw["returns"].shape == (4, 20)

@@ -128,7 +128,7 @@ def test_help_lists_a_plugin_tasks_constructor_keywords(usermod):
                           "control_dt, capabilities, reward_terms, cpu_microbatch"),
     ("usertasks:NoDefaults", "NoDefaults.defaults must be a dict"),
     ("usertasks:", "a plug-in task is module:Class"),
-    ("no_such_task", "unknown task 'no_such_task'; choose one of crawl, jump, nav"),
+    ("no_such_task", "unknown task 'no_such_task'; choose one of crawl, halfcheetah, hopper, jump, nav, walker2d"),
 ])
 def test_bad_task_names_are_one_line_errors(usermod, spec, message):
     with pytest.raises(ConfigError, match=message) as e:

@@ -113,6 +113,7 @@ def same(a: Result, b: Result, learners=slice(None)) -> bool:
 
 
 # -- 1. learning works (§V-C) ----------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["dcob", "wfdcob"])
 def test_every_seed_learns_to_reach_the_goal(trained, method):
     r = trained(f"learn-{method}")
@@ -140,6 +141,7 @@ def test_same_config_and_seed_is_deterministic(trained):
 
 
 # -- 3. the two schedules agree -------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["s8-async", "s8-async-1slot", "s8-async-2x2", "s8-async-mb"])
 def test_per_step_schedule_with_bounded_slots_matches_sync(trained, name):
     s, a = trained("s8-sync"), trained(name)
@@ -207,6 +209,7 @@ def test_episode_tables_and_summary(trained):
 
 
 # -- 6. reference semantics options ------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("option", OPTIONS)
 def test_semantics_option_runs_and_changes_results(trained, option):
     base, opt = trained("small"), trained(f"opt-{option}")
@@ -272,6 +275,7 @@ def np_project(U, aset):
     return U
 
 
+@pytest.mark.slow
 def test_select_before_update_uses_the_gradient_of_the_choice():
     """``loop.select_before_update`` (the reference's order): a' is chosen at x' with the parameters
     P0 before the update, and the next update must use ∇_θ Q(x', a') of P0, as the reference's
@@ -345,6 +349,7 @@ def test_slot_moves_take_and_put_the_rows_of_the_slots(G, row):
     np.testing.assert_array_equal(np.asarray(put(a, idx, v)), expect)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sync", [True, False])
 def test_a_chunk_stops_once_every_learner_is_done(sync):
     """A chunk is a loop bounded by its iterations that stops as soon as no learner is active: with

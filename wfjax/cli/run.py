@@ -124,10 +124,7 @@ class Run(Batch):
             run = cls(config_mod.build(ck.config_from_resolved(stored), session), Path(run_dir))
         except (config_mod.ConfigError, ValueError, TypeError, KeyError, OSError) as e:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} cannot be rebuilt: {e}") from None
-        try:
-            runfiles.check_basis(run.dir, run.aset.net, (run.resolved.get("bf") or {}).get("path") or "task.bf")
-        except runfiles.BasisChanged as e:
-            raise ck.CheckpointError(str(e)) from None
+        run.check_basis()
         diff = ck.config_diff(ck.normalize(stored), ck.normalize(run.resolved), added_ok=True)
         if diff:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} does not resolve to itself ({diff[0]})")
@@ -136,6 +133,16 @@ class Run(Batch):
             sharding.note(f"warning: {Path(run_dir) / 'config.yaml'} predates the option(s) {', '.join(added)}; "
                           "using these defaults")
         return run
+
+    def check_basis(self) -> None:
+        """The run's basis set is the one its folder recorded (``bf.sha256``): an edited ``bf=`` file
+        is a one-line CheckpointError (resume and evaluate; :func:`wfjax.io.runfiles.check_basis`)."""
+        from ..io.checkpoint import CheckpointError
+
+        try:
+            runfiles.check_basis(self.dir, self.aset.net, (self.resolved.get("bf") or {}).get("path") or "task.bf")
+        except runfiles.BasisChanged as e:
+            raise CheckpointError(str(e)) from None
 
     def abstract_carry(self, n: int | None = None, episodes: int | None = None):
         """ShapeDtypeStructs of the carry of ``n`` learners (default: this run's padded batch, with the

@@ -253,6 +253,7 @@ def resume_run(argv: list[str], resume_dir: str):
     from ..train.sharding import note
 
     run = Run(config, Path(resume_dir))
+    run.check_basis()
     added = ck.added_keys(old, new)
     if added:
         note(f"warning: {Path(resume_dir) / 'config.yaml'} predates the option(s) {', '.join(added)}; using these defaults")
