@@ -71,8 +71,9 @@ def damage(run: Path, kind: str, data: bytes, cut: int) -> None:
         shutil.rmtree(last / "state")
     elif kind == "step:truncate-array":
         arrays = sorted(p for p in (last / "state").rglob("*") if p.is_file() and p.stat().st_size > 0)
-        f = arrays[cut % len(arrays)]
-        f.write_bytes(f.read_bytes()[: cut % f.stat().st_size])
+        if arrays:  # none left when an earlier damage removed the state
+            f = arrays[cut % len(arrays)]
+            f.write_bytes(f.read_bytes()[: cut % f.stat().st_size])
     elif kind == "step:foreign":
         (run / "checkpoints" / str(int(last.name) + 7)).mkdir()
         (run / "checkpoints" / str(int(last.name) + 7) / "notes.txt").write_bytes(data)
@@ -93,6 +94,7 @@ FUZZ = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCh
 
 def _damaged_folder_works_or_one_line(finished_run, tmp_path, capsys, kinds, data, cut, command):
     run = tmp_path / f"r{abs(hash((tuple(kinds), data, cut))) % 10**9}"
+    shutil.rmtree(run, ignore_errors=True)  # left by an example that failed (hypothesis replays it)
     shutil.copytree(finished_run, run, symlinks=True)
     for kind in kinds:
         damage(run, kind, data, cut)
