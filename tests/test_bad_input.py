@@ -88,6 +88,7 @@ def test_existing_run_folder_is_refused_unless_overwrite(tmp_path, capsys):
         assert run.restore(step)[1]["config"]["seed"] == 7
 
 
+@pytest.mark.slow
 def test_empty_existing_folder_is_used(tmp_path):
     (tmp_path / "r").mkdir()
     assert train(tmp_path, "name=r") == 0

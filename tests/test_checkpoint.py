@@ -108,6 +108,7 @@ def test_ctrl_c_writes_the_logs_of_the_completed_episodes(runs, tmp_path):
     assert (tmp_path / "c" / "curve.png").exists() and not (tmp_path / "c" / "map.png").exists()
 
 
+@pytest.mark.slow
 def test_time_limit_stops_at_the_first_boundary_past_it(runs, tmp_path):
     tmp, _, _ = runs
     c = make_run(tmp_path, "c")

@@ -67,6 +67,7 @@ def test_evaluate_named_step(nav_run):
     assert again["policies"] == res["policies"]  # deterministic
 
 
+@pytest.mark.slow
 def test_latest_returns_are_picked_on_the_devices_as_from_the_whole_table(nav_run):
     """The progress bar's mean recent return: each learner's return of its latest episode, picked on
     the devices (Run._latest_returns), equals the host-side pick from the whole return table."""

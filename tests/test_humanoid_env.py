@@ -227,6 +227,7 @@ def test_lpf_reference_step_constants():
     assert u2 == pytest.approx(1.0, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_warm_start_feet_in_contact_from_the_first_step(crawl):
     env, step = crawl
     s, _, _, _ = step(env.reset(jax.random.PRNGKey(0)), jnp.zeros(5, jnp.float32))

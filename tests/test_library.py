@@ -96,6 +96,7 @@ def test_a_sweeps_learner_table(tmp_path):
         [(0, 0, 0, 0.1), (1, 0, 1, 0.1), (2, 1, 0, 5.0), (3, 1, 1, 5.0)]
 
 
+@pytest.mark.slow
 def test_out_writes_the_commands_run_folder(both, tmp_path):
     r, d = both
     got = wfjax.train(*NAV, "name=lib", out=tmp_path)  # checkpoints (and checkpoint.json, their keep) as the command saves them

@@ -74,6 +74,7 @@ def test_tensorboard_scalars_are_the_logged_episodes(logged, trained):  # noqa: 
     assert steps > 0
 
 
+@pytest.mark.slow
 def test_plain_progress_lines_when_stderr_is_not_a_terminal(logged):
     path, err, out = logged
     assert "\r" not in err

@@ -222,6 +222,7 @@ JITTED = {norm: (jax.jit(lambda k, W, reg, i, p, s, n=norm: nac.sample(k, W, reg
           for norm in ("l2", "max")}
 
 
+@pytest.mark.slow
 @FAST
 @given(seed=st.integers(0, 2**31 - 1), scale=st.sampled_from([0.0, 0.1, 3.0, 1e3]),
        sigma=st.floats(0.01, 5.0), norm=st.sampled_from(["l2", "max"]), layout=st.sampled_from(nac.ACTORS))

@@ -379,6 +379,7 @@ def test_a_full_disk_writing_the_logs_is_one_line(tmp_path, capsys, monkeypatch)
                    "checkpoints saved before are intact"), err
 
 
+@pytest.mark.slow
 def test_evaluate_into_a_read_only_run_folder_is_one_line(bf_run, capsys, monkeypatch):
     import errno
 

@@ -41,6 +41,7 @@ def _check_sums(terms: np.ndarray, returns: np.ndarray) -> None:
     assert np.all(np.abs(terms.astype(np.float64).sum(-1) - returns) <= 1e-5 * scale + 1e-6), (terms, returns)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task,names", [("crawl", ["velocity", "fall"]), ("jump", ["height", "head", "limb"])])
 def test_humanoid_records_terms_that_add_up_to_the_return(tmp_path, small_bf, task, names):
     """Three short episodes of two learners: ``Records.terms`` (in ``reward_terms`` order) adds up to
@@ -101,6 +102,7 @@ def _resume(run_dir, *args):
     return wfjax.train(f"resume={run_dir}", *args, progress=False)
 
 
+@pytest.mark.slow
 def test_pendulum_result_terms_add_up_and_resume_continues_them(tmp_path, monkeypatch):
     """The example task (outside the package): the library's Result has (episodes, learners, 2)
     terms adding up to the returns; a run stopped at a checkpoint and resumed to more episodes

@@ -113,6 +113,7 @@ def test_recorded_cpu_devices_are_the_meshs_and_none_off_the_cpu():
     assert sharding.cpu_devices_of(gpus) is None
 
 
+@pytest.mark.slow
 def test_sharded_padded_run_equals_unsharded(two_device_runs):
     path, res, runs = two_device_runs
     sh, single = res["sharded"], res["single"]

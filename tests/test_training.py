@@ -155,6 +155,7 @@ def test_per_step_schedule_with_bounded_slots_matches_sync(trained, name):
 
 
 # -- 4. a learner does not depend on its batch -------------------------------------------------------
+@pytest.mark.slow
 def test_learner_history_does_not_depend_on_batch_size(trained):
     two, eight = trained("small"), trained("s8-sync")
     assert eight.returns.shape == (8, 20) and two.returns.shape == (2, 20)
@@ -170,6 +171,7 @@ def read_table(path: Path, dtype=float):
     return header, data[:, 0], data[:, 1:].astype(dtype)
 
 
+@pytest.mark.slow
 def test_episode_tables_and_summary(trained):
     r = trained("learn-wfdcob")
     E, S = 120, 5
@@ -234,6 +236,7 @@ def test_nonfinite_update_raises_naming_learner_and_episode(trained):
     assert "\n" not in msg
 
 
+@pytest.mark.slow
 def test_nonfinite_update_cli_exit_code(tmp_path, xla_cache):
     env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_COMPILATION_CACHE_DIR=str(xla_cache),
                JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
