@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import re
 import statistics
 import sys
 from collections import defaultdict
@@ -23,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 REPORT = Path("results/engineering.md")
 BENCH = Path("results/bench")
+TESTS = BENCH / "tests"
 
 
 # --------------------------------------------------------------------------------------------- format
@@ -359,7 +361,32 @@ def decisions(root: Path) -> str:
         table(["variant", "min µs", "median µs"], sr)])
 
 
+def test_tiers(root: Path) -> str:
+    """The two test tiers: pytest's closing line and the tests' summed seconds (benchmarks/test_times.py)."""
+    rows, files = [], []
+    for tier in ("fast", "slow"):
+        times, out = root / TESTS / f"{tier}_tier_cpu2.jsonl", root / TESTS / f"{tier}_tier_cpu2.txt"
+        if not (times.is_file() and out.is_file()):
+            continue
+        recs = [json.loads(line) for line in times.read_text().splitlines() if line.strip()]
+        closing = next((line for line in out.read_text().splitlines() if " in " in line and "passed" in line), "")
+        m = re.search(r"in ([0-9.]+)s", closing)
+        rows.append([f"`./run.sh test{' -m slow' if tier == 'slow' else ''}`", closing.split(" in ")[0],
+                     secs(float(m.group(1))) if m else "", secs(sum(r["cpu"] + r["child"] for r in recs)),
+                     secs(max(r["wall"] for r in recs))])
+        files += [times.relative_to(root), out.relative_to(root)]
+    if not rows:
+        return "No measurement."
+    return "\n\n".join([
+        "The two tiers on the project's 2-core CPU with nothing else running (`-p no:cacheprovider`, a fresh "
+        "compilation cache; `WFJAX_TEST_TIMES=<tier>_tier_cpu2.jsonl python -m pytest -q -n 2 --dist loadgroup "
+        "-p benchmarks.test_times [-m slow]`): pytest's closing line, its wall time, the CPU seconds of all "
+        "tests (set-up included) and the longest test's wall time.",
+        table(["tier", "tests", "wall [s]", "CPU of all tests [s]", "longest test [s]"], rows), source(*files)])
+
+
 SECTIONS = [
+    ("Test tiers", test_tiers),
     ("Navigation, end to end", nav_end_to_end),
     ("Start-up", startup),
     ("Test suite and start-up against older code", suite_against_base),
