@@ -51,3 +51,22 @@ def xla_cache(tmp_path_factory):
     for n, v in old.items():
         jax.config.update(n, v)
     cc.reset_cache()
+
+
+# -- the bad-input tests' small training command and their one-line check -----------------------------
+TINY = ["seeds=2", "episodes=5", "chunk=50", "progress=false"]
+
+
+def one_line(err: str) -> str:
+    """The one ``error: ...`` line of ``err`` (no traceback), or an assertion error."""
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def train(out: Path, *args) -> int:
+    """The training command with :data:`TINY` into ``out``."""
+    from wfjax.cli.train import train_main
+
+    return train_main(TINY + [f"out={out}", *args])

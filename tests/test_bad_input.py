@@ -27,22 +27,10 @@ from wfjax.cli.config import build
 from wfjax.cli.run import NonFiniteError, Run
 from wfjax.train.batch import Batch
 from wfjax.io.rundir import RunFolderError, RunLock
-from _shared import shared_once  # noqa: E402
+from _shared import TINY, one_line, shared_once, train  # noqa: E402
 
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = ["seeds=2", "episodes=5", "chunk=50", "progress=false"]
-
-
-def one_line(err: str) -> str:
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    assert "Traceback" not in err
-    return lines[0]
-
-
-def train(out: Path, *args) -> int:
-    return train_main(TINY + [f"out={out}", *args])
 
 
 def script(name: str, *args, env_extra=None, timeout=300):

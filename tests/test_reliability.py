@@ -12,20 +12,9 @@ import numpy as np
 import pytest
 
 from wfjax.cli.train import train_main
+from _shared import TINY, one_line, train  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = ["seeds=2", "episodes=5", "chunk=50", "progress=false"]
-
-
-def one_line(err: str) -> str:
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    assert "Traceback" not in err
-    return lines[0]
-
-
-def train(out: Path, *args) -> int:
-    return train_main(TINY + [f"out={out}", *args])
 
 
 # -- 1. overwrite=true clears only a run folder, never a link's target ---------------------------
