@@ -170,6 +170,7 @@ def bf_run(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("reliab-bf")  # the first edits the shared bf= file for a moment
 def test_a_changed_bf_file_is_refused_by_resume_and_evaluate(bf_run, tmp_path, capsys):
     import shutil
 
@@ -198,6 +199,7 @@ def test_a_changed_bf_file_is_refused_by_resume_and_evaluate(bf_run, tmp_path, c
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("reliab-bf")  # the first edits the shared bf= file for a moment
 def test_a_resume_never_rewrites_the_runs_bf_dat(bf_run, tmp_path):
     import shutil
 
