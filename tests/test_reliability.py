@@ -371,6 +371,7 @@ def test_a_full_disk_writing_the_logs_is_one_line(tmp_path, capsys, monkeypatch)
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("reliab-bf")  # evaluates the shared bf= run (see above)
 def test_evaluate_into_a_read_only_run_folder_is_one_line(bf_run, capsys, monkeypatch):
     import errno
 
