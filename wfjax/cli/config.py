@@ -142,7 +142,8 @@ class Config:
                 "seed": r.seed, "episodes": r.episodes, "chunk": r.chunk, "learner": self.learner.schedule(),
                 "sweep": {k: list(v) for k, v in self.sweep.items()}, "devices": r.devices, "pad": r.pad,
                 "physics": self.env.physics if self.env.capabilities.physics_engine else None,
-                "physics_threads": r.physics_threads, "loop": self.loop.as_dict()}
+                "physics_threads": r.physics_threads, "loop": self.loop.as_dict(),
+                **({} if r.env_steps is None else {"env_steps": r.env_steps})}  # absent when off: older runs' hashes hold
 
 
 def _sweep(block: dict | None, learner: LearnerConfig) -> dict[str, list[float]]:

@@ -55,7 +55,7 @@ def choices(group: str) -> list[str]:
 # -- the hydra configs of the keys -------------------------------------------------------------------
 # options whose value is layered (null in the composed config: not given; the task or the schema fills it)
 LAYERED = (RunConfig, LearnerConfig, LoopConfig, *METHODS.values())
-NOT_KEYS = {LearnerConfig: ("grad_clip", "trace_max"), LoopConfig: ("episodes",)}  # set from other sections
+NOT_KEYS = {LearnerConfig: ("grad_clip", "trace_max"), LoopConfig: ("episodes", "env_steps")}  # set from other sections
 
 
 def _keys(cls) -> dict:
@@ -163,7 +163,8 @@ def sections(cfg: dict, session: Session | None = None) -> Sections:
     mcfg = schema.method_config(method.get("name"), method, per)
     learner = LearnerConfig.layered(cfg.get("learner"), per, task.get("learner"), grad_clip=mcfg.grad_clip,
                                     trace_max=mcfg.trace_max)
-    loop = LoopConfig.layered(cfg.get("loop"), {"sync_actions": task.get("sync_actions")}, episodes=run.episodes)
+    loop = LoopConfig.layered(cfg.get("loop"), {"sync_actions": task.get("sync_actions")}, episodes=run.episodes,
+                              env_steps=run.env_steps)
     return Sections(run=run, session=session, method=mcfg, learner=learner, loop=loop, task=task)
 
 

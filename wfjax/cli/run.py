@@ -325,8 +325,11 @@ class Run(Batch):
         log = opts.log or LogConfig()
         if opts.progress:
             desc = f"{self.config.method.name}/{self.config.task}"
-            hooks.append(hostloop.Progress(self.loop.episodes, desc, self._progress_stats, state.carry,
-                                           show=sharding.is_primary(), plain_every_s=log.progress_every_s))
+            steps = self.loop.env_steps
+            hooks.append(hostloop.Progress(self.loop.episodes if steps is None else steps, desc,
+                                           self._progress_stats if steps is None else self._progress_steps,
+                                           state.carry, show=sharding.is_primary(),
+                                           plain_every_s=log.progress_every_s, unit="ep" if steps is None else "steps"))
         if log.tensorboard:
             hooks.append(self._live_log(state.carry))
         if saver is not None:
@@ -356,14 +359,20 @@ class Run(Batch):
             extra["checkpoints"] = saver.checkpoints.steps()
         self.carry = state.carry
         done, E = self._slowest(L), self.loop.episodes
+        short = not self._finished(L).all()
+        budget = self.loop.env_steps is not None
         extra["on_nonfinite"] = opts.on_nonfinite
         if interrupted:
             extra["stopped_by_interrupt"] = True
-        elif done < E and not stopped:
+        elif short and not stopped:
             extra["stopped_by_time_limit"] = True
-        if done < E and not stopped:
+        if done < E and not stopped and not budget:
             extra["episodes_completed"] = done
-        if live.all():
+        if budget:
+            extra["env_steps_per_learner"] = [int(n) for n in self._counters(L)[2]]
+        if live.all() and budget:  # a step budget: each learner its own episodes (a ragged table)
+            summary = self.write_logs(rec, extra, counts=self._counters(L)[0], diverged=~live)
+        elif live.all():
             summary = self.write_logs(rec, extra, episodes=max(done, 1) if done < E else None)
         else:
             extra["diverged_learners"] = self._diverged(L)

@@ -237,6 +237,8 @@ def _microbatch(key: str, v):
 class LoopConfig(Section):
     section: ClassVar[str] = "loop"
     episodes: int = opt(conv=as_int, key="episodes", help="episodes per learner (the top-level episodes=)")
+    env_steps: int | None = opt(None, as_opt_int, key="env_steps",
+                                help="control steps per learner (the top-level env_steps=; null: off)")
     sync_actions: bool = opt(True, as_bool,
                              help="every learner decides at once (task default: nav true, humanoid false)")
     finish_action: bool = opt(False, as_bool, help="reference: keep running the action after the episode ends")
@@ -257,7 +259,7 @@ class LoopConfig(Section):
                f"loop.decide_passes must be >= 0 (0: until no learner waits), got {self.decide_passes}")
 
     def as_dict(self) -> dict:
-        return {k: v for k, v in super().as_dict().items() if k != "episodes"}
+        return {k: v for k, v in super().as_dict().items() if k not in ("episodes", "env_steps")}
 
 
 # -- methods (action sets) ---------------------------------------------------------------------------
@@ -394,7 +396,11 @@ class RunConfig(Section):
     seeds: int = opt(25, as_int,
                      help="learners trained together (vmapped) in one compiled loop (task default: humanoid 10)")
     seed: int = opt(0, as_int, help="master seed; learner s uses fold_in(PRNGKey(seed), s)")
-    episodes: int = opt(1000, as_int, help="episodes per learner (task default: crawl 200, jump 300)")
+    episodes: int = opt(1000, as_int, help="episodes per learner (task default: crawl 200, jump 300); with env_steps, "
+                                           "at most this many")
+    env_steps: int | None = opt(None, as_opt_int,
+                                help="a budget of control steps per learner: each stops once it has taken this many "
+                                     "(the episode in progress is not recorded; null: off, episodes= alone ends a run)")
     chunk: int = opt(500, as_int,
                      help="loop iterations per compiled chunk at most (it stops once every learner is done); progress, "
                           "checkpoints and time_limit_s act between chunks (task default: humanoid 2000)")
@@ -414,6 +420,8 @@ class RunConfig(Section):
         _check(self.episodes >= 1, f"episodes must be >= 1, got {self.episodes}")
         _check(self.episodes <= INT32_MAX, f"episodes must be at most {INT32_MAX} (int32 episode counters), "
                                            f"got {self.episodes}")
+        _check(self.env_steps is None or 1 <= self.env_steps <= INT32_MAX - 1,
+               f"env_steps must be 1 to {INT32_MAX - 1} (int32 step counters) or null, got {self.env_steps}")
         _check(1 <= self.chunk <= INT32_MAX, f"chunk must be 1 to {INT32_MAX} (iterations of one compiled chunk, an "
                                              f"int32 counter; a chunk stops early once every learner is done), "
                                              f"got {self.chunk}")

@@ -236,13 +236,19 @@ class Batch:
         """Real learners whose updates stayed finite."""
         return self._counters(L)[1] < 0
 
+    def _finished(self, L) -> np.ndarray:
+        """Real learners that trained to the end: all their episodes, or their ``env_steps`` budget."""
+        ep, _, steps = self._counters(L)
+        budget = self.loop.env_steps
+        return (ep >= self.loop.episodes) | (False if budget is None else steps >= budget)
+
     def _done(self, L, on_nonfinite: str) -> bool:
         """Training is over: every learner finished (or, with "drop", finished or diverged); with
         "stop", also as soon as any learner diverged."""
-        ep, live = self._counters(L)[0], self._live(L)
+        fin, live = self._finished(L), self._live(L)
         if on_nonfinite == "stop":
-            return bool((~live).any() or (ep >= self.loop.episodes).all())
-        return bool(((ep >= self.loop.episodes) | ~live).all())
+            return bool((~live).any() or fin.all())
+        return bool((fin | ~live).all())
 
     def _slowest(self, L) -> int:
         """Episodes done by the slowest learner that has not diverged (all learners if none is left)."""
@@ -273,6 +279,13 @@ class Batch:
         """(episodes of the slowest learner, total env steps, mean return of every learner's latest episode)."""
         L = carry[0]
         return self._slowest(L), int(self._counters(L)[2].sum()), float(self._latest_returns(carry).mean())
+
+    def _progress_steps(self, carry) -> tuple[int, int, float]:
+        """:meth:`_progress_stats` with the control steps of the slowest learner in place of its
+        episodes (a run with an ``env_steps`` budget)."""
+        _, total, recent = self._progress_stats(carry)
+        steps, live = self._counters(carry[0])[2], self._live(carry[0])
+        return int(min(steps[live].min() if live.any() else steps.min(), self.loop.env_steps)), total, recent
 
     def run(self, carry=None, hooks: Sequence = (), on_nonfinite: str = "stop") -> hostloop.LoopState:
         """Train ``carry`` (default :meth:`init`) to the end (every learner finished; with

@@ -133,10 +133,12 @@ class Progress(Hook):
     and one at the end replace the bar's carriage-return updates. ``show`` false: the stats are
     still taken (with several processes a collective) but nothing is shown."""
 
+    UNITS = {"ep": "episodes done by the slowest learner", "steps": "control steps taken by the slowest learner"}
+
     def __init__(self, total: int, desc: str, stats: Callable[[Any], tuple[int, int, float]], carry,
                  show: bool = True, plain_every_s: float = 10.0, stream=None,
-                 clock: Callable[[], float] = time.monotonic):
-        self.stats, self.total, self.desc, self.show = stats, total, desc, show
+                 clock: Callable[[], float] = time.monotonic, unit: str = "ep"):
+        self.stats, self.total, self.desc, self.show, self.unit = stats, total, desc, show, unit
         self.stream = sys.stderr if stream is None else stream
         self.plain = show and not _is_terminal(self.stream)
         self.every, self.clock = plain_every_s, clock
@@ -144,14 +146,14 @@ class Progress(Hook):
         self.t0 = self.last = clock()
         self.line = None  # the last plain line's numbers not printed yet
         if show:
-            print(f"{desc}: ep = episodes done by the slowest learner (of {total}); steps_s = control steps per "
+            print(f"{desc}: {unit} = {self.UNITS[unit]} (of {total}); steps_s = control steps per "
                   "second, all learners together; ret = mean return of the last finished episode per learner",
                   file=self.stream, flush=True)
         self.bar = None
         if not self.plain:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=self.done, desc=desc, unit="ep", dynamic_ncols=True,
+            self.bar = tqdm(total=total, initial=self.done, desc=desc, unit=unit, dynamic_ncols=True,
                             disable=not show, file=self.stream)
 
     def after_chunk(self, state: LoopState) -> None:
@@ -169,7 +171,7 @@ class Progress(Hook):
 
     def _print(self, now: float) -> None:
         done, rate, recent = self.line
-        print(f"{self.desc}: ep {done}/{self.total} ({100 * done / max(self.total, 1):.0f}%), "
+        print(f"{self.desc}: {self.unit} {done}/{self.total} ({100 * done / max(self.total, 1):.0f}%), "
               f"{now - self.t0:.0f} s, steps_s {rate:.3g}, ret {recent:.3g}", file=self.stream, flush=True)
         self.last, self.line = now, None
 

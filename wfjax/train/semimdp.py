@@ -36,8 +36,10 @@ from .state import Action, Choice, Decision, LearnerState, LogEntry, Selection, 
 
 
 def active(loop: LoopConfig, L: LearnerState):
-    """The learner still trains: episodes left and no non-finite update yet."""
-    return (L.ep.n < loop.episodes) & (L.ep.bad < 0)
+    """The learner still trains: episodes left, control steps left (``loop.env_steps``) and no
+    non-finite update yet."""
+    more = (L.ep.n < loop.episodes) & (L.ep.bad < 0)
+    return more if loop.env_steps is None else more & (L.ep.env_steps < loop.env_steps)
 
 
 def tau(h: Hyper, episode):
