@@ -572,3 +572,28 @@ def test_a_compiled_chunk_whose_peak_exceeds_the_free_memory_is_refused_before_r
     assert "basis units do not fit: the compiled chunk needs about" in err, err
     assert seen["peak"] > carry["bytes"]  # the scratch is more than nothing
     assert not (tmp_path / "r" / "returns.csv").exists() and not (tmp_path / "r" / "checkpoints" / "1").exists()
+
+
+def test_a_generated_basis_set_is_read_back_from_the_run_not_generated_again(tmp_path, monkeypatch):
+    """A generated basis set (the maze's grid, the MuJoCo tasks' repulsion-packed bubbles) may come
+    out with other last bits on another machine; resume and evaluation use the set the run folder
+    recorded (bf.dat), so a run moved between machines evaluates and resumes as it trained."""
+    import numpy as np
+
+    import wfjax
+    from wfjax.core import ngnet
+
+    wfjax.train(seeds=2, episodes=6, chunk=3, out=str(tmp_path), name="g", progress=False)
+    run = tmp_path / "g"
+    before = wfjax.evaluate(run, write=False, episodes=2)
+    grid = ngnet.grid_set
+
+    def elsewhere(*a, **k):  # this "machine" generates the grid one ulp off
+        net = grid(*a, **k)
+        return net._replace(mu=np.nextafter(np.asarray(net.mu, np.float32), np.float32(np.inf)))
+
+    monkeypatch.setattr(ngnet, "grid_set", elsewhere)
+    after = wfjax.evaluate(run, write=False, episodes=2)
+    assert after["policies"] == before["policies"]
+    res = wfjax.train(resume=str(run), episodes=8, progress=False)  # resume, extended, on the recorded set
+    assert res.returns.shape == (8, 2) and np.isfinite(res.returns).all()

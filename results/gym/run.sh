@@ -29,7 +29,7 @@ for r in $ROBOTS; do
   for m in dcob wfdcob wf; do
     d=$RUNS/$r-$m
     if grep -q '"stopped_by_time_limit": true' "$d/summary.json"; then echo "$r-$m: not finished"; continue; fi
-    $PY scripts/evaluate.py run="$d" episodes=10 cpu_devices="$DEV" >> "$d.log" 2>&1 &
+    $PY scripts/evaluate.py run="$d" episodes=10 >> "$d.log" 2>&1 &
   done
 done
 wait

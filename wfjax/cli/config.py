@@ -81,12 +81,18 @@ def cd_matrix(env) -> np.ndarray:
     return np.asarray(jax.jit(jax.jacobian(env.cd))(np.zeros(env.obs_dim, np.float32)), np.float32)
 
 
-def make_basis(task: dict, bf_override: str | None, root: Path | None = None, env=None) -> tuple[ngnet.NGnet, dict]:
+GENERATED = ("grid", "joint_bubbles")  # basis kinds computed at run time (their floats may differ between machines)
+
+
+def make_basis(task: dict, bf_override: str | None, root: Path | None = None, env=None,
+               recorded: ngnet.NGnet | None = None) -> tuple[ngnet.NGnet, dict]:
     """The task's basis-function set (or the .dat file ``bf_override``, checked by
     :class:`wfjax.core.schema.RunConfig`) and a description of where it came from: a file of the
     package's data folder by its name alone (so a run folder resumes from any checkout), any other
     file by its absolute path; ``joint_bubbles``: generated over the driven joints' range box of
-    ``env`` (its ``joint_box()``)."""
+    ``env`` (its ``joint_box()``). ``recorded``: for a :data:`GENERATED` kind, the set a run folder
+    recorded (its ``bf.dat``), used instead of generating it again: the repulsion packing of
+    ``joint_bubbles`` iterates a chaotic map, whose last bits depend on the machine's floating point."""
     if bf_override:
         path = Path(bf_override)
         if not path.is_absolute() and root is not None and not path.exists():
@@ -96,15 +102,19 @@ def make_basis(task: dict, bf_override: str | None, root: Path | None = None, en
     kind = spec.pop("kind")
     if kind == "grid":
         seed = int(spec.pop("seed", 0))
-        return ngnet.grid_set(jax.random.PRNGKey(seed), **spec), {"kind": "grid", "seed": seed, **spec}
+        net = recorded if recorded is not None else ngnet.grid_set(jax.random.PRNGKey(seed), **spec)
+        return net, {"kind": "grid", "seed": seed, **spec}
     if kind == "file":
         return ngnet.load_dat(ngnet.package_data(spec["path"])), {"kind": "file", "path": str(spec["path"])}
     if kind == "joint_bubbles" and env is not None and env.capabilities.joint_box:
         from ..core import basis
 
         units, seed, margin = int(spec["units"]), int(spec.get("seed", 0)), float(spec.get("margin", 0.1))
-        low, high, dims = env.joint_box()
-        net = basis.bubbles(units, low, high, dims, env.obs_dim, margin=margin, seed=seed)
+        if recorded is not None:
+            net = recorded
+        else:
+            low, high, dims = env.joint_box()
+            net = basis.bubbles(units, low, high, dims, env.obs_dim, margin=margin, seed=seed)
         return net, {"kind": kind, "units": units, "seed": seed, "margin": margin}
     raise ConfigError(f"unknown basis-function kind {kind!r}; choose grid, file or joint_bubbles (MuJoCo tasks)")
 
@@ -166,16 +176,29 @@ def _sweep(block: dict | None, learner: LearnerConfig) -> dict[str, list[float]]
     return out
 
 
-def build(cfg: dict, session: Session | None = None) -> Config:
+def recorded_basis(run_dir: Path, stored: dict) -> ngnet.NGnet | None:
+    """The basis set a run folder recorded (``bf.dat``) where its config names a :data:`GENERATED`
+    kind: the one its resume and evaluation use (:func:`make_basis`); None otherwise."""
+    path = Path(run_dir) / "bf.dat"
+    if (stored.get("bf") or {}).get("kind") not in GENERATED or not path.is_file():
+        return None
+    try:
+        return ngnet.load_dat(path)
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"{path} (the run's record of its basis functions) cannot be read: {e}") from None
+
+
+def build(cfg: dict, session: Session | None = None, recorded: ngnet.NGnet | None = None) -> Config:
     """Validate a composed config (plain dict) into a :class:`Config`. Each value is the first that
     is not null of: the command line / config file, the task's ``per_method`` entry, the task's own
-    section, the default of :mod:`wfjax.core.schema`. ``session``: the config's :class:`Session`
+    section, the default of :mod:`wfjax.core.schema`. ``recorded``: a run folder's generated basis
+    set (:func:`recorded_basis`). ``session``: the config's :class:`Session`
     where the caller has parsed it already (each section is parsed once per command)."""
     run, session, mcfg, learner, loop, task = sections(cfg, session)  # wfjax.cli.options.sections: the precedence
     env = make_env(task, run.physics, run.physics_threads or 0)
     if loop.microbatch == "auto":  # the env's cpu_microbatch on the CPU backend (wfjax.core.batching), else off
         loop = dataclasses.replace(loop, microbatch=auto_cap(env))
-    net, bf_info = make_basis(task, run.bf, env=env)
+    net, bf_info = make_basis(task, run.bf, env=env, recorded=recorded)
     if net.dim != env.obs_dim:
         raise ConfigError(f"basis functions have dimension {net.dim} but the {task['name']} state has {env.obs_dim}")
     aset = ACTION_SETS[mcfg.name].from_config(

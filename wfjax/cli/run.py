@@ -121,7 +121,8 @@ class Run(Batch):
 
         stored = ck.load_config(run_dir)
         try:
-            run = cls(config_mod.build(ck.config_from_resolved(stored), session), Path(run_dir))
+            recorded = config_mod.recorded_basis(Path(run_dir), stored)
+            run = cls(config_mod.build(ck.config_from_resolved(stored), session, recorded), Path(run_dir))
         except (config_mod.ConfigError, ValueError, TypeError, KeyError, OSError) as e:
             raise ck.CheckpointError(f"{Path(run_dir) / 'config.yaml'} cannot be rebuilt: {e}") from None
         run.check_basis()

@@ -235,7 +235,7 @@ def resume_run(argv: list[str], resume_dir: str):
                                              f"(the {key} cannot change on resume)")
             continue
         _set(merged, key, _MISSING if a.startswith("~") else _get(given, key))
-    config = config_mod.build(merged, session)  # the env and action set: built once
+    config = config_mod.build(merged, session, config_mod.recorded_basis(Path(resume_dir), stored))  # built once
     old, new = ck.normalize(stored), ck.normalize(config.resolved)
     more, diff = ck.extension_diff(old, new, added_ok=True)
     # (a hand-edited config.yaml that does not resolve to itself differs here too, by its own key)
