@@ -6,6 +6,7 @@
 # latest checkpoint); TIME_LIMIT_S: stop each run after this many seconds of training, with a
 # checkpoint (continue by running this again); ROBOTS: default "hopper walker2d". All six runs
 # train at once, each on CPU_DEVICES (default 2) XLA CPU devices with one MuJoCo thread each.
+# $EXTRA: more overrides for every new run (e.g. EXTRA="learner.tau_decay=0.0002").
 set -uo pipefail
 RUNS=${1:?RUNS folder}; LIMIT=${2:-}; ROBOTS=${3:-"hopper walker2d"}; DEV=${4:-2}
 PY=${PYTHON:-python3}
@@ -18,7 +19,7 @@ for r in $ROBOTS; do
   for m in dcob wfdcob wf; do
     d=$RUNS/$r-$m
     if [ -f "$d/config.yaml" ]; then args=(resume="$d")
-    else args=(task="$r" method="$m" seeds=10 episodes=125000 env_steps=1000000 out="$RUNS" name="$r-$m" physics=mujoco)
+    else args=(task="$r" method="$m" seeds=10 episodes=125000 env_steps=1000000 out="$RUNS" name="$r-$m" physics=mujoco ${EXTRA:-})
     fi
     $PY scripts/train.py "${args[@]}" cpu_devices="$DEV" physics_threads=1 checkpoint.keep=1 \
       ${LIMIT:+time_limit_s=$LIMIT} >> "$d.log" 2>&1 &

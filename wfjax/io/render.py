@@ -80,12 +80,30 @@ def gl_backend(backend: str | None = None) -> str:
     return backend
 
 
+def robot_height(model) -> float:
+    """The vertical span [m] of the geoms not fixed to the world (the robot, not its floor) at the
+    model's reference pose."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    mine = model.geom_bodyid > 0
+    z, r = data.geom_xpos[mine, 2], model.geom_rbound[mine]
+    return float((z + r).max() - (z - r).min()) if mine.any() else 1.0
+
+
+def camera_distance(model) -> float:
+    """The tracking camera's distance: 0.65 m for the 0.35 m humanoid, so that it fills most of
+    the frame whether it stands, crawls or jumps, and 1.65 × the robot's height for taller robots."""
+    return max(0.65, 1.65 * robot_height(model))
+
+
 def render_frames(model, qpos: np.ndarray, width: int = 480, height: int = 360, track_body: int = 1,
-                  distance: float = 0.65, azimuth: float = 130.0, elevation: float = -12.0,
+                  distance: float | None = None, azimuth: float = 130.0, elevation: float = -12.0,
                   backend: str | None = None) -> np.ndarray:
     """RGB frames (T, height, width, 3) uint8 of a C MuJoCo ``model`` at the positions ``qpos`` (T, nq),
-    seen by a camera that follows the torso (``track_body``) at ``distance`` metres, so that the
-    0.35 m robot fills most of the frame whether it stands, crawls or jumps. The model's lights follow
+    seen by a camera that follows the torso (``track_body``) at ``distance`` metres (None:
+    :func:`camera_distance`). The model's lights follow
     its centre of mass while rendering (a crawl ends metres from the light over the origin); the
     caller's ``model`` is left unchanged (the settings go to a copy)."""
     import copy
@@ -108,7 +126,8 @@ def render_frames(model, qpos: np.ndarray, width: int = 480, height: int = 360, 
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
     cam.trackbodyid = track_body
-    cam.distance, cam.azimuth, cam.elevation = distance, azimuth, elevation
+    cam.distance = camera_distance(model) if distance is None else distance
+    cam.azimuth, cam.elevation = azimuth, elevation
     data = mujoco.MjData(model)
     frames = np.empty((len(qpos), height, width, 3), np.uint8)
     try:

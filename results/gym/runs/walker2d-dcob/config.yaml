@@ -1,0 +1,54 @@
+method:
+  name: dcob
+  norm: l2
+  dn_floor: eig
+  abbreviate: true
+  hold_first: false
+  intervals:
+  - 0.2
+  - 0.4
+  - 0.8
+  abbreviate_distance: joints
+  grad_clip: .inf
+  trace_max: 1.0
+task:
+  name: walker2d
+  env:
+    joints: null
+    kp: null
+    kd: null
+    clip: 1.0
+    max_steps: 1000
+bf:
+  kind: joint_bubbles
+  units: 200
+  seed: 0
+  margin: 0.1
+seeds: 10
+seed: 0
+episodes: 125000
+chunk: 2000
+learner:
+  gamma: 0.9
+  lam: 0.9
+  alpha0: 0.3
+  alpha_decay: 0.002
+  alpha_min: 0.05
+  tau0: 5.0
+  tau_decay: 0.004
+  tau_min: 1.0e-30
+sweep: {}
+devices: null
+pad: true
+physics: mujoco
+physics_threads: 1
+loop:
+  sync_actions: false
+  finish_action: false
+  bootstrap_terminal: false
+  select_before_update: false
+  decide_fraction: 0.125
+  decide_passes: 0
+  microbatch: 0
+env_steps: 1000000
+cpu_devices: 2
