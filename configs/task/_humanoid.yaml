@@ -11,3 +11,4 @@ per_method:
   dcob: {intervals: [0.075, 0.1, 0.2]}
   wfdcob: {interval_ranges: [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]}
   wf: {wires: 50, u_range: 0.261799}
+  nac: {interval_ranges: [[0.05, 0.1], [0.1, 0.2], [0.2, 0.3]]}  # WF-DCOB's I_R

@@ -19,7 +19,7 @@ from ..core import ngnet
 from ..core.action_sets import ACTION_SETS
 from ..core.batching import auto_cap
 from ..core.schema import (ConfigError, LearnerConfig, MethodConfig, LoopConfig, RunConfig, Session, as_bool,
-                           as_f32, as_float, as_int32, as_list, as_str)
+                           as_f32, as_float, as_int32, as_list, as_str, sweepable)
 from ..envs import build_env, env_class, env_options
 from ..envs.options import TASK_OPTIONS, option_fields, option_type
 from .options import CONFIG_DIR, check_task, choices, sections
@@ -120,7 +120,7 @@ class Config:
     method: MethodConfig
     learner: LearnerConfig
     loop: LoopConfig  # microbatch resolved against the env
-    sweep: dict[str, list[float]]  # sweepable learner value -> its grid values
+    sweep: dict[str, list[float]]  # sweepable learner value (or method.<key>) -> its grid values
     bf: dict  # where the basis functions came from
     env: Any
     aset: Any
@@ -145,20 +145,36 @@ class Config:
                 "physics_threads": r.physics_threads, "loop": self.loop.as_dict()}
 
 
-def _sweep(block: dict | None, learner: LearnerConfig) -> dict[str, list[float]]:
-    """sweep.<key>: a value or list of values of a sweepable learner key, each a valid LearnerConfig."""
-    out = {}
+def _sweep(block: dict | None, learner: LearnerConfig, method: MethodConfig) -> dict[str, list[float]]:
+    """sweep.<key>: a value or list of values of a sweepable learner key, each a valid LearnerConfig;
+    sweep.method.<key> (kept as ``method.<key>``; a run's config.yaml holds it so): of a sweepable
+    option of the chosen method (:func:`wfjax.core.schema.sweepable`), each a valid method section."""
+    flat = {}
     for k, v in (block or {}).items():
+        if k == "method" and (v is None or isinstance(v, dict)):
+            flat.update({f"method.{mk}": mv for mk, mv in (v or {}).items()})
+        else:
+            flat[k] = v
+    own = sweepable(type(method))
+    out = {}
+    for k, v in flat.items():
         if v is None:
             continue
-        if k not in LearnerConfig.SWEEPABLE:
-            raise ConfigError(f"sweep.{k} is not sweepable; choose from {', '.join(LearnerConfig.SWEEPABLE)}")
+        mk = k[len("method."):] if k.startswith("method.") else None
+        if mk is None and k not in LearnerConfig.SWEEPABLE:
+            raise ConfigError(f"sweep.{k} is not sweepable; choose from {', '.join(LearnerConfig.SWEEPABLE)}"
+                              + "".join(f", method.{m}" for m in own))
+        if mk is not None and mk not in own:
+            raise ConfigError(f"sweep.{k} is not sweepable for method={method.name}; "
+                              + (f"its sweepable options: {', '.join('method.' + m for m in own)}" if own else
+                                 f"method={method.name} has no sweepable options (sweep the learner's: "
+                                 f"{', '.join(LearnerConfig.SWEEPABLE)})"))
         vals = [as_float(f"sweep.{k}", x) for x in (v if isinstance(v, (list, tuple)) else [v])]
         if not vals:
             raise ConfigError(f"sweep.{k} is an empty list")
         for x in vals:
             try:
-                dataclasses.replace(learner, **{k: x})
+                dataclasses.replace(learner if mk is None else method, **{mk or k: x})
             except ConfigError as e:
                 raise ConfigError(f"sweep.{k}: {e}") from None
         out[k] = vals
@@ -181,5 +197,5 @@ def build(cfg: dict, session: Session | None = None) -> Config:
         mcfg, net=net, cp_matrix=np.asarray(env.cp_matrix, np.float32), cd_matrix=cd_matrix(env),
         dt=float(env.control_dt), max_action_steps=int(round(5.0 / env.control_dt)))
     return Config(task=task["name"], task_env=dict(task.get("env") or {}), run=run, session=session, method=mcfg,
-                  learner=learner, loop=loop, sweep=_sweep(cfg.get("sweep"), learner), bf=bf_info, env=env,
+                  learner=learner, loop=loop, sweep=_sweep(cfg.get("sweep"), learner, mcfg), bf=bf_info, env=env,
                   aset=aset)

@@ -74,10 +74,16 @@ def _yaml_value(v):
 RUNTIME_SECTIONS = {"checkpoint": CheckpointConfig, "distributed": DistributedConfig, "log": LogConfig}
 
 
+def method_sweep_keys() -> tuple[str, ...]:
+    """The keys of ``sweep.method``: every method's sweepable options (:func:`wfjax.core.schema.sweepable`)."""
+    return tuple(dict.fromkeys(k for cls in METHODS.values() for k in schema.sweepable(cls)))
+
+
 def train_keys() -> dict:
     """Every key of a training config but the method's and the task's (``configs/config.yaml``)."""
     return {**_keys(RunConfig), **_keys(Session), "learner": _keys(LearnerConfig),
-            "sweep": dict.fromkeys(LearnerConfig.SWEEPABLE), "loop": _keys(LoopConfig),
+            "sweep": {**dict.fromkeys(LearnerConfig.SWEEPABLE), "method": dict.fromkeys(method_sweep_keys())},
+            "loop": _keys(LoopConfig),
             **{name: _keys(cls) for name, cls in RUNTIME_SECTIONS.items()}}
 
 
@@ -173,10 +179,21 @@ def resolved(cfg: dict) -> dict:
     s = sections(cfg)
     task = s.task
     return {**s.run.as_dict(), **s.session.as_dict(), "learner": s.learner.schedule(),
-            "sweep": {k: v for k, v in (cfg.get("sweep") or {}).items() if v is not None}, "loop": s.loop.as_dict(),
+            "sweep": given_sweep(cfg), "loop": s.loop.as_dict(),
             **{name: cls.from_mapping(cfg.get(name)).as_dict() for name, cls in RUNTIME_SECTIONS.items()},
             "method": {"name": s.method.name, **s.method.as_dict()},
             "task": {"name": task["name"], "env": dict(task.get("env") or {}), "bf": task.get("bf")}}
+
+
+def given_sweep(cfg: dict) -> dict:
+    """The swept keys of a composed config, flat (``tau0``, ``method.sigma0``), as a run's config.yaml holds them."""
+    out = {}
+    for k, v in (cfg.get("sweep") or {}).items():
+        if k == "method" and (v is None or isinstance(v, dict)):
+            out.update({f"method.{mk}": mv for mk, mv in (v or {}).items() if mv is not None})
+        elif v is not None:
+            out[k] = v
+    return out
 
 
 # -- the table of options ---------------------------------------------------------------------------
@@ -214,10 +231,14 @@ def train_groups(method: str | None = None, task: str | None = None) -> list[tup
                _options(Session)),
               ("learner", "Peng's Q(λ) (eq. 1) and exploration (eq. 18) (`learner.tau0=0.1`)",
                _options(LearnerConfig, "learner.", NOT_KEYS[LearnerConfig])),
-              ("sweep", "a list of values of a learner option: a grid × seeds trained as one batch "
-               "(`sweep.alpha0=[0.3,0.5]`)",
+              ("sweep", "a list of values of a learner option (or of a method's sweepable option): a grid × seeds "
+               "trained as one batch (`sweep.alpha0=[0.3,0.5]`, `sweep.method.sigma0=[0.3,1.0]`)",
                [Option(f"sweep.{k}", "float or list of float", None, None, f"values of learner.{k} (null: not swept)")
-                for k in LearnerConfig.SWEEPABLE]),
+                for k in LearnerConfig.SWEEPABLE]
+               + [Option(f"sweep.method.{k}", "float or list of float", None, None,
+                         f"values of method.{k} (method={', '.join(n for n, c in METHODS.items() if k in schema.sweepable(c))}; "
+                         "null: not swept)")
+                  for k in method_sweep_keys() if method is None or k in schema.sweepable(METHODS[method])]),
               ("loop", "the training loop (`loop.sync_actions=false`)",
                _options(LoopConfig, "loop.", NOT_KEYS[LoopConfig])),
               *((name, _first_line(cls.__doc__), _options(cls, f"{name}.")) for name, cls in RUNTIME_SECTIONS.items())]
@@ -305,7 +326,7 @@ def help_text(command: str, argv: list[str]) -> str:
     cfg = hydra_compose("config", overrides)
     method, task = cfg["method"]["name"], cfg["task"]["name"]
     head = ("usage: wfjax-train [key=value ...]   (python scripts/train.py ...)\n"
-            "Trains DCOB / WF-DCOB / wire-fitting learners; hydra-style overrides, configs in configs/.\n"
+            "Trains DCOB / WF-DCOB / wire-fitting / NAC learners; hydra-style overrides, configs in configs/.\n"
             "  --help [task=T method=M ...]   this list, with the values those choices resolve to\n"
             "  --cfg [job]                    print the resolved config and exit\n\n"
             f"choices: method={method} (of {', '.join(choices('method'))}), "
@@ -323,7 +344,7 @@ def _format(head: str, groups, values: dict, cfg: dict | None) -> str:
         for o in opts:
             value = values.get(o.key, o.default)
             if o.key.startswith("sweep."):
-                value = (cfg or {}).get("sweep", {}).get(o.key[6:])
+                value = given_sweep(cfg or {}).get(o.key[6:])
             text = o.help + (f" [{'|'.join(show(c) for c in o.choices)}]" if o.choices else "")
             if show(value) != show(o.default) and not o.key.startswith("sweep."):
                 text += f" [default: {show(o.default)}]"

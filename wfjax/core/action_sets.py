@@ -14,6 +14,10 @@ which one they drive:
 * ``begin(θ, i, q_now, φ)``       -> :class:`Execution` of the chosen action from the current state
 * ``command(exe, q_now)``         -> desired position q^d for the next control step
 
+``method=nac`` (:class:`NAC`) adds a continuous refinement of each choice: ``refines`` is True and
+``refine(θ, i, φ, key, σ)`` / ``execute(u, i, q_now, φ)`` replace ``control`` / ``begin`` at a choice
+(:func:`wfjax.train.semimdp.choose`); the other action sets have ``refines = False``.
+
 Execution (``Execution``): trajectory methods follow the cubic of eqs. (9)-(10), abbreviated, with
 q^d(t_n + t_a + δt) commanded at each control step; plain wire-fitting commands q^d = C_p(x(t)) + u
 for T_WF seconds (eqs. 33-34; on the maze Ctrl = q^d − C_p(x) so the control input is u itself).
@@ -23,15 +27,16 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from typing import ClassVar
 
 import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import trajectory, wirefit
+from . import nac, trajectory, wirefit
 from .ngnet import NGnet, features, nearest_distances
-from .schema import DCOBConfig, TrajectoryConfig, WFConfig, WFDCOBConfig
+from .schema import DCOBConfig, NACConfig, TrajectoryConfig, WFConfig, WFDCOBConfig
 
 
 @chex.dataclass
@@ -56,6 +61,8 @@ class ActionSetBase:
 
     Derived constants are cached as numpy arrays (never tracers), so they fold into the compiled loop.
     """
+
+    refines: ClassVar[bool] = False  # a choice draws a continuous refinement (NAC)
 
     net: NGnet
     cp_matrix: np.ndarray  # (Q, D)
@@ -304,5 +311,101 @@ class WireFitting(_WireFittingValues, ActionSetBase):
         return q_now + exe.offset
 
 
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True)
+class NAC(ActionSetBase):
+    """NAC over the DCOB action space (§VIII; :mod:`wfjax.core.nac`, docs/nac.md): the choice
+    i = k·|I_R| + r (WF-DCOB's wire index) by DCOB's Boltzmann rule over linear values θ_i·φ(x)
+    (Peng's Q(λ), one-hot value factors, no constraints on θ), refined by a Gaussian actor:
+    u = (g, q_trg) = S_i(z), z ~ N(W_i φ(x), σ² I), inside eq. (13)'s ball and the range of I_R for
+    every W. u runs as WF-DCOB runs a wire: C_p(μ_k) → q_trg, C_d(μ_k) → 0, T_f = g·δC_p(x_n, μ_k).
+    The parameters are :class:`wfjax.core.nac.Params` (θ, W); the LSTD statistics and the
+    per-learner σ schedule and step size live in the learner's :class:`wfjax.core.nac.Critic`."""
+
+    refines: ClassVar[bool] = True
+
+    interval_ranges: tuple[tuple[float, float], ...]
+    Fn: float
+    ball_norm: str | None  # None: ``norm``
+    sigma0: float
+    sigma_decay: float
+    sigma_min: float
+    actor_step: float
+    critic_lam: float
+    forget: float
+    update_every: int
+    actor: str
+    ridge: float
+
+    @property
+    def n_choices(self) -> int:
+        return self.net.size * len(self.interval_ranges)
+
+    @property
+    def region_norm(self) -> str:
+        return self.ball_norm or self.norm
+
+    @functools.cached_property
+    def regions(self) -> nac.Regions:
+        """The constraint region of every choice, as numpy constants (those of :func:`wfjax.core.nac.regions`:
+        centres C_p(μ_k), radii F_n·d_n^Q(k), the ranges of I_R)."""
+        bf = np.repeat(np.arange(self.net.size), len(self.interval_ranges))
+        r = np.tile(np.asarray(self.interval_ranges, np.float32), (self.net.size, 1))
+        return nac.Regions(centre=np.asarray(self.centres_q)[bf], radius=(self.Fn * np.asarray(self.dn)[bf]).astype(np.float32),
+                           g_lo=r[:, 0], g_hi=r[:, 1])
+
+    @property
+    def action_dim(self) -> int:
+        return 1 + self.q_dim
+
+    @property
+    def actor_shape(self) -> tuple[int, ...]:
+        return (self.n_choices,) * (self.actor == "per_choice") + (self.action_dim, self.net.size)
+
+    def init_params(self, key):
+        """θ = 0 (as DCOB) and W = 0: every choice's mean action is eq. (16)'s wire."""
+        return nac.Params(theta=jnp.zeros((self.n_choices, self.net.size), jnp.float32),
+                          W=nac.init_actor(self.n_choices, self.action_dim, self.net.size, self.actor))
+
+    def init_critic(self, hyper: nac.Hyper | None = None) -> nac.Critic:
+        """Empty LSTD statistics over [φ; ψ] (side K + |W|) and this learner's NAC values (default: the config's)."""
+        hyper = nac.Hyper(*(getattr(self, k) for k in nac.HYPER)) if hyper is None else hyper
+        return nac.init_critic(self.net.size, int(np.prod(self.actor_shape)), hyper)
+
+    def choice_values(self, params, phi):
+        return params.theta @ phi
+
+    def value_factors(self, params, q, i, u):
+        """Q(x, i) = θ_i·φ(x) (DCOB's linear value of the choice): ∂Q/∂q is one-hot."""
+        return q[i], jax.nn.one_hot(i, q.shape[0], dtype=q.dtype), None
+
+    def grad_tree(self, dq, phi, rest):
+        return nac.Params(theta=dq[:, None] * phi[None, :], W=jnp.zeros(self.actor_shape, jnp.float32))
+
+    def project(self, params):
+        return params  # the squash keeps every action inside the constraints
+
+    def control(self, params, i):
+        """The mean action S_i(W_i·0) = eq. (16)'s wire of choice i (a placeholder before the first choice)."""
+        reg = self.regions
+        return nac.squash(jnp.zeros(self.action_dim, jnp.float32), jnp.asarray(reg.centre)[i],
+                          jnp.asarray(reg.radius)[i], jnp.asarray(reg.g_lo)[i], jnp.asarray(reg.g_hi)[i],
+                          self.region_norm)
+
+    def refine(self, params, i, phi, key, sigma=None):
+        """(:class:`wfjax.core.nac.Sample`, u = S_i(z)) of choice i: z ~ N(W_i φ(x), σ² I), or the mean where ``sigma`` is None."""
+        reg = nac.Regions(*(jnp.asarray(a) for a in self.regions))
+        return nac.refine(key, params.W, reg, i, phi, sigma, self.region_norm)
+
+    def execute(self, u, i, q_now, phi) -> Execution:
+        """u = (g, q_trg) run as a WF-DCOB wire of BF k = i // |I_R|: T_f = g·δC_p(x_n, μ_k) (eq. 12)."""
+        k = i // len(self.interval_ranges)
+        g, qf = u[0], u[1:]
+        T = trajectory.interval(g, jnp.asarray(self.centres_q)[k], q_now)
+        return self._trajectory(q_now, qf, jnp.zeros_like(qf), T, phi)
+
+    def begin(self, params, i, q_now, phi, x=None) -> Execution:
+        return self.execute(self.control(params, i), i, q_now, phi)
+
+
 # method name (wfjax.core.schema.METHODS) -> its action set
-ACTION_SETS = {DCOBConfig.name: DCOB, WFDCOBConfig.name: WFDCOB, WFConfig.name: WireFitting}
+ACTION_SETS = {DCOBConfig.name: DCOB, WFDCOBConfig.name: WFDCOB, WFConfig.name: WireFitting, NACConfig.name: NAC}

@@ -50,61 +50,22 @@ Design (the choices and why)
 * **Exploration**: σ = max(σ0·exp(−σ_decay·N_eps), σ_min), per episode like the temperature of
   §IV-B; greedy evaluation uses the mean action S_i(W_i φ(x)).
 
-:func:`observe` is one finished action of the semi-MDP (the learner state :class:`NACState` the
-training loop will carry). What this module does not do yet: the training loop's wiring (``method=nac`` in
-wfjax/train/semimdp.py) — see docs/nac.md.
+:func:`observe` is one finished action of the semi-MDP on a :class:`NACState`. The training loop
+(``method=nac``: :class:`wfjax.core.action_sets.NAC`, :mod:`wfjax.train.semimdp`) runs the same steps
+split in two: :func:`refine` at the choice (its :class:`Sample` stored with the choice), :func:`accumulate`
+at the action's update (ψ of the stored sample, :func:`sample_features`), and :func:`actor_update` for the
+learners whose ``update_every``-th action it was, at the level of the batch (docs/nac.md).
 """
 
 from __future__ import annotations
 
-import dataclasses
-from typing import ClassVar, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .schema import NORMS, TrajectoryConfig, _check, as_f32, as_int, as_ranges, opt
-
-
-# -- options ----------------------------------------------------------------------------------------
-@dataclasses.dataclass(frozen=True)
-class NACConfig(TrajectoryConfig):
-    """NAC over the DCOB action space: WF-DCOB's geometry (eqs. 13-16) and the actor-critic's options."""
-
-    name: ClassVar[str] = "nac"
-    interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges,
-                                                           help="I_R, the interval ranges of the refined g (as WF-DCOB)")
-    Fn: float = opt(1.0, as_f32, help="F_n of eq. 13: the refined target stays within F_n·d_n of its BF")
-    ball_norm: str | None = opt(None, help="norm of the eq. 13 ball (null: method.norm)", choices=(*NORMS, None))
-    sigma0: float = opt(0.5, as_f32, help="initial exploration noise σ0 of the actor (unconstrained units)",
-                        sweep=True)
-    sigma_decay: float = opt(0.001, as_f32, help="decay of σ per episode: σ = σ0·exp(−sigma_decay·N_eps)",
-                             sweep=True)
-    sigma_min: float = opt(0.01, as_f32, help="floor of the exploration noise σ", sweep=True)
-    actor_step: float = opt(0.01, as_f32, help="actor step size: W ← W + actor_step·w (w: natural gradient)",
-                            sweep=True)
-    critic_lam: float = opt(0.9, as_f32, help="λ of the LSTD-Q(λ) critic (trace decay γλ per action)")
-    forget: float = opt(0.9, as_f32, help="forgetting factor β of the LSTD statistics after an actor update")
-    update_every: int = opt(50, as_int, help="actions between actor updates")
-    actor: str = opt("shared", help="per_choice: a mean W_i φ(x) per choice; shared: one W φ(x) for all choices "
-                                    "(LSTD size K + (1+Q)K instead of K + |W|(1+Q)K)", choices=("per_choice", "shared"))
-    ridge: float = opt(1e-3, as_f32, help="ridge added to the LSTD matrix before solving (keeps it regular)")
-
-    def check(self) -> None:
-        super().check()
-        _check(bool(self.interval_ranges), "method.interval_ranges must not be empty")
-        for a, b in self.interval_ranges:
-            _check(0 < a <= b, f"method.interval_ranges: each range needs 0 < start <= end, got ({a}, {b})")
-        for name in ("Fn", "sigma0", "sigma_min", "actor_step", "ridge"):
-            _check(getattr(self, name) > 0, f"method.{name} must be > 0, got {getattr(self, name)}")
-        _check(self.sigma_decay >= 0, f"method.sigma_decay must be >= 0, got {self.sigma_decay}")
-        _check(self.sigma_min <= self.sigma0,
-               f"method.sigma_min must be <= method.sigma0 (the floor of its decay), "
-               f"got {self.sigma_min} > {self.sigma0}")
-        _check(0 <= self.critic_lam <= 1, f"method.critic_lam must be in [0, 1], got {self.critic_lam}")
-        _check(0 <= self.forget <= 1, f"method.forget must be in [0, 1], got {self.forget}")
-        _check(self.update_every >= 1, f"method.update_every must be >= 1, got {self.update_every}")
+from .schema import NACConfig  # noqa: F401  (the options, with the other methods' in schema)
 
 
 def sigma_schedule(sigma0, sigma_decay, sigma_min, episode):
@@ -269,8 +230,7 @@ def observe(state: NACState, phi, i, z, sigma, reward, discount, phi_next, *, la
     """One finished action (x, i, z) → (r, x', γ): accumulate LSTD-Q(λ) (γ once per action, 0 at a
     terminal state) and, every ``update_every`` actions, take the natural-gradient step."""
     psi = compatible_features(z, state.W, i, phi, sigma)
-    feat, feat_next = nac_features(phi, phi_next, psi)
-    stats = lstd_step(state.stats, feat, feat_next, reward, discount, lam)
+    stats = accumulate(state.stats, phi, psi, reward, discount, phi_next, lam)
     count = state.count + 1
 
     def update(args):
@@ -280,3 +240,71 @@ def observe(state: NACState, phi, i, z, sigma, reward, discount, phi_next, *, la
 
     W, stats = jax.lax.cond(count >= update_every, update, lambda a: a, (state.W, stats))
     return NACState(W, stats, jnp.where(count >= update_every, 0, count))
+
+
+def accumulate(stats: LSTDStats, phi, psi, reward, discount, phi_next, lam) -> LSTDStats:
+    """:func:`lstd_step` of one action over Table 1's features [φ(x); ψ] and [φ(x'); 0]."""
+    feat, feat_next = nac_features(phi, phi_next, psi)
+    return lstd_step(stats, feat, feat_next, reward, discount, lam)
+
+
+# -- the pieces the training loop carries (method=nac) -----------------------------------------------------------
+class Params(NamedTuple):
+    """The parameters of ``method=nac``: the choice values' weights θ (n_choices, K), learned by Peng's
+    Q(λ) as DCOB's, and the actor's mean weights W (:func:`init_actor`), learned by :func:`actor_update`
+    (the choice values do not depend on W: ∇_W Q = 0)."""
+
+    theta: jax.Array
+    W: jax.Array
+
+
+class Sample(NamedTuple):
+    """The refinement drawn at a choice and stored with it: z, its mean m_i(x) under the W of the
+    choice and σ; its compatible features follow from these alone (:func:`sample_features`)."""
+
+    z: jax.Array
+    mean: jax.Array
+    sigma: jax.Array
+
+
+class Hyper(NamedTuple):
+    """A learner's sweepable NAC values (float32 scalars; ``NACConfig`` fields with ``sweep=True``)."""
+
+    sigma0: jax.Array
+    sigma_decay: jax.Array
+    sigma_min: jax.Array
+    actor_step: jax.Array
+
+
+HYPER = Hyper._fields
+
+
+class Critic(NamedTuple):
+    """What a ``method=nac`` learner carries besides its parameters: the LSTD-Q(λ) statistics, the
+    actions accumulated since the last actor update and its :class:`Hyper`."""
+
+    stats: LSTDStats
+    count: jax.Array
+    hyper: Hyper
+
+
+def init_critic(n_value: int, actor_size: int, hyper: Hyper) -> Critic:
+    return Critic(lstd_init(n_value + actor_size), jnp.int32(0), Hyper(*(jnp.float32(v) for v in hyper)))
+
+
+def refine(key, W, reg: Regions, i, phi, sigma=None, ball_norm: str = "l2"):
+    """The refinement of choice i at φ(x): (its :class:`Sample`, u = S_i(z)); z ~ N(W_i φ(x), σ² I)
+    (:func:`sample`), or the mean (:func:`greedy`) where ``sigma`` is None (σ is then stored as 1)."""
+    m = mean(W, i, phi)
+    if sigma is None:
+        return Sample(m, m, jnp.ones((), m.dtype)), squash_choice(m, reg, i, ball_norm)
+    sigma = jnp.asarray(sigma, m.dtype)
+    z, u = sample(key, W, reg, i, phi, sigma, ball_norm)
+    return Sample(z, m, sigma), u
+
+
+def sample_features(s: Sample, W, i, phi):
+    """ψ = ∇_W log π at the stored sample (:func:`compatible_features` with the mean of the choice):
+    ((z − m)/σ²) ⊗ φ(x), in block i of a per-choice W."""
+    block = jnp.outer((s.z - s.mean) / s.sigma**2, phi)
+    return jnp.zeros_like(W).at[i].set(block) if W.ndim == 3 else block

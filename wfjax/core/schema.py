@@ -363,8 +363,59 @@ def _wire_fitting_checks(m) -> None:
     _check(m.eps > 0, f"method.eps must be > 0 (the ε of eq. 2), got {m.eps}")
 
 
-METHODS: dict[str, type[Section]] = {c.name: c for c in (DCOBConfig, WFDCOBConfig, WFConfig)}
-MethodConfig = DCOBConfig | WFDCOBConfig | WFConfig
+@dataclasses.dataclass(frozen=True)
+class NACConfig(TrajectoryConfig):
+    """NAC over the DCOB action space (§VIII's future work): DCOB's choice, refined by a natural actor-critic
+    within WF-DCOB's constraints (eqs. 13-16; docs/nac.md)."""
+
+    name: ClassVar[str] = "nac"
+    interval_ranges: tuple[tuple[float, float], ...] = opt(((0.1, 0.5),), as_ranges,
+                                                           help="I_R, the interval ranges of the refined g (as WF-DCOB; "
+                                                                "task default: humanoid [[0.05, 0.1], [0.1, 0.2], "
+                                                                "[0.2, 0.3]])")
+    Fn: float = opt(1.0, as_f32, help="F_n of eq. 13: the refined target stays within F_n·d_n of its BF")
+    ball_norm: str | None = opt(None, help="norm of the eq. 13 ball (null: method.norm)", choices=(*NORMS, None))
+    sigma0: float = opt(0.5, as_f32, help="initial exploration noise σ0 of the actor (unconstrained units)",
+                        sweep=True)
+    sigma_decay: float = opt(0.001, as_f32, help="decay of σ per episode: σ = σ0·exp(−sigma_decay·N_eps)",
+                             sweep=True)
+    sigma_min: float = opt(0.01, as_f32, help="floor of the exploration noise σ", sweep=True)
+    actor_step: float = opt(0.01, as_f32, help="actor step size: W ← W + actor_step·w (w: natural gradient)",
+                            sweep=True)
+    critic_lam: float = opt(0.9, as_f32, help="λ of the LSTD-Q(λ) critic (trace decay γλ per action)")
+    forget: float = opt(0.9, as_f32, help="forgetting factor β of the LSTD statistics after an actor update")
+    update_every: int = opt(50, as_int, help="actions between actor updates")
+    actor: str = opt("shared", help="per_choice: a mean W_i φ(x) per choice; shared: one W φ(x) for all choices "
+                                    "(LSTD size K + (1+Q)K instead of K + |W|(1+Q)K)", choices=("per_choice", "shared"))
+    ridge: float = opt(1e-3, as_f32, help="ridge added to the LSTD matrix before solving (keeps it regular)")
+    grad_clip: float = opt(math.inf, as_f32_or_inf, help="C_maxgrad of eq. 17 for the choice values (inf: off, as DCOB)")
+    trace_max: float = opt(1.0, as_f32_or_inf,
+                           help="replacing trace of the choice values, clipped elementwise (inf: accumulating; as DCOB)")
+
+    def check(self) -> None:
+        super().check()
+        _check(bool(self.interval_ranges), "method.interval_ranges must not be empty")
+        for a, b in self.interval_ranges:
+            _check(0 < a <= b, f"method.interval_ranges: each range needs 0 < start <= end, got ({a}, {b})")
+        for name in ("Fn", "sigma0", "sigma_min", "actor_step", "ridge"):
+            _check(getattr(self, name) > 0, f"method.{name} must be > 0, got {getattr(self, name)}")
+        _check(self.sigma_decay >= 0, f"method.sigma_decay must be >= 0, got {self.sigma_decay}")
+        _check(self.sigma_min <= self.sigma0,
+               f"method.sigma_min must be <= method.sigma0 (the floor of its decay), "
+               f"got {self.sigma_min} > {self.sigma0}")
+        _check(0 <= self.critic_lam <= 1, f"method.critic_lam must be in [0, 1], got {self.critic_lam}")
+        _check(0 <= self.forget <= 1, f"method.forget must be in [0, 1], got {self.forget}")
+        _check(self.update_every >= 1, f"method.update_every must be >= 1, got {self.update_every}")
+        _check(self.update_every <= INT32_MAX, f"method.update_every must be at most {INT32_MAX}, got {self.update_every}")
+
+
+def sweepable(cls) -> tuple[str, ...]:
+    """The options of a method section that a sweep may vary per learner (``sweep.method.<key>``)."""
+    return tuple(f.name for f in dataclasses.fields(cls) if f.metadata.get("sweep"))
+
+
+METHODS: dict[str, type[Section]] = {c.name: c for c in (DCOBConfig, WFDCOBConfig, WFConfig, NACConfig)}
+MethodConfig = DCOBConfig | WFDCOBConfig | WFConfig | NACConfig
 
 
 def method_config(name, *layers: Mapping | None) -> MethodConfig:

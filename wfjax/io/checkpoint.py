@@ -60,13 +60,18 @@ STORED: dict[str, tuple[str, str | None]] = {
     "waiting": ("action", "waiting"), "ep_over": ("ep", "over"), "episode": ("ep", "n"),
     "ep_return": ("ep", "ret"), "ep_steps": ("ep", "steps"), "bad_episode": ("ep", "bad"),
     "env_steps": ("ep", "env_steps")}
+# Fields that only some methods have (None for the others, and then not stored): ``method=nac``'s
+# critic (its LSTD statistics, count and NAC values) and the refinement sample of the running choice.
+OPTIONAL: dict[str, tuple[str, str]] = {"critic": ("agent", "critic"), "sample": ("choice", "sample")}
 PARTS = {"agent": Agent, "choice": Choice, "action": Action, "ep": Episode}
 
 
 def stored(L: LearnerState) -> dict:
-    """``L`` in the stored layout (:data:`STORED`)."""
-    return {name: getattr(L, part) if field is None else getattr(getattr(L, part), field)
+    """``L`` in the stored layout (:data:`STORED`, then the :data:`OPTIONAL` fields it has)."""
+    flat = {name: getattr(L, part) if field is None else getattr(getattr(L, part), field)
             for name, (part, field) in STORED.items()}
+    more = {name: getattr(getattr(L, part), field) for name, (part, field) in OPTIONAL.items()}
+    return {**flat, **{k: v for k, v in more.items() if v is not None}}
 
 
 def from_stored(flat: dict) -> LearnerState:
@@ -77,6 +82,9 @@ def from_stored(flat: dict) -> LearnerState:
         if field is None:
             top[part] = flat[name]
         else:
+            parts[part][field] = flat[name]
+    for name, (part, field) in OPTIONAL.items():
+        if name in flat:
             parts[part][field] = flat[name]
     return LearnerState(**{p: PARTS[p](**v) for p, v in parts.items()}, **top)
 

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..core import nac
 from ..core.learner import SWEEPABLE, Hyper
 from ..core.schema import ConfigError
 from . import hostloop, sharding
@@ -104,7 +105,8 @@ class Batch:
             Trainer(self.env, self.aset, self.lcfg, dataclasses.replace(self.loop, episodes=int(episodes)))
         hyp = Hyper(**{k: jax.ShapeDtypeStruct((n,), jnp.float32) for k in SWEEPABLE})
         keys = jax.ShapeDtypeStruct((n, 2), jnp.uint32)
-        return jax.eval_shape(jax.vmap(trainer.init_learner), keys, hyp, jax.ShapeDtypeStruct((n,), jnp.bool_))
+        nh = nac.Hyper(*(jax.ShapeDtypeStruct((n,), jnp.float32) for _ in nac.HYPER)) if self.aset.refines else None
+        return jax.eval_shape(jax.vmap(trainer.init_learner), keys, hyp, jax.ShapeDtypeStruct((n,), jnp.bool_), nh)
 
     def carry_bytes(self, n: int | None = None) -> int:
         """Bytes of the training carry of ``n`` learners (default: the padded batch)."""
@@ -138,9 +140,14 @@ class Batch:
                 f"{gib(peak)} per device (carry and XLA's scratch) but only {gib(free)} of {what} is left; use fewer "
                 "seeds/settings, episodes or basis units, or more devices")
 
+    def method_values(self) -> dict[str, float]:
+        """The method's per-learner values (``method=nac``: :data:`wfjax.core.nac.HYPER`, which
+        ``sweep.method.<key>`` may vary) by their sweep names ``method.<key>``; {} for the other methods."""
+        return {f"method.{k}": getattr(self.aset, k) for k in nac.HYPER} if self.aset.refines else {}
+
     def learner_table(self) -> list[dict]:
         """Learner index → (setting, seed index, hyper-parameters)."""
-        base = self.lcfg.schedule()
+        base = {**self.lcfg.schedule(), **self.method_values()}
         return [{"learner": i * self.seeds + s, "setting": i, "seed_index": s, **base, **st}
                 for i, st in enumerate(self.settings) for s in range(self.seeds)]
 
@@ -154,8 +161,10 @@ class Batch:
         base = jax.random.PRNGKey(self.config.run.seed)
         keys = jax.vmap(lambda s: jax.random.fold_in(base, s))(seeds)
         padding = jnp.arange(self.n_padded) >= self.n
+        nh = nac.Hyper(*(jnp.asarray([r[f"method.{k}"] for r in rows], jnp.float32) for k in nac.HYPER)) \
+            if self.aset.refines else None
         init = jax.jit(jax.vmap(self.trainer.init_learner), out_shardings=sharding.spec(self.mesh))
-        return init(keys, hyp, padding)
+        return init(keys, hyp, padding, nh)
 
     def compile(self, carry):
         """Ahead-of-time compile of one chunk: the run never compiles again. Each device runs the

@@ -11,6 +11,7 @@ history never depends on the other learners).
   passes of ``decide_fraction``·B slots, their learner state gathered (never the env state). Best
   where physics dominates (humanoid).
 
+``method=nac`` adds the actor steps that are due after each batch of decisions (:func:`improve_some`).
 In both, the env side of the decisions (``start_action``, the reset of a new episode) runs
 elementwise over the batch (:func:`env_after`), the reset under a batch-level ``lax.cond`` so that
 it costs nothing on the other iterations. The functions take the :class:`~.trainer.Trainer` that
@@ -25,6 +26,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from . import semimdp
 from .state import Carry, Decision, LearnerState, LogEntry, Records, episode_flags, episode_terms, select_rows
 
 if TYPE_CHECKING:
@@ -118,7 +120,19 @@ def decide_rows(tr: Trainer, brain: LearnerState, flags, terms, rec: Records, ro
     episode sums of their env states (:func:`~.state.episode_terms`), an ended episode's row of
     ``Records.terms``."""
     d = jax.vmap(tr.decide)(brain, flags)
+    if tr.aset.refines:  # method=nac: the actor steps that are due, after the decisions
+        d = d._replace(learner=improve_some(tr, d.learner))
     return d, record(rec, rows, d.entry._replace(terms=terms))
+
+
+def improve_some(tr: Trainer, brain: LearnerState) -> LearnerState:
+    """``method=nac``: the actor step (:func:`.semimdp.improve`: an LSTD solve) of the learners of
+    ``brain`` whose ``update_every``-th action has just been accumulated, under a batch-level
+    ``lax.cond``, so that the solve costs nothing at the decisions where no learner is due (under
+    ``vmap`` a per-learner ``cond`` would run it at every decision). The next choice of those learners
+    was made before the step; its sample stores the mean it was drawn around, so its ψ stays exact."""
+    due = jax.vmap(lambda L: semimdp.improve_due(tr.aset, L))(brain)
+    return jax.lax.cond(jnp.any(due), jax.vmap(lambda L: semimdp.improve(tr.aset, L)), lambda b: b, brain)
 
 
 def env_after(env_model, env, start, reset, env_key):

@@ -9,7 +9,12 @@ settings and the loop options: one RL step = one action.
 * :func:`first_action`: the learner side of an episode's start (trace zeroed, counters restarted,
   first choice);
 * :func:`decide`: a decision, composed of the above: update at x', then the next choice, made at x'
-  where the episode goes on and at the next episode's reset observation where it ended.
+  where the episode goes on and at the next episode's reset observation where it ended;
+* ``method=nac`` (an action set that ``refines``): :func:`choose` also draws the actor's refinement
+  z (its key split from the choice's, σ of the choice's episode) and runs u = S_i(z); :func:`update`
+  also accumulates the LSTD-Q(λ) statistics of the action (its R, γ, φ(x') and the ψ of the stored
+  sample); :func:`improve` is the natural-gradient step of a learner whose ``update_every``-th
+  action that was, which the batch schedules run after the decisions (:mod:`.schedules`).
 
 Semantics (documented choices): γ once per action; terminal states (goal, leaving the map, falls)
 bootstrap with V = 0 by default; time limits bootstrap from V(x'). The next action is chosen with
@@ -29,6 +34,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from ..core import nac
 from ..core.learner import Discount, Hyper, LearnerConfig, boltzmann, clip_scale, decayed, q_lambda_update
 from ..core.schema import LoopConfig
 from ..envs.base import OUTCOME_INVALID, EpisodeFlags
@@ -45,16 +51,42 @@ def tau(h: Hyper, episode):
     return decayed(h.tau0, h.tau_decay, h.tau_min, episode)
 
 
-def choose(env, aset, params, x, phi, q, key, tau=None) -> Selection:
+def sigma(critic, episode):
+    """The actor's exploration noise σ of episode ``episode`` (``method=nac``; None without a critic)."""
+    if critic is None:
+        return None
+    h = critic.hyper
+    return nac.sigma_schedule(h.sigma0, h.sigma_decay, h.sigma_min, episode)
+
+
+def choose(env, aset, params, x, phi, q, key, tau=None, sigma=None) -> Selection:
     """The choice from the choice values q at x: Boltzmann at temperature ``tau`` (eq. 18), or
     greedy (eqs. 4-5: argmax over the choices) when ``tau`` is None. Q(x,u), V(x) and the factors
     of ∇_θ Q(x,u) all come from the same ``params`` and q (the reference stores them together at
-    selection: oldQ, oldV, old_grad); the execution starts at step 0 from x."""
-    i = jnp.argmax(q).astype(jnp.int32) if tau is None else boltzmann(key, q, tau)
-    u = aset.control(params, i)
+    selection: oldQ, oldV, old_grad); the execution starts at step 0 from x.
+
+    An action set that ``refines`` (NAC) splits the key into the choice's and the refinement's, draws
+    z ~ N(W_i φ(x), σ² I) (the mean where ``sigma`` is None: the greedy action, nac.greedy), stores
+    its sample with the choice and runs u = S_i(z)."""
+    if not aset.refines:
+        i = jnp.argmax(q).astype(jnp.int32) if tau is None else boltzmann(key, q, tau)
+        u = aset.control(params, i)
+        q_sa, dq, rest = aset.value_factors(params, q, i, u)
+        return Selection(choice=Choice(i=i, u=u, phi=phi, q=q_sa, v=jnp.max(q), g_dq=dq, g_rest=rest),
+                         exe=aset.begin(params, i, env.cp(x), phi, x))
+    k_i, k_z = jax.random.split(key)
+    i = jnp.argmax(q).astype(jnp.int32) if tau is None else boltzmann(k_i, q, tau)
+    smp, u = aset.refine(params, i, phi, k_z, sigma)
     q_sa, dq, rest = aset.value_factors(params, q, i, u)
-    return Selection(choice=Choice(i=i, u=u, phi=phi, q=q_sa, v=jnp.max(q), g_dq=dq, g_rest=rest),
-                     exe=aset.begin(params, i, env.cp(x), phi, x))
+    return Selection(choice=Choice(i=i, u=u, phi=phi, q=q_sa, v=jnp.max(q), g_dq=dq, g_rest=rest, sample=smp),
+                     exe=aset.execute(u, i, env.cp(x), phi))
+
+
+def fresh_critic(critic):
+    """An episode's start for the actor-critic: the LSTD trace zeroed (the statistics and count stay)."""
+    if critic is None:
+        return None
+    return critic._replace(stats=critic.stats._replace(e=jnp.zeros_like(critic.stats.e)))
 
 
 def fresh_action(exe) -> Action:
@@ -68,9 +100,10 @@ def first_action(env, aset, L: LearnerState, x, key, episode) -> LearnerState:
     caller's."""
     phi = aset.features(x)
     q = aset.choice_values(L.agent.params, phi)
-    sel = choose(env, aset, L.agent.params, x, phi, q, key, tau(L.agent.hyper, episode))
+    sel = choose(env, aset, L.agent.params, x, phi, q, key, tau(L.agent.hyper, episode), sigma(L.agent.critic, episode))
     return L.replace(
-        agent=L.agent.replace(trace=jax.tree.map(jnp.zeros_like, L.agent.trace)), x=x, choice=sel.choice,
+        agent=L.agent.replace(trace=jax.tree.map(jnp.zeros_like, L.agent.trace), critic=fresh_critic(L.agent.critic)),
+        x=x, choice=sel.choice,
         action=fresh_action(sel.exe),
         ep=L.ep.replace(over=jnp.bool_(False), n=jnp.int32(episode), ret=jnp.float32(0.0), steps=jnp.int32(0)))
 
@@ -104,7 +137,11 @@ def update(aset, lcfg: LearnerConfig, loop: LoopConfig, L: LearnerState, flags: 
     (with the parameters of the choice: with ``select_before_update`` these are stale by one update,
     as in the reference, and u_n = U_i of those parameters, so the chosen wire's own ∂Q/∂U_i is
     zero), its norm (eq. 17) comes from the factors, and the masks act on scalars: θ and the trace
-    see one elementwise pass."""
+    see one elementwise pass.
+
+    With a critic (``method=nac``), the same masks gate one LSTD-Q(λ) step of the action (Peters &
+    Schaal 2008, Table 1): features [φ(x_n); ψ_n] and [φ(x'); 0], ψ_n of the sample stored at the
+    choice, reward R, discount γ (0 where V(x') is: a terminal state unless ``bootstrap_terminal``)."""
     ag, c = L.agent, L.choice
     phi1 = aset.features(L.x)
     q_old = aset.choice_values(ag.params, phi1)
@@ -125,8 +162,36 @@ def update(aset, lcfg: LearnerConfig, loop: LoopConfig, L: LearnerState, flags: 
     params, trace, _ = q_lambda_update(ag.params, ag.trace, grad, c.q, c.v, R, v_next, alpha, cfg, apply=apply)
     params = select(apply, aset.project(params), params)  # the constraints (the value weights pass untouched)
     bad = due & ~flags.invalid & ~finite & (L.ep.bad < 0)
+    critic = ag.critic
+    if critic is not None:
+        discount = h.gamma if loop.bootstrap_terminal else jnp.where(L.ep.over & flags.terminal, 0.0, h.gamma)
+        psi = nac.sample_features(c.sample, ag.params.W, c.i, c.phi)
+        stats = nac.accumulate(critic.stats, c.phi, psi, R, discount, phi1, aset.critic_lam)
+        critic = critic._replace(stats=select(apply, stats, critic.stats), count=critic.count + apply.astype(jnp.int32))
     return Updated(params=params, trace=trace, bad_episode=jnp.where(bad, L.ep.n, L.ep.bad), phi=phi1,
-                   q_old=q_old)
+                   q_old=q_old, critic=critic)
+
+
+def improve(aset, L: LearnerState) -> LearnerState:
+    """``method=nac``: the actor step of a learner whose ``update_every``-th action was just
+    accumulated (Table 1 of Peters & Schaal 2008): W ← W + actor_step·w with w = F⁻¹∇J the
+    compatible weights of the LSTD solution, then the statistics forgotten by β = ``forget``; the
+    count restarts. Elsewhere nothing changes. A non-finite w leaves W as it is and marks the
+    learner's running episode as its first non-finite update (``bad_episode``)."""
+    ag, cr = L.agent, L.agent.critic
+    due = cr.count >= aset.update_every
+    W, stats, _, w = nac.actor_update(ag.params.W, cr.stats, cr.hyper.actor_step, aset.forget, aset.ridge)
+    ok = jnp.all(jnp.isfinite(w)) & jnp.all(jnp.isfinite(W))
+    take = due & ok
+    critic = cr._replace(stats=select(take, stats, cr.stats), count=jnp.where(due, 0, cr.count))
+    bad = due & ~ok & (L.ep.bad < 0)
+    return L.replace(agent=ag.replace(params=ag.params._replace(W=jnp.where(take, W, ag.params.W)), critic=critic),
+                     ep=L.ep.replace(bad=jnp.where(bad, L.ep.n, L.ep.bad)))
+
+
+def improve_due(aset, L: LearnerState):
+    """The learner's actor step is due (:func:`improve`)."""
+    return L.agent.critic.count >= aset.update_every
 
 
 class Keys(NamedTuple):
@@ -176,18 +241,20 @@ def decide(env, aset, lcfg: LearnerConfig, loop: LoopConfig, L: LearnerState, fl
     at = select(ending, At(x=x_reset, phi=aset.features(x_reset), episode=ep.n + 1, key=keys.first_choice),
                 At(x=L.x, phi=up.phi, episode=ep.n, key=keys.choice))
     q_new = aset.choice_values(up.params, at.phi)
+    sig = sigma(up.critic, at.episode)  # NAC: the actor's σ of the choice's episode (W never changes in an update)
     if loop.select_before_update:  # stale values, except for a new episode's first choice
         sel = choose(env, aset, select(ending, up.params, ag.params), at.x, at.phi, select(ending, q_new, up.q_old),
-                     at.key, tau(ag.hyper, at.episode))
+                     at.key, tau(ag.hyper, at.episode), sig)
     else:
-        sel = choose(env, aset, up.params, at.x, at.phi, q_new, at.key, tau(ag.hyper, at.episode))
+        sel = choose(env, aset, up.params, at.x, at.phi, q_new, at.key, tau(ag.hyper, at.episode), sig)
 
     goes_on = L.replace(
-        agent=ag.replace(params=up.params, trace=up.trace, key=select(due, keys.goes_on, ag.key)),
+        agent=ag.replace(params=up.params, trace=up.trace, key=select(due, keys.goes_on, ag.key), critic=up.critic),
         action=L.action.replace(R=select(due, jnp.float32(0.0), L.action.R)),
         ep=ep.replace(bad=up.bad_episode))
     restarted = goes_on.replace(
-        agent=goes_on.agent.replace(trace=jax.tree.map(jnp.zeros_like, up.trace), key=keys.new_episode),
+        agent=goes_on.agent.replace(trace=jax.tree.map(jnp.zeros_like, up.trace), key=keys.new_episode,
+                                    critic=fresh_critic(up.critic)),
         ep=goes_on.ep.replace(n=at.episode, over=jnp.bool_(False), ret=jnp.zeros_like(ep.ret),
                               steps=jnp.zeros_like(ep.steps)))
     new = L.replace(

@@ -2,7 +2,8 @@
 episode's end through them.
 
 A learner's state (:class:`LearnerState`) comes in named parts: ``agent`` (θ, trace,
-hyper-parameters, key), ``choice`` (what was stored when the running action was chosen: Q, V, ∇Q),
+hyper-parameters, key; ``method=nac``: its critic), ``choice`` (what was stored when the running action
+was chosen: Q, V, ∇Q; ``method=nac``: the refinement's sample),
 ``action`` (the running action), ``ep`` (episode counters and return), ``x`` and ``env``. The
 following phase changes ``x``, ``env``, ``action`` and ``ep`` (θ and the trace stay out of its
 loop). Checkpoints store the state flat, in the layout of :data:`wfjax.io.checkpoint.STORED`.
@@ -29,6 +30,7 @@ class Agent:
     trace: Any  # eligibility trace e of eq. (1), shaped like θ
     hyper: Hyper  # this learner's hyper-parameters (a sweep gives learners different values)
     key: jax.Array
+    critic: Any = None  # method=nac: the actor-critic's statistics and values (wfjax.core.nac.Critic); else None
 
 
 @chex.dataclass
@@ -43,6 +45,7 @@ class Choice:
     v: jax.Array  # V(x_n)
     g_dq: jax.Array  # ∂Q(x_n, u_n)/∂q_i (∇ of the value weights: g_dq ⊗ φ(x_n))
     g_rest: Any  # the rest of ∇_θ Q(x_n, u_n) (wire controls U_i; DCOB: None)
+    sample: Any = None  # method=nac: the refinement drawn (wfjax.core.nac.Sample: z, its mean, σ); else None
 
 
 @chex.dataclass
@@ -130,6 +133,7 @@ class Updated(NamedTuple):
     bad_episode: jax.Array  # episode of the first non-finite update (-1: none)
     phi: jax.Array  # φ(x')
     q_old: jax.Array  # q_i(x') under the θ before the update
+    critic: Any = None  # method=nac: the critic with the action's LSTD step (wfjax.core.nac.Critic)
 
 
 class LogEntry(NamedTuple):

@@ -52,9 +52,10 @@ class Trainer:
     def active(self, L: LearnerState):
         return semimdp.active(self.loop, L)
 
-    def choose(self, params, x, phi, q, key, tau=None) -> Selection:
-        """:func:`.semimdp.choose` (eq. 18; greedy, eqs. 4-5, when ``tau`` is None)."""
-        return semimdp.choose(self.env, self.aset, params, x, phi, q, key, tau)
+    def choose(self, params, x, phi, q, key, tau=None, sigma=None) -> Selection:
+        """:func:`.semimdp.choose` (eq. 18; greedy, eqs. 4-5, when ``tau`` is None; NAC: the mean
+        refinement when ``sigma`` is None)."""
+        return semimdp.choose(self.env, self.aset, params, x, phi, q, key, tau, sigma)
 
     @staticmethod
     def tau(h: Hyper, episode):
@@ -97,9 +98,10 @@ class Trainer:
         return self._decide_some(schedules.follow_step(self, batch), rec)
 
     # -- a batch of learners and its chunk ----------------------------------------------------------
-    def init_learner(self, key, h: Hyper | None = None, padding=False) -> Carry:
-        """A fresh learner with hyper-parameters ``h`` (default: the LearnerConfig's). A
-        ``padding`` learner starts finished: it only fills a device shard."""
+    def init_learner(self, key, h: Hyper | None = None, padding=False, nh=None) -> Carry:
+        """A fresh learner with hyper-parameters ``h`` (default: the LearnerConfig's) and, for
+        ``method=nac``, NAC values ``nh`` (a :class:`wfjax.core.nac.Hyper`; default: the method
+        section's). A ``padding`` learner starts finished: it only fills a device shard."""
         h = hyper(self.lcfg) if h is None else h
         k_param, k_ep, key = jax.random.split(key, 3)
         k_env, k_sel = jax.random.split(k_ep)  # as semimdp.Keys' last two
@@ -111,10 +113,13 @@ class Trainer:
         # placeholders of the right structure; first_action fills the first episode's values
         q0 = jnp.zeros(self.aset.n_choices, f32)
         _, dq0, rest0 = self.aset.value_factors(params, q0, i32(0), self.aset.control(params, i32(0)))
+        refines = self.aset.refines  # method=nac: the critic and a placeholder sample (the mean of choice 0)
+        critic = self.aset.init_critic(nh) if refines else None
+        sample0 = self.aset.refine(params, i32(0), phi0, key)[0] if refines else None
         L = LearnerState(
-            agent=Agent(params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key),
+            agent=Agent(params=params, trace=jax.tree.map(jnp.zeros_like, params), hyper=h, key=key, critic=critic),
             choice=Choice(i=i32(0), u=self.aset.control(params, i32(0)), phi=phi0, q=f32(0), v=f32(0), g_dq=dq0,
-                          g_rest=rest0),
+                          g_rest=rest0, sample=sample0),
             action=Action(exe=self.aset.begin(params, i32(0), self.env.cp(x0), phi0, x0), R=f32(0),
                           waiting=jnp.bool_(False)),
             ep=Episode(n=i32(0), over=jnp.bool_(False), ret=f32(0), steps=i32(0), bad=i32(-1), env_steps=i32(0)),
