@@ -176,7 +176,7 @@ def test_the_seed_bound_is_where_jax_seeds_repeat():
 def test_layers_take_the_first_value_that_is_not_null():
     got = schema.LearnerConfig.layered({"tau0": None, "gamma": 0.5}, {"tau0": 0.1}, {"tau0": 5.0, "alpha0": 0.3})
     assert (got.gamma, got.tau0, got.alpha0, got.lam) == (0.5, 0.1, 0.3, 0.9)
-    with pytest.raises(ConfigError, match="unknown method 'x'; choose one of dcob, wfdcob, wf"):
+    with pytest.raises(ConfigError, match="unknown method 'x'; choose one of dcob, wfdcob, wf, nac"):
         schema.method_config("x", {})
 
 
