@@ -148,12 +148,13 @@ def test_the_checkpoint_holds_the_critic_and_the_sample(maze):
 
 @pytest.mark.slow
 def test_resume_is_bit_identical_and_evaluation_runs(tmp_path):
-    """4 episodes with checkpoints, resumed to 8, equal a straight run of 8 (returns.csv byte for
-    byte); the greedy evaluation of the resumed run runs and reports finite returns."""
+    """A sweep of σ0 (4 learners: two per device of a 2-device CPU run), 4 episodes with checkpoints,
+    resumed to 8, equals a straight run of 8 (returns.csv byte for byte); the greedy evaluation of the
+    resumed run runs and reports finite returns."""
     from wfjax.cli.train import train_main
 
     base = [a for a in TINY if not a.startswith("episodes=")] + ["method=nac", "method.update_every=5",
-                                                                  f"out={tmp_path}"]
+                                                                  "sweep.method.sigma0=[0.3,1.0]", f"out={tmp_path}"]
     assert train_main(base + ["episodes=4", "name=half", "checkpoint.every_episodes=2",
                               "checkpoint.min_interval_s=0"]) == 0
     assert train_main([f"resume={tmp_path / 'half'}", "episodes=8", "progress=false"]) == 0
@@ -161,5 +162,5 @@ def test_resume_is_bit_identical_and_evaluation_runs(tmp_path):
     assert (tmp_path / "half" / "returns.csv").read_bytes() == (tmp_path / "full" / "returns.csv").read_bytes()
     out = library.evaluate(tmp_path / "half", episodes=2, pictures=False)
     greedy = out["policies"]["greedy"]
-    assert len(greedy["per_learner"]) == 2 and all(r["episodes_trained"] == 8 for r in greedy["per_learner"])
+    assert len(greedy["per_learner"]) == 4 and all(r["episodes_trained"] == 8 for r in greedy["per_learner"])
     assert np.isfinite(greedy["overall"]["mean_return"])
