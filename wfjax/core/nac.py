@@ -211,7 +211,7 @@ def actor_update(W, stats: LSTDStats, step, forget, ridge):
     return W, LSTDStats(forget * stats.e, forget * stats.A, forget * stats.b), v, w
 
 
-# -- one action of the semi-MDP: the learner state the training loop will carry -------------------------------
+# -- one action of the semi-MDP on a NACState ----------------------------------------------------------------
 class NACState(NamedTuple):
     """The actor W, its LSTD statistics and the number of actions since the last actor update."""
 
