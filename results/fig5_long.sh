@@ -7,6 +7,7 @@
 # bit-identical), so the curves grow over several sittings; then it redraws the figure and the tables.
 #   [EPISODES=N] bash results/fig5_long.sh TASK S [P] [METHODS]   # P runs side by side (default 2), each
 #                                                    # with physics_threads = cores / P; METHODS default all four
+#                                                    # (nac: the natural actor-critic of issue 39, docs/nac.md)
 #   bash results/fig5_long.sh TASK 0                 # S = 0: no training, only the figure and tables
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,7 +16,7 @@ episodes=${EPISODES:-$([ "$task" = jump ] && echo 5000 || echo 2000)}
 threads=$(( $(nproc) / P > 0 ? $(nproc) / P : 1 ))
 out=results/$task; mkdir -p "$out"
 args() { case $1 in dcob) echo method=dcob;; wfdcob) echo method=wfdcob;; wf50) echo method=wf method.wires=50;;
-         wf100) echo method=wf method.wires=100;; esac; }
+         wf100) echo method=wf method.wires=100;; nac) echo method=nac;; esac; }
 one() {
   local m=$1 common="time_limit_s=$S physics_threads=$threads progress=false checkpoint.keep=1 cpu_devices=1"
   if [ -f "$out/$m/config.yaml" ]; then
@@ -32,7 +33,7 @@ running=0
 done
 wait
 fig=$([ "$task" = crawl ] && echo fig5a_crawl || echo fig5b_jump)
-present=$(for m in dcob:DCOB wfdcob:WF-DCOB wf50:WF-50 wf100:WF-100; do [ -f "$out/${m%%:*}/returns.csv" ] && echo "$out/${m%%:*}:${m#*:}"; done)
+present=$(for m in dcob:DCOB wfdcob:WF-DCOB wf50:WF-50 wf100:WF-100 nac:NAC; do [ -f "$out/${m%%:*}/returns.csv" ] && echo "$out/${m%%:*}:${m#*:}"; done)
 python scripts/plot.py --out "$out/$fig.png" --linear-x --ci --smooth 50 --title "$task: mean return over 10 seeds, 50-episode average, 95 % CI (C MuJoCo, reference gains, bubble300)" $present
 specs=$(for p in $present; do echo "${p#$out/}"; done)
 python -m wfjax.io.reporting --quarters "$out" $specs > "$out/table.md"
