@@ -84,6 +84,18 @@ def cd_matrix(env) -> np.ndarray:
 GENERATED = ("grid", "joint_bubbles")  # basis kinds computed at run time (their floats may differ between machines)
 
 
+def _prefer_recorded(net: ngnet.NGnet, recorded: ngnet.NGnet | None) -> ngnet.NGnet:
+    """``net`` as generated here, unless a run folder ``recorded`` other units (another machine's
+    floating point): then the recorded set. A set read back from bf.dat equals the generated one in
+    its centres and precisions but not in every derived float, so the generated one is kept where
+    it is the same (a resume on the machine that trained stays bit-identical)."""
+    from ..io.runfiles import basis_digest
+
+    if recorded is None or basis_digest(net) == basis_digest(recorded):
+        return net
+    return recorded
+
+
 def make_basis(task: dict, bf_override: str | None, root: Path | None = None, env=None,
                recorded: ngnet.NGnet | None = None) -> tuple[ngnet.NGnet, dict]:
     """The task's basis-function set (or the .dat file ``bf_override``, checked by
@@ -91,8 +103,9 @@ def make_basis(task: dict, bf_override: str | None, root: Path | None = None, en
     package's data folder by its name alone (so a run folder resumes from any checkout), any other
     file by its absolute path; ``joint_bubbles``: generated over the driven joints' range box of
     ``env`` (its ``joint_box()``). ``recorded``: for a :data:`GENERATED` kind, the set a run folder
-    recorded (its ``bf.dat``), used instead of generating it again: the repulsion packing of
-    ``joint_bubbles`` iterates a chaotic map, whose last bits depend on the machine's floating point."""
+    recorded (its ``bf.dat``), used where the set generated here differs from it: the repulsion
+    packing of ``joint_bubbles`` iterates a chaotic map, whose last bits depend on the machine's
+    floating point."""
     if bf_override:
         path = Path(bf_override)
         if not path.is_absolute() and root is not None and not path.exists():
@@ -102,19 +115,16 @@ def make_basis(task: dict, bf_override: str | None, root: Path | None = None, en
     kind = spec.pop("kind")
     if kind == "grid":
         seed = int(spec.pop("seed", 0))
-        net = recorded if recorded is not None else ngnet.grid_set(jax.random.PRNGKey(seed), **spec)
-        return net, {"kind": "grid", "seed": seed, **spec}
+        return _prefer_recorded(ngnet.grid_set(jax.random.PRNGKey(seed), **spec), recorded), \
+            {"kind": "grid", "seed": seed, **spec}
     if kind == "file":
         return ngnet.load_dat(ngnet.package_data(spec["path"])), {"kind": "file", "path": str(spec["path"])}
     if kind == "joint_bubbles" and env is not None and env.capabilities.joint_box:
         from ..core import basis
 
         units, seed, margin = int(spec["units"]), int(spec.get("seed", 0)), float(spec.get("margin", 0.1))
-        if recorded is not None:
-            net = recorded
-        else:
-            low, high, dims = env.joint_box()
-            net = basis.bubbles(units, low, high, dims, env.obs_dim, margin=margin, seed=seed)
+        low, high, dims = env.joint_box()
+        net = _prefer_recorded(basis.bubbles(units, low, high, dims, env.obs_dim, margin=margin, seed=seed), recorded)
         return net, {"kind": kind, "units": units, "seed": seed, "margin": margin}
     raise ConfigError(f"unknown basis-function kind {kind!r}; choose grid, file or joint_bubbles (MuJoCo tasks)")
 
