@@ -296,7 +296,9 @@ def test_sigma_schedule():
                                        ({"forget": 1.5}, "method.forget must be in [0, 1]"),
                                        ({"update_every": 0}, "method.update_every must be >= 1"),
                                        ({"ball_norm": "l1"}, "method.ball_norm must be"),
-                                       ({"interval_ranges": [[0.5, 0.1]]}, "0 < start <= end")])
+                                       ({"interval_ranges": [[0.5, 0.1]]}, "0 < start <= end"),
+                                       ({"critic": "lsq"}, "method.critic must be"),
+                                       ({"advantage_step": 0}, "method.advantage_step must be > 0")])
 def test_bad_options_are_one_line_errors(kw, words):
     with pytest.raises(ConfigError) as e:
         nac.NACConfig(**kw)
@@ -360,3 +362,69 @@ def test_actor_learns_a_target_inside_the_ball():
     state, _ = jax.jit(lambda s, k: jax.lax.scan(step, s, k))(state, jax.random.split(jax.random.PRNGKey(0), 4000))
     after = error(state.W)
     assert after < 0.1 * before, (before, after)  # a wrong-signed step ends ~10x above the start
+
+
+# -- the incremental critic (critic=td: Bhatnagar et al. 2009, Algorithm 3) ---------------------------------------
+TD_STEP = jax.jit(nac.td_step)
+
+
+def test_incremental_critic_finds_the_bandit_natural_gradient():
+    """The bandit above (γ = 0): w of w ← w + ξσ²(δ − ψ·w)ψ, with δ = r − v·φ and v learned by TD(0)
+    alongside, approaches the closed form 2σ²(M − W) as the steps shrink (ξ_t, α_t ∝ 1/t: a
+    Robbins-Monro regression of δ on ψ; E[ψφᵀ] = 0, so v's error does not bias w)."""
+    sigma, n = 0.5, 40000
+    rng = np.random.default_rng(11)
+    W = rng.normal(size=(2, 3)) * 0.3
+    M = rng.normal(size=(2, 3))
+    phi, z, r = bandit(12, n, W, M, sigma)
+    W1 = jnp.asarray(W, jnp.float32)  # a shared actor
+    steps = 2.0 / (50.0 + np.arange(n)) * 50.0 / 6.0  # ~1/t after a burn-in, ξ_0σ²|ψ|² < 2
+
+    def step(stats, row):
+        p, zz, rr, a = row
+        psi = nac.compatible_features(zz, W1, 0, p, sigma)
+        return nac.td_step(stats, p, psi, rr, 0.0, jnp.zeros_like(p), 0.0, sigma, a, a), None
+
+    stats, _ = jax.lax.scan(jax.jit(step), nac.td_init(3, 6),
+                            tuple(jnp.asarray(a, jnp.float32) for a in (phi, z, r, steps)))
+    np.testing.assert_allclose(np.asarray(stats.w).reshape(2, 3), 2 * sigma**2 * (M - W), atol=0.08)
+    # v: the least-squares value E[r | x] projected on φ, by float64 numpy (r's mean given x is quadratic in x)
+    v_ref = np.linalg.lstsq(phi, r, rcond=None)[0]
+    np.testing.assert_allclose(np.asarray(stats.v), v_ref, atol=0.15)
+    # the actor step uses w as it is (nothing forgotten) and lands near the optimum for step 1/(2σ²)
+    W2, kept, _, w = nac.actor_update(W1, stats, 1 / (2 * sigma**2), 0.5, 0.0)
+    assert kept is stats and w is stats.w
+    np.testing.assert_allclose(np.asarray(W2), M, atol=0.2)
+
+
+@pytest.mark.parametrize("lam", [0.0, 0.9])
+def test_incremental_critic_learns_the_chain_values(lam):
+    """The deterministic chain of the LSTD test, 400 episodes of TD(λ) with a small step: v → the numpy
+    Bellman solution (tabular features: the TD(λ) fixed point for every λ)."""
+    n, gamma = 5, 0.9
+    r = np.array([0.1, -0.2, 0.3, 0.0, 1.0])
+    V = np.linalg.solve(np.eye(n) - gamma * np.diag(np.ones(n - 1), 1), r)
+    eye = jnp.eye(n, dtype=jnp.float32)
+    psi = jnp.zeros((2,), jnp.float32)
+    stats = nac.td_init(n, 2)
+    for _ in range(400):
+        for s in range(n):
+            nxt = eye[s + 1] if s + 1 < n else jnp.zeros(n, jnp.float32)
+            stats = TD_STEP(stats, eye[s], psi, float(r[s]), gamma if s + 1 < n else 0.0, nxt, lam, 1.0, 0.05, 0.0)
+        stats = stats._replace(e=jnp.zeros_like(stats.e))  # an episode's start (semimdp.fresh_critic)
+    np.testing.assert_allclose(np.asarray(stats.v), V, atol=1e-3)
+
+
+def test_incremental_step_matches_a_float64_hand_step():
+    """One step, every quantity by hand in float64: δ, the trace, v, the σ²-scaled w step, γλ e."""
+    rng = np.random.default_rng(13)
+    e, v, w = rng.normal(size=4), rng.normal(size=4), rng.normal(size=6)
+    phi, phi2, psi = rng.uniform(size=4), rng.uniform(size=4), rng.normal(size=6)
+    r, g, lam, sig, a, xi = 0.7, 0.9, 0.8, 0.3, 0.05, 0.2
+    out = nac.td_step(nac.TDStats(*(jnp.asarray(x, jnp.float32) for x in (e, v, w))), jnp.asarray(phi, jnp.float32),
+                      jnp.asarray(psi.reshape(2, 3), jnp.float32), r, g, jnp.asarray(phi2, jnp.float32), lam, sig, a, xi)
+    delta = r + g * v @ phi2 - v @ phi
+    e1 = e + phi
+    np.testing.assert_allclose(np.asarray(out.v), v + a * delta * e1, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(out.w), w + xi * sig**2 * (delta - psi @ w) * psi, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(out.e), g * lam * e1, rtol=1e-5, atol=1e-6)

@@ -43,6 +43,18 @@ def test_maze_trains_to_finite_numbers_and_the_actor_moves(maze):
     assert L.agent.critic.stats.A.shape == (2, b.aset.net.size * 4, b.aset.net.size * 4)  # K + (1+Q)K, Q = 2
 
 
+def test_the_incremental_critic_trains_the_maze():
+    """``method.critic=td``: O(K + |W|) statistics per learner (no LSTD matrix), finite, moving v, w and W."""
+    b = library.batch(*NAC, "method.critic=td")
+    L, rec = b.run().carry
+    K = b.aset.net.size
+    st = L.agent.critic.stats
+    assert isinstance(st, nac.TDStats) and st.v.shape == (2, K) and st.w.shape == (2, 3 * K)
+    assert np.all(np.isfinite(np.asarray(rec.returns))) and np.all(np.asarray(L.ep.bad) < 0)
+    for a in (st.v, st.w, L.agent.params.W):
+        assert np.all(np.isfinite(np.asarray(a))) and np.abs(np.asarray(a)).max() > 0
+
+
 def _wfdcob(aset):
     """WF-DCOB on the same geometry and I_R, its eq. 13 ball in the NAC's norm (an independent projection)."""
     cfg = WFDCOBConfig(interval_ranges=aset.interval_ranges, Fn=aset.Fn, norm=aset.norm, dn_floor=aset.dn_floor,
@@ -124,6 +136,7 @@ def test_a_sweep_of_nac_values_reaches_the_learners():
 @pytest.mark.parametrize("args, words", [
     (["method=nac", "method.sigma0=0"], "method.sigma0 must be > 0"),
     (["method=nac", "method.actor=dense"], "method.actor must be per_choice or shared, got 'dense'"),
+    (["method=nac", "method.critic=gtd"], "method.critic must be lstd or td, got 'gtd'"),
     (["method=nac", "method.sigma_min=2"], "method.sigma_min must be <= method.sigma0"),
     (["method=nac", "sweep.method.sigma0=[0.3,-1]"], "sweep.method.sigma0: method.sigma0 must be > 0"),
     (["method=nac", "sweep.method.critic_lam=[0.5]"], "unknown option 'sweep.method.critic_lam'"),
@@ -147,14 +160,16 @@ def test_the_checkpoint_holds_the_critic_and_the_sample(maze):
 
 
 @pytest.mark.slow
-def test_resume_is_bit_identical_and_evaluation_runs(tmp_path):
+@pytest.mark.parametrize("critic", ["lstd", "td"])
+def test_resume_is_bit_identical_and_evaluation_runs(tmp_path, critic):
     """A sweep of σ0 (4 learners: two per device of a 2-device CPU run), 4 episodes with checkpoints,
     resumed to 8, equals a straight run of 8 (returns.csv byte for byte); the greedy evaluation of the
     resumed run runs and reports finite returns."""
     from wfjax.cli.train import train_main
 
     base = [a for a in TINY if not a.startswith("episodes=")] + ["method=nac", "method.update_every=5",
-                                                                  "sweep.method.sigma0=[0.3,1.0]", f"out={tmp_path}"]
+                                                                  "sweep.method.sigma0=[0.3,1.0]", f"out={tmp_path}",
+                                                                  f"method.critic={critic}"]
     assert train_main(base + ["episodes=4", "name=half", "checkpoint.every_episodes=2",
                               "checkpoint.min_interval_s=0"]) == 0
     assert train_main([f"resume={tmp_path / 'half'}", "episodes=8", "progress=false"]) == 0
@@ -164,3 +179,18 @@ def test_resume_is_bit_identical_and_evaluation_runs(tmp_path):
     greedy = out["policies"]["greedy"]
     assert len(greedy["per_learner"]) == 4 and all(r["episodes_trained"] == 8 for r in greedy["per_learner"])
     assert np.isfinite(greedy["overall"]["mean_return"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("physics", ["mujoco", "mjx"])
+def test_jump_trains_on_both_physics_engines(physics):
+    """``task=jump method=nac`` (the humanoid's default critic, td) on each engine: two episodes of two
+    learners with finite returns, the actor (1+Q, K) = (6, 300) moved, nothing non-finite."""
+    b = library.batch("task=jump", "method=nac", "seeds=2", "episodes=2", f"physics={physics}",
+                      "method.update_every=5", "progress=false")
+    assert b.aset.critic == "td"
+    L, rec = b.run().carry
+    W = np.asarray(L.agent.params.W)
+    assert W.shape == (2, 6, 300) and np.all(np.isfinite(W)) and np.abs(W).max() > 0
+    assert np.all(np.asarray(L.ep.n) == 2) and np.all(np.asarray(L.ep.bad) < 0)
+    assert np.all(np.isfinite(np.asarray(rec.returns)))

@@ -335,6 +335,9 @@ class NAC(ActionSetBase):
     update_every: int
     actor: str
     ridge: float
+    critic: str
+    critic_step: float
+    advantage_step: float
 
     @property
     def n_choices(self) -> int:
@@ -367,9 +370,10 @@ class NAC(ActionSetBase):
                           W=nac.init_actor(self.n_choices, self.action_dim, self.net.size, self.actor))
 
     def init_critic(self, hyper: nac.Hyper | None = None) -> nac.Critic:
-        """Empty LSTD statistics over [φ; ψ] (side K + |W|) and this learner's NAC values (default: the config's)."""
+        """Empty critic statistics (LSTD over [φ; ψ], side K + |W|; or the incremental critic's v, w) and this
+        learner's NAC values (default: the config's)."""
         hyper = nac.Hyper(*(getattr(self, k) for k in nac.HYPER)) if hyper is None else hyper
-        return nac.init_critic(self.net.size, int(np.prod(self.actor_shape)), hyper)
+        return nac.init_critic(self.net.size, int(np.prod(self.actor_shape)), hyper, self.critic)
 
     def choice_values(self, params, phi):
         return params.theta @ phi

@@ -47,6 +47,16 @@ Design (the choices and why)
   cut at terminal transitions (γ = 0 there). Table 1 updates θ when the angle between successive w
   falls below ε; here the caller updates every ``update_every`` actions (a fixed schedule keeps the
   compiled loop's shape), then forgets the statistics by β (Table 1's forgetting factor).
+* **Incremental critic** (``critic=td``; Bhatnagar, Sutton, Ghavamzadeh & Lee 2009, "Natural
+  actor-critic algorithms", Automatica 45:2471-2482, Algorithm 3): the same value weights v and
+  compatible weights w in O(K + |W|) memory and time per action instead of the LSTD matrix's
+  O((K + |W|)²) (the humanoid's 2100² = 17.6 MB per learner). With δ = r + γ v·φ(x') − v·φ(x):
+  v ← v + α_v δ e (TD(λ), trace e ← γλ e + φ), and w ← w + ξ σ² (δ − ψ·w) ψ, the stochastic
+  least-squares regression of δ on ψ whose fixed point is Algorithm 3's (for the discounted
+  problem). The step ξ is scaled by σ² (the sample's): E[σ²ψψᵀ] = I ⊗ E[φφᵀ] does not depend on σ,
+  so one ξ stays stable as σ decays (ψ grows as 1/σ); for a fixed σ the fixed point is unchanged.
+  Algorithm 3 moves θ by β w at every step; here, as with LSTD, every ``update_every`` actions,
+  and w is kept (not forgotten) across actor steps.
 * **Exploration**: σ = max(σ0·exp(−σ_decay·N_eps), σ_min), per episode like the temperature of
   §IV-B; greedy evaluation uses the mean action S_i(W_i φ(x)).
 
@@ -202,9 +212,48 @@ def natural_gradient(stats: LSTDStats, n_value: int, ridge: float = 0.0):
     return sol[:n_value], sol[n_value:]
 
 
-def actor_update(W, stats: LSTDStats, step, forget, ridge):
-    """Table 1's actor step: W ← W + step·w, then the statistics are forgotten by β = ``forget``.
+# -- the incremental natural actor-critic (Bhatnagar et al. 2009, Algorithm 3) ------------------------------
+CRITICS = ("lstd", "td")
+
+
+class TDStats(NamedTuple):
+    """The incremental critic (``critic=td``): the value trace e (K,), the value weights v (K,) and the
+    compatible weights w (|W|,)."""
+
+    e: jax.Array
+    v: jax.Array
+    w: jax.Array
+
+
+def td_init(n_value: int, actor_size: int) -> TDStats:
+    z = lambda n: jnp.zeros((n,), jnp.float32)
+    return TDStats(z(n_value), z(n_value), z(actor_size))
+
+
+def td_step(stats: TDStats, phi, psi, reward, discount, phi_next, lam, sigma, critic_step, advantage_step) -> TDStats:
+    """One action (module docstring, *Incremental critic*): δ = r + γ v·φ' − v·φ;
+    e ← e + φ;  v ← v + α_v δ e;  w ← w + ξ σ² (δ − ψ·w) ψ;  then e ← γλ e (the next action)."""
+    psi = jnp.ravel(psi)
+    delta = reward + discount * stats.v @ phi_next - stats.v @ phi
+    e = stats.e + phi
+    v = stats.v + critic_step * delta * e
+    w = stats.w + advantage_step * sigma**2 * (delta - psi @ stats.w) * psi
+    return TDStats(discount * lam * e, v, w)
+
+
+def init_stats(kind: str, n_value: int, actor_size: int):
+    """Empty statistics of critic ``kind`` (:data:`CRITICS`)."""
+    if kind not in CRITICS:
+        raise ValueError(f"critic must be one of {', '.join(CRITICS)}, got {kind!r}")
+    return lstd_init(n_value + actor_size) if kind == "lstd" else td_init(n_value, actor_size)
+
+
+def actor_update(W, stats, step, forget, ridge):
+    """Table 1's actor step: W ← W + step·w, then the statistics are forgotten by β = ``forget``
+    (LSTD); with the incremental critic (:class:`TDStats`) w is its running estimate, kept as it is.
     Returns (W', stats', v, w)."""
+    if isinstance(stats, TDStats):
+        return W + step * stats.w.reshape(W.shape), stats, stats.v, stats.w
     n_value = stats.b.shape[0] - W.size
     v, w = natural_gradient(stats, n_value, ridge)
     W = W + step * w.reshape(W.shape)
@@ -242,8 +291,11 @@ def observe(state: NACState, phi, i, z, sigma, reward, discount, phi_next, *, la
     return NACState(W, stats, jnp.where(count >= update_every, 0, count))
 
 
-def accumulate(stats: LSTDStats, phi, psi, reward, discount, phi_next, lam) -> LSTDStats:
-    """:func:`lstd_step` of one action over Table 1's features [φ(x); ψ] and [φ(x'); 0]."""
+def accumulate(stats, phi, psi, reward, discount, phi_next, lam, sigma=1.0, critic_step=0.0, advantage_step=0.0):
+    """The critic's step of one action: :func:`lstd_step` over Table 1's features [φ(x); ψ] and
+    [φ(x'); 0], or :func:`td_step` (σ of the sample and the two step sizes) for :class:`TDStats`."""
+    if isinstance(stats, TDStats):
+        return td_step(stats, phi, psi, reward, discount, phi_next, lam, sigma, critic_step, advantage_step)
     feat, feat_next = nac_features(phi, phi_next, psi)
     return lstd_step(stats, feat, feat_next, reward, discount, lam)
 
@@ -280,16 +332,17 @@ HYPER = Hyper._fields
 
 
 class Critic(NamedTuple):
-    """What a ``method=nac`` learner carries besides its parameters: the LSTD-Q(λ) statistics, the
-    actions accumulated since the last actor update and its :class:`Hyper`."""
+    """What a ``method=nac`` learner carries besides its parameters: the critic's statistics
+    (:class:`LSTDStats` or :class:`TDStats`), the actions accumulated since the last actor update
+    and its :class:`Hyper`."""
 
-    stats: LSTDStats
+    stats: LSTDStats | TDStats
     count: jax.Array
     hyper: Hyper
 
 
-def init_critic(n_value: int, actor_size: int, hyper: Hyper) -> Critic:
-    return Critic(lstd_init(n_value + actor_size), jnp.int32(0), Hyper(*(jnp.float32(v) for v in hyper)))
+def init_critic(n_value: int, actor_size: int, hyper: Hyper, kind: str = "lstd") -> Critic:
+    return Critic(init_stats(kind, n_value, actor_size), jnp.int32(0), Hyper(*(jnp.float32(v) for v in hyper)))
 
 
 def refine(key, W, reg: Regions, i, phi, sigma=None, ball_norm: str = "l2"):

@@ -384,12 +384,18 @@ class NACConfig(TrajectoryConfig):
     sigma_min: float = opt(0.01, as_f32, help="floor of the exploration noise σ", sweep=True)
     actor_step: float = opt(0.01, as_f32, help="actor step size: W ← W + actor_step·w (w: natural gradient)",
                             sweep=True)
-    critic_lam: float = opt(0.9, as_f32, help="λ of the LSTD-Q(λ) critic (trace decay γλ per action)")
+    critic_lam: float = opt(0.9, as_f32, help="λ of the critic, LSTD-Q(λ) or TD(λ) (trace decay γλ per action)")
     forget: float = opt(0.9, as_f32, help="forgetting factor β of the LSTD statistics after an actor update")
     update_every: int = opt(50, as_int, help="actions between actor updates")
     actor: str = opt("shared", help="per_choice: a mean W_i φ(x) per choice; shared: one W φ(x) for all choices "
                                     "(LSTD size K + (1+Q)K instead of K + |W|(1+Q)K)", choices=("per_choice", "shared"))
     ridge: float = opt(1e-3, as_f32, help="ridge added to the LSTD matrix before solving (keeps it regular)")
+    critic: str = opt("lstd", help="lstd: NAC-LSTD (Peters & Schaal 2008; a (K+|W|)² matrix per learner); td: the "
+                                   "incremental NAC (Bhatnagar et al. 2009, Alg. 3; O(K+|W|) per learner)",
+                      choices=("lstd", "td"))
+    critic_step: float = opt(0.1, as_f32, help="critic=td: step of the TD(λ) value weights, v ← v + critic_step·δ·e")
+    advantage_step: float = opt(0.1, as_f32, help="critic=td: step of the compatible weights, "
+                                                  "w ← w + advantage_step·σ²·(δ − ψ·w)·ψ")
     grad_clip: float = opt(math.inf, as_f32_or_inf, help="C_maxgrad of eq. 17 for the choice values (inf: off, as DCOB)")
     trace_max: float = opt(1.0, as_f32_or_inf,
                            help="replacing trace of the choice values, clipped elementwise (inf: accumulating; as DCOB)")
@@ -399,7 +405,7 @@ class NACConfig(TrajectoryConfig):
         _check(bool(self.interval_ranges), "method.interval_ranges must not be empty")
         for a, b in self.interval_ranges:
             _check(0 < a <= b, f"method.interval_ranges: each range needs 0 < start <= end, got ({a}, {b})")
-        for name in ("Fn", "sigma0", "sigma_min", "actor_step", "ridge"):
+        for name in ("Fn", "sigma0", "sigma_min", "actor_step", "ridge", "critic_step", "advantage_step"):
             _check(getattr(self, name) > 0, f"method.{name} must be > 0, got {getattr(self, name)}")
         _check(self.sigma_decay >= 0, f"method.sigma_decay must be >= 0, got {self.sigma_decay}")
         _check(self.sigma_min <= self.sigma0,

@@ -126,7 +126,8 @@ def decide_rows(tr: Trainer, brain: LearnerState, flags, terms, rec: Records, ro
 
 
 def improve_some(tr: Trainer, brain: LearnerState) -> LearnerState:
-    """``method=nac``: the actor step (:func:`.semimdp.improve`: an LSTD solve) of the learners of
+    """``method=nac``: the actor step (:func:`.semimdp.improve`: an LSTD solve, or W ← W + step·w of the
+    incremental critic, then vmapped) of the learners of
     ``brain`` whose ``update_every``-th action has just been accumulated, under a batch-level
     ``lax.cond``, so that the solve costs nothing at the decisions where no learner is due (under
     ``vmap`` a per-learner ``cond`` would run it at every decision). One learner at a time
@@ -135,8 +136,9 @@ def improve_some(tr: Trainer, brain: LearnerState) -> LearnerState:
     run (``cpu_devices`` > 1). The next choice of those learners
     was made before the step; its sample stores the mean it was drawn around, so its ψ stays exact."""
     due = jax.vmap(lambda L: semimdp.improve_due(tr.aset, L))(brain)
-    return jax.lax.cond(jnp.any(due), lambda b: jax.lax.map(lambda L: semimdp.improve(tr.aset, L), b), lambda b: b,
-                        brain)
+    one = lambda L: semimdp.improve(tr.aset, L)
+    every = jax.vmap(one) if tr.aset.critic == "td" else lambda b: jax.lax.map(one, b)  # td: no solve, no LU
+    return jax.lax.cond(jnp.any(due), every, lambda b: b, brain)
 
 
 def env_after(env_model, env, start, reset, env_key):

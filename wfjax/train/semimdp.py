@@ -85,7 +85,7 @@ def choose(env, aset, params, x, phi, q, key, tau=None, sigma=None) -> Selection
 
 
 def fresh_critic(critic):
-    """An episode's start for the actor-critic: the LSTD trace zeroed (the statistics and count stay)."""
+    """An episode's start for the actor-critic: the critic's trace zeroed (the statistics and count stay)."""
     if critic is None:
         return None
     return critic._replace(stats=critic.stats._replace(e=jnp.zeros_like(critic.stats.e)))
@@ -143,7 +143,8 @@ def update(aset, lcfg: LearnerConfig, loop: LoopConfig, L: LearnerState, flags: 
 
     With a critic (``method=nac``), the same masks gate one LSTD-Q(λ) step of the action (Peters &
     Schaal 2008, Table 1): features [φ(x_n); ψ_n] and [φ(x'); 0], ψ_n of the sample stored at the
-    choice, reward R, discount γ (0 where V(x') is: a terminal state unless ``bootstrap_terminal``)."""
+    choice, reward R, discount γ (0 where V(x') is: a terminal state unless ``bootstrap_terminal``);
+    or, with ``critic=td``, one step of the incremental critic (Bhatnagar et al. 2009, Algorithm 3)."""
     ag, c = L.agent, L.choice
     phi1 = aset.features(L.x)
     q_old = aset.choice_values(ag.params, phi1)
@@ -168,7 +169,8 @@ def update(aset, lcfg: LearnerConfig, loop: LoopConfig, L: LearnerState, flags: 
     if critic is not None:
         discount = h.gamma if loop.bootstrap_terminal else jnp.where(L.ep.over & flags.terminal, 0.0, h.gamma)
         psi = nac.sample_features(c.sample, ag.params.W, c.i, c.phi)
-        stats = nac.accumulate(critic.stats, c.phi, psi, R, discount, phi1, aset.critic_lam)
+        stats = nac.accumulate(critic.stats, c.phi, psi, R, discount, phi1, aset.critic_lam, c.sample.sigma,
+                               aset.critic_step, aset.advantage_step)
         critic = critic._replace(stats=select(apply, stats, critic.stats), count=critic.count + apply.astype(jnp.int32))
     return Updated(params=params, trace=trace, bad_episode=jnp.where(bad, L.ep.n, L.ep.bad), phi=phi1,
                    q_old=q_old, critic=critic)
