@@ -33,7 +33,7 @@ running=0
 done
 wait
 fig=$([ "$task" = crawl ] && echo fig5a_crawl || echo fig5b_jump)
-present=$(for m in dcob:DCOB wfdcob:WF-DCOB wf50:WF-50 wf100:WF-100 nac:NAC; do [ -f "$out/${m%%:*}/returns.csv" ] && echo "$out/${m%%:*}:${m#*:}"; done)
+present=$(for m in dcob:DCOB wfdcob:WF-DCOB wf50:WF-50 wf100:WF-100 nac:NAC; do [ ! -f "$out/${m%%:*}/returns.csv" ] || echo "$out/${m%%:*}:${m#*:}"; done)
 python scripts/plot.py --out "$out/$fig.png" --linear-x --ci --smooth 50 --title "$task: mean return over 10 seeds, 50-episode average, 95 % CI (C MuJoCo, reference gains, bubble300)" $present
 specs=$(for p in $present; do echo "${p#$out/}"; done)
 python -m wfjax.io.reporting --quarters "$out" $specs > "$out/table.md"

@@ -17,6 +17,6 @@ for m in "${@:-dcob wfdcob nac}"; do
     $PY scripts/train.py method="$one" name="$one" overwrite=true "${grid[@]}" $common
   done
 done
-present=$(for m in dcob:DCOB wfdcob:WF-DCOB nac:NAC; do [ -f "results/schedule_sweep/jump/${m%%:*}/returns.csv" ] && echo "$m"; done)
+present=$(for m in dcob:DCOB wfdcob:WF-DCOB nac:NAC; do [ ! -f "results/schedule_sweep/jump/${m%%:*}/returns.csv" ] || echo "$m"; done)
 $PY -m benchmarks.schedule_fairness results/schedule_sweep/jump $present --shared tau0=5,tau_decay=0.001 \
   --figure results/schedule_sweep/jump/best.png > results/schedule_sweep/jump/fairness.md
