@@ -130,14 +130,15 @@ def improve_some(tr: Trainer, brain: LearnerState) -> LearnerState:
     incremental critic, then vmapped) of the learners of
     ``brain`` whose ``update_every``-th action has just been accumulated, under a batch-level
     ``lax.cond``, so that the solve costs nothing at the decisions where no learner is due (under
-    ``vmap`` a per-learner ``cond`` would run it at every decision). One learner at a time
-    (``lax.map``): jaxlib's batched LU on the CPU spreads its batch over the intra-op thread pool
-    and waits for it, which deadlocks when every pool thread runs a device of a multi-device CPU
-    run (``cpu_devices`` > 1). The next choice of those learners
+    ``vmap`` a per-learner ``cond`` would run it at every decision). The LSTD critic solves one
+    learner at a time (``lax.map``): jaxlib's batched LU on the CPU spreads its batch over the
+    intra-op thread pool and waits for it, which deadlocks when every pool thread runs a device of a
+    multi-device CPU run (``cpu_devices`` > 1); the incremental critic has no solve and is vmapped.
+    The next choice of those learners
     was made before the step; its sample stores the mean it was drawn around, so its ψ stays exact."""
     due = jax.vmap(lambda L: semimdp.improve_due(tr.aset, L))(brain)
     one = lambda L: semimdp.improve(tr.aset, L)
-    every = jax.vmap(one) if tr.aset.critic == "td" else lambda b: jax.lax.map(one, b)  # td: no solve, no LU
+    every = jax.vmap(one) if tr.aset.critic == "td" else lambda b: jax.lax.map(one, b)
     return jax.lax.cond(jnp.any(due), every, lambda b: b, brain)
 
 
