@@ -11,7 +11,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 PY=${PYTHON:-python}
-task=$1; threads=${2:-$(nproc)}; shift; shift || true
+task=${1:-}; threads=${2:-$(nproc)}; shift $(( $# < 2 ? $# : 2 ))
 case $task in
   jump)  episodes=3000; decays="0.001,0.002,0.004"; shared="tau0=5,tau_decay=0.001" ;;
   crawl) episodes=500;  decays="0.004,0.008,0.016"; shared="tau0=5,tau_decay=0.004" ;;
